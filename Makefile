@@ -1,0 +1,75 @@
+# Commands of the project (CONTRACT.md section 4). `make demo` and `make test` run
+# `make setup` first; setup builds .venv/ at the repository root and does nothing else.
+
+SHELL := /bin/bash
+.DEFAULT_GOAL := help
+
+PYTHON ?= python3
+VENV   := .venv
+VPY    := $(VENV)/bin/python
+VPIP   := $(VPY) -m pip
+PKGS   := palm_planner palm_sim palm_driver
+
+# The stamp's name is a hash of everything that decides what setup installs (and of
+# the Python version), so `make setup` reinstalls exactly when one of them changed.
+# After editing the setup recipe itself, run `make clean setup`.
+PY_VERSION   := $(shell $(PYTHON) -c 'import sys; print("%d.%d" % sys.version_info[:2])')
+SETUP_INPUTS := requirements.txt $(foreach p,$(PKGS),src/$(p)/setup.py src/$(p)/setup.cfg)
+SETUP_HASH   := $(shell { echo $(PY_VERSION); cat $(SETUP_INPUTS); } | sha256sum | cut -c1-16)
+STAMP        := $(VENV)/.stamp-$(SETUP_HASH)
+
+.PHONY: help setup test demo bench clean
+
+help:
+	@echo "make demo    plan every goal of the pentagon example (runs setup first)"
+	@echo "make test    run the whole test suite (runs setup first)"
+	@echo "make setup   create or update $(VENV)/ (Python packages and console scripts)"
+	@echo "make bench   run the planner benchmark"
+	@echo "make clean   remove $(VENV)/"
+
+setup: $(STAMP)
+
+# Editable installs go through PEP 660 (--use-pep517): pip then writes the console
+# scripts into $(VENV)/bin. The legacy `setup.py develop` path would honour the ament
+# setup.cfg ([develop] script_dir=$$base/lib/<pkg>) and hide them in $(VENV)/lib/<pkg>/.
+# flock on the Makefile keeps two concurrent `make` runs from installing at once.
+$(STAMP):
+	@set -euo pipefail; exec 9<Makefile; flock 9; \
+	if [ -e $@ ]; then exit 0; fi; \
+	have="$$($(VPY) -c 'import sys; print("%d.%d" % sys.version_info[:2])' 2>/dev/null || true)"; \
+	if [ "$$have" != "$(PY_VERSION)" ]; then \
+	  echo "setup: creating $(VENV)/ with $(PYTHON) $(PY_VERSION)"; \
+	  rm -rf $(VENV); $(PYTHON) -m venv $(VENV); \
+	else \
+	  echo "setup: updating $(VENV)/"; \
+	fi; \
+	rm -f $(VENV)/.stamp-*; \
+	$(VPIP) install -q -r requirements.txt; \
+	$(VPIP) install -q --no-deps --no-build-isolation --use-pep517 \
+	  $(foreach p,$(PKGS),-e src/$(p)); \
+	for s in palm-plan palm-sim; do \
+	  if [ ! -x $(VENV)/bin/$$s ]; then echo "setup: $(VENV)/bin/$$s was not installed" >&2; exit 1; fi; \
+	done; \
+	touch $@; \
+	echo "setup: $(VENV)/ is ready"
+
+# pytest exits 5 when it collected no tests: that is a failure here, CI must run tests.
+test: setup
+	@rc=0; $(VPY) -m pytest $(PYTEST_ARGS) || rc=$$?; \
+	if [ $$rc -eq 5 ]; then echo "make test: pytest collected no tests, which counts as a failure" >&2; fi; \
+	exit $$rc
+
+# palm-plan exits 1 when some goal has no plan; the goals file is still written then.
+DEMO_PART := config/parts/pentagon.yaml
+DEMO_OUT  := /tmp/palm-demo-goals.json
+demo: setup
+	@rm -f $(DEMO_OUT); rc=0; \
+	$(VENV)/bin/palm-plan $(DEMO_PART) --all-goals --out $(DEMO_OUT) || rc=$$?; \
+	if [ $$rc -gt 1 ] || [ ! -s $(DEMO_OUT) ]; then echo "demo: palm-plan failed (exit $$rc)" >&2; exit 1; fi; \
+	echo "demo: plans for every goal of $(DEMO_PART) written to $(DEMO_OUT)"
+
+bench: setup
+	$(VPY) bench/plan_bench.py
+
+clean:
+	rm -rf $(VENV)

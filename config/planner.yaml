@@ -1,0 +1,7 @@
+# Parameters of the planner node, in ROS parameter file layout.
+# Device limits (opening range, start pose, palm length) come from config/device.yaml.
+palm_planner:
+  ros__parameters:
+    mu_min: 0.0                 # lowest friction coefficient the plan must work for
+    mu_max: 0.2                 # highest friction coefficient the plan must work for
+    phi_resolution_deg: 0.05    # how finely critical openings are located, deg

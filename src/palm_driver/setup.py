@@ -1,0 +1,29 @@
+from setuptools import setup
+
+package_name = 'palm_driver'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=[package_name],
+    data_files=[
+        ('share/ament_index/resource_index/packages',
+            ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='Project maintainers',
+    maintainer_email='maintainers@users.noreply.project.example',
+    description='Driver for the two-palm parts orienter: executes plans as hinge and tilt setpoints.',
+    license='Apache-2.0',
+    extras_require={
+        'test': [
+            'pytest',
+        ],
+    },
+    entry_points={
+        'console_scripts': [
+        ],
+    },
+)

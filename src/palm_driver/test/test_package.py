@@ -1,0 +1,90 @@
+"""Each ROS package's manifest and setup.py agree with each other and with the contract."""
+
+import ast
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import pytest
+
+SRC = Path(__file__).resolve().parents[2]
+
+# package -> console scripts it must declare (CONTRACT.md section 4)
+PACKAGES = {
+    'palm_planner': {'palm-plan': 'palm_planner.cli:main'},
+    'palm_sim': {'palm-sim': 'palm_sim.cli:main'},
+    'palm_driver': {},
+}
+
+
+def setup_kwargs(package):
+    """The keyword arguments of the setup() call in the package's setup.py, read statically."""
+    tree = ast.parse((SRC / package / 'setup.py').read_text())
+    names = {}
+    for node in tree.body:
+        if isinstance(node, ast.Assign) and isinstance(node.value, ast.Constant):
+            for target in node.targets:
+                names[target.id] = node.value.value
+    calls = [n for n in ast.walk(tree)
+             if isinstance(n, ast.Call) and getattr(n.func, 'id', None) == 'setup']
+    assert len(calls) == 1, 'setup.py must call setup() once'
+    kwargs = {}
+    for kw in calls[0].keywords:
+        # plain expressions over the module's constants (package_name, 'resource/' + ...)
+        code = compile(ast.Expression(kw.value), 'setup.py', 'eval')
+        kwargs[kw.arg] = eval(code, {'__builtins__': {}}, dict(names))
+    return kwargs
+
+
+@pytest.mark.parametrize('package', sorted(PACKAGES))
+def test_package_xml_names_package(package):
+    root = ET.parse(SRC / package / 'package.xml').getroot()
+    assert root.tag == 'package'
+    assert root.get('format') == '3'
+    assert root.findtext('name') == package
+    assert root.findtext('export/build_type') == 'ament_python'
+    assert 'python3-pytest' in [e.text for e in root.findall('test_depend')]
+
+
+@pytest.mark.parametrize('package', sorted(PACKAGES))
+def test_setup_py_matches_manifest(package):
+    root = ET.parse(SRC / package / 'package.xml').getroot()
+    kwargs = setup_kwargs(package)
+    assert kwargs['name'] == package
+    assert kwargs['packages'] == [package]
+    assert kwargs['version'] == root.findtext('version')
+    data_files = dict(kwargs['data_files'])
+    assert data_files['share/ament_index/resource_index/packages'] == ['resource/' + package]
+    assert data_files['share/' + package] == ['package.xml']
+    for files in data_files.values():
+        for f in files:
+            assert (SRC / package / f).is_file(), f
+    assert (SRC / package / 'resource' / package).is_file()
+    assert (SRC / package / package / '__init__.py').is_file()
+
+
+@pytest.mark.parametrize('package', sorted(PACKAGES))
+def test_console_scripts(package):
+    declared = {}
+    for line in setup_kwargs(package)['entry_points'].get('console_scripts', []):
+        name, _, target = line.partition('=')
+        declared[name.strip()] = target.strip()
+    assert declared == PACKAGES[package]
+
+
+@pytest.mark.parametrize('package', sorted(PACKAGES))
+def test_setup_cfg_installs_scripts_for_ros(package):
+    """ros2 run finds executables in lib/<package>; setup.cfg must send them there."""
+    import configparser
+    cfg = configparser.ConfigParser()
+    cfg.read(SRC / package / 'setup.cfg')
+    assert cfg['develop']['script_dir'] == f'$base/lib/{package}'
+    assert cfg['install']['install_scripts'] == f'$base/lib/{package}'
+
+
+def test_exec_depends():
+    def deps(package):
+        root = ET.parse(SRC / package / 'package.xml').getroot()
+        return {e.text for e in root.findall('exec_depend')}
+    assert {'python3-numpy', 'python3-scipy', 'python3-networkx', 'python3-yaml'} <= deps('palm_planner')
+    assert {'palm_planner', 'python3-pymunk'} <= deps('palm_sim')
+    assert 'palm_planner' in deps('palm_driver')

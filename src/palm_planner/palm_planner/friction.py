@@ -1,0 +1,147 @@
+"""Coulomb friction: when a state is *held* (a static equilibrium exists with every contact
+force inside its friction cone) and when an edge *rolls* over its hinge-side vertex.
+
+Held states are defined by a linear program over the contact forces (paper section 4.2,
+`held_by_lp`). The planner's hot path uses the equivalent closed form `feasible_reactions`:
+the zero-torque combinations of the friction-cone edges form a 2-D cone of reaction
+directions, and since the reaction that balances gravity is G(beta) = (sin beta, cos beta) in
+the cone frame, that cone is directly an interval of tilts beta. Feasibility grows with mu, so
+"held for some mu in [mu_min, mu_max]" is feasibility at mu_max and "for every mu" at mu_min.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import linprog
+
+from palm_planner.errors import PalmInputError
+from palm_planner.mechanics import LEFT, RIGHT, Configuration, ConeMechanics, clip_to_limits
+
+
+@dataclass(frozen=True)
+class FrictionRange:
+    """The friction coefficients the plan must be valid for."""
+
+    mu_min: float = 0.0
+    mu_max: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("mu_min", "mu_max"):
+            v = getattr(self, name)
+            if not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
+                raise PalmInputError(f"{name} must be a finite number >= 0, got {v!r}")
+        if self.mu_min > self.mu_max:
+            raise PalmInputError(f"mu_min ({self.mu_min}) is greater than mu_max ({self.mu_max})")
+        if self.mu_max >= 1.0:
+            raise PalmInputError(f"mu_max ({self.mu_max}) must be below 1 (friction cones wider than 45 degrees)")
+
+    @property
+    def frictionless(self) -> bool:
+        return self.mu_max == 0.0
+
+
+def _cone_generators(contacts: np.ndarray, normals: np.ndarray, mu: float):
+    tangents = np.stack([-normals[..., 1], normals[..., 0]], -1)
+    forces = np.concatenate([normals + mu * tangents, normals - mu * tangents], axis=-2)
+    points = np.concatenate([contacts, contacts], axis=-2)
+    torques = points[..., 0] * forces[..., 1] - points[..., 1] * forces[..., 0]
+    return forces, torques
+
+
+def feasible_reactions(contacts: np.ndarray, normals: np.ndarray, mu: float) -> tuple[np.ndarray, np.ndarray]:
+    """Interval [lo, hi] of the angle (from +y towards +x) of the net reaction that the contacts
+    can exert with zero moment about the centre of mass; nan when none, +-inf when every
+    direction can be balanced. contacts/normals: (..., C, 2), relative to the centre of mass."""
+    forces, torques = _cone_generators(contacts, normals, mu)
+    scale = np.max(np.abs(torques), axis=-1, keepdims=True) + 1e-300
+    tau = torques / scale
+    pos, neg = tau[..., :, None] > 1e-12, tau[..., None, :] < -1e-12
+    # g_ab = tau_a f_b - tau_b f_a for tau_a > 0 > tau_b: the zero-moment edge rays
+    g = tau[..., :, None, None] * forces[..., None, :, :] - tau[..., None, :, None] * forces[..., :, None, :]
+    ang = np.arctan2(g[..., 0], g[..., 1])
+    single = np.abs(tau) <= 1e-12
+    ang_single = np.arctan2(forces[..., 0], forces[..., 1])
+    cand = np.concatenate([np.where(pos & neg, ang, np.nan).reshape(*ang.shape[:-2], -1),
+                           np.where(single, ang_single, np.nan)], axis=-1)
+    return _angular_hull(cand)
+
+
+def _angular_hull(angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Smallest arc holding every (non-nan) direction, as [lo, hi] centred nearest 0: the
+    positive hull of the directions; nan if none, +-inf if they span more than half a turn."""
+    srt = np.sort(angles, axis=-1)                       # nan sort last
+    count = np.sum(np.isfinite(srt), axis=-1)
+    none = count == 0
+    first = srt[..., 0]
+    last = np.take_along_axis(srt, np.maximum(count - 1, 0)[..., None], -1)[..., 0]
+    gaps = np.diff(srt, axis=-1)                         # nan where either side is missing
+    gaps = np.where(np.isfinite(gaps), gaps, -np.inf)
+    wrap = first + 2.0 * math.pi - last
+    inner_best = np.argmax(gaps, axis=-1) if gaps.shape[-1] else np.zeros(first.shape, int)
+    inner_gap = np.take_along_axis(gaps, inner_best[..., None], -1)[..., 0] if gaps.shape[-1] else np.full(first.shape, -np.inf)
+    use_wrap = wrap >= inner_gap
+    gap = np.where(use_wrap, wrap, inner_gap)
+    start = np.where(use_wrap, first, np.take_along_axis(srt, np.minimum(inner_best + 1, srt.shape[-1] - 1)[..., None], -1)[..., 0])
+    width = 2.0 * math.pi - gap
+    centre = np.mod(start + 0.5 * width + math.pi, 2.0 * math.pi) - math.pi
+    lo, hi = centre - 0.5 * width, centre + 0.5 * width
+    whole = (~none) & (width > math.pi + 1e-9)
+    lo = np.where(none, np.nan, np.where(whole, -np.inf, lo))
+    hi = np.where(none, np.nan, np.where(whole, np.inf, hi))
+    return lo, hi
+
+
+def held_regions(cfg: Configuration, mu: float) -> tuple[np.ndarray, np.ndarray]:
+    """For every state at this opening: the beta interval where it is held with friction mu
+    (the part touching the other palm or not), clipped to valid poses. mu = 0 gives the
+    frictionless equivalence regions."""
+    lo, hi = feasible_reactions(cfg.contacts, cfg.contact_normals, mu)
+    return clip_to_limits(lo, hi, cfg.phi)
+
+
+def held_by_lp(contacts: np.ndarray, normals: np.ndarray, reaction: np.ndarray, mu: float) -> bool:
+    """Reference definition: is there a set of contact forces, each inside its friction cone,
+    whose sum is `reaction` and whose moment about the centre of mass (the origin) is zero?"""
+    forces, torques = _cone_generators(np.asarray(contacts, float), np.asarray(normals, float), mu)
+    a_eq = np.vstack([forces[:, 0], forces[:, 1], torques])
+    b_eq = np.array([reaction[0], reaction[1], 0.0])
+    res = linprog(np.zeros(len(torques)), A_eq=a_eq, b_eq=b_eq, bounds=(0, None), method="highs")
+    return bool(res.status == 0)
+
+
+def gravity_reaction(beta: float) -> np.ndarray:
+    """The reaction that holds the part against gravity, in the cone frame at tilt beta."""
+    return np.array([math.sin(beta), math.cos(beta)])
+
+
+@dataclass(frozen=True)
+class Roll:
+    """Rolling of a state over the vertex nearer the hinge (paper section 4.3)."""
+
+    mu_crit: float
+    direction: int     # sense of rotation about that vertex (+1 ccw)
+    elevation: float   # palm elevation at which it rolls: atan(mu_crit)
+
+
+def roll_of(mech: ConeMechanics, q: int) -> Roll | None:
+    """Rolling data of state q, or None when its edge cannot rest on a palm alone."""
+    edge, palm = q % mech.m, q // mech.m
+    if not mech.part.is_statically_stable(edge):
+        return None
+    w0, w1 = mech.part.mu_crit(edge)
+    # the hinge is towards the edge's end vertex on the left palm, its start on the right
+    mu_c, direction = (w1, -1) if palm == LEFT else (w0, 1)
+    return Roll(mu_crit=mu_c, direction=direction, elevation=math.atan(mu_c))
+
+
+def roll_possibility(roll: Roll | None, friction: FrictionRange) -> str:
+    """'certain', 'possible' or 'none' (paper section 4.3, over the friction range)."""
+    if roll is None or friction.mu_max <= roll.mu_crit:
+        return "none"
+    return "certain" if friction.mu_min > roll.mu_crit else "possible"
+
+
+def palm_of(q: int, m: int) -> int:
+    return LEFT if q < m else RIGHT

@@ -1,0 +1,266 @@
+"""Planar part geometry: validated outline, convex hull in the contract's numbering, mass
+properties, statically stable edges, critical friction and rotational symmetry.
+
+Everything the mechanics needs about a part is computed once here, from the outline, so the
+mechanics and the search can treat a part as a hull plus a centre of mass.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from palm_planner.errors import PalmInputError
+
+METRES_PER_UNIT = {"mm": 1e-3, "cm": 1e-2, "m": 1.0, "in": 0.0254}
+MAX_COORDINATE = 1e12   # in part units; keeps every product the geometry forms finite
+
+
+def _cross(o: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+    return float((a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0]))
+
+
+def signed_area(poly: np.ndarray) -> float:
+    """Shoelace area, positive for a counter-clockwise polygon."""
+    poly = poly - poly.mean(axis=0)   # about the mean: no cancellation for parts far from the origin
+    x, y = poly[:, 0], poly[:, 1]
+    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
+
+
+def area_centroid(poly: np.ndarray) -> np.ndarray:
+    """Centroid of a simple polygon (uniform density), either winding."""
+    ref = poly.mean(axis=0)           # about the mean: no cancellation for parts far from the origin
+    poly = poly - ref
+    x, y = poly[:, 0], poly[:, 1]
+    xn, yn = np.roll(x, -1), np.roll(y, -1)
+    c = x * yn - xn * y
+    a = 0.5 * c.sum()
+    return ref + np.array([((x + xn) * c).sum(), ((y + yn) * c).sum()]) / (6.0 * a)
+
+
+def polar_moment_about(poly: np.ndarray, point: np.ndarray) -> float:
+    """Second moment of area of a simple polygon about an axis through `point` (per unit
+    density); always positive."""
+    p = poly - point
+    x, y = p[:, 0], p[:, 1]
+    xn, yn = np.roll(x, -1), np.roll(y, -1)
+    c = x * yn - xn * y
+    j = ((x * x + x * xn + xn * xn + y * y + y * yn + yn * yn) * c).sum() / 12.0
+    return abs(float(j))
+
+
+def convex_hull(points: np.ndarray, tol: float) -> np.ndarray:
+    """Counter-clockwise hull with collinear points dropped, starting at the vertex with the
+    smallest x (ties: smallest y): the contract's edge numbering (edge i joins vertex i to i+1)."""
+    pts = sorted({(float(p[0]), float(p[1])) for p in points})
+    if len(pts) < 3:
+        raise PalmInputError("outline has fewer than 3 distinct points")
+    arr = [np.array(p) for p in pts]
+
+    def chain(seq: list[np.ndarray]) -> list[np.ndarray]:
+        out: list[np.ndarray] = []
+        for p in seq:
+            while len(out) >= 2 and _cross(out[-2], out[-1], p) <= tol * np.linalg.norm(p - out[-2]):
+                out.pop()
+            out.append(p)
+        return out
+
+    lower, upper = chain(arr), chain(arr[::-1])
+    hull = np.array(lower[:-1] + upper[:-1])
+    if len(hull) < 3:
+        raise PalmInputError("outline is degenerate: all points are collinear")
+    return hull  # monotone chain already starts at the smallest (x, y)
+
+
+def _segments_intersect(p1, p2, q1, q2, tol: float) -> bool:
+    d1, d2 = _cross(q1, q2, p1), _cross(q1, q2, p2)
+    d3, d4 = _cross(p1, p2, q1), _cross(p1, p2, q2)
+    if ((d1 > tol and d2 < -tol) or (d1 < -tol and d2 > tol)) and (
+        (d3 > tol and d4 < -tol) or (d3 < -tol and d4 > tol)
+    ):
+        return True
+
+    def on_segment(a, b, p) -> bool:
+        return (abs(_cross(a, b, p)) <= tol
+                and min(a[0], b[0]) - tol <= p[0] <= max(a[0], b[0]) + tol
+                and min(a[1], b[1]) - tol <= p[1] <= max(a[1], b[1]) + tol)
+
+    return (on_segment(q1, q2, p1) or on_segment(q1, q2, p2)
+            or on_segment(p1, p2, q1) or on_segment(p1, p2, q2))
+
+
+def validate_outline(vertices: np.ndarray) -> np.ndarray:
+    """The outline as a float array with repeated consecutive points removed; raises
+    PalmInputError for non-finite, too few, degenerate or self-intersecting outlines."""
+    try:
+        v = np.asarray(vertices, dtype=float)
+    except (TypeError, ValueError):
+        raise PalmInputError("vertices must be a list of [x, y] pairs of numbers") from None
+    if v.ndim != 2 or v.shape[1] != 2:
+        raise PalmInputError("vertices must be a list of [x, y] pairs")
+    if not np.all(np.isfinite(v)):
+        raise PalmInputError("vertices contain a non-finite number (NaN or infinity)")
+    scale = float(np.max(np.abs(v))) if v.size else 0.0
+    if scale > MAX_COORDINATE:   # beyond this, squares and moments of area overflow
+        raise PalmInputError(f"vertices contain a coordinate too large for a part ({scale:g}; at most {MAX_COORDINATE:g})")
+    keep = [p for k, p in enumerate(v) if k == 0 or np.any(p != v[k - 1])]
+    if len(keep) > 1 and np.all(keep[0] == keep[-1]):
+        keep.pop()
+    v = np.array(keep)
+    if len({(float(x), float(y)) for x, y in v}) < 3:
+        raise PalmInputError("outline has fewer than 3 distinct points")
+    size = float(np.max(np.ptp(v, axis=0)))
+    if size < 1e-12 or size < 1e-9 * scale:   # moments would underflow / no digits left for the shape
+        raise PalmInputError(f"outline is degenerate: its size {size:g} is too small for its coordinates")
+    tol = 1e-9 * size * size
+    centred = v - v.mean(axis=0)
+    if np.linalg.svd(centred, compute_uv=False)[1] <= 1e-9 * size:
+        raise PalmInputError("outline is degenerate: all points are collinear")
+    n = len(v)
+    for i in range(n):
+        for j in range(i + 1, n):
+            if j == i + 1 or (i == 0 and j == n - 1):
+                # adjacent edges share a vertex; they must not fold back onto each other
+                a, b, c = (v[i], v[j], v[(j + 1) % n]) if j == i + 1 else (v[j], v[0], v[1])
+                if abs(_cross(a, b, c)) <= tol and np.dot(b - a, c - b) < 0:
+                    raise PalmInputError(f"outline is self-intersecting: edge {i} folds back onto its neighbour")
+                continue
+            if _segments_intersect(v[i], v[(i + 1) % n], v[j], v[(j + 1) % n], tol):
+                raise PalmInputError(f"outline is self-intersecting: edges {i} and {j} cross")
+    if abs(signed_area(v)) <= 1e-9 * size * size:
+        raise PalmInputError("outline is degenerate: it encloses no area")
+    return v
+
+
+def _point_strictly_inside_convex(hull: np.ndarray, p: np.ndarray, tol: float) -> bool:
+    n = len(hull)
+    return all(_cross(hull[i], hull[(i + 1) % n], p) > tol * np.linalg.norm(hull[(i + 1) % n] - hull[i])
+               for i in range(n))
+
+
+@dataclass(frozen=True)
+class Part:
+    """A rigid planar part: outline and hull in part units, with everything derived from them.
+
+    Coordinates are in the part frame and in `units`; `*_m` properties give metres.
+    """
+
+    name: str
+    units: str
+    vertices: np.ndarray          # outline as given (repeats removed), part units
+    center_of_mass: np.ndarray    # part units
+    com_given: bool
+    hull: np.ndarray              # (m, 2), contract numbering
+    radius_of_gyration: float     # part units, about the centre of mass
+    normals: np.ndarray = field(repr=False)        # (m,) outward edge normals, radians in (-pi, pi]
+    symmetry_order: int = 1       # rotations of (hull, com) onto itself, including identity
+
+    @property
+    def edge_count(self) -> int:
+        return len(self.hull)
+
+    @property
+    def metres_per_unit(self) -> float:
+        return METRES_PER_UNIT[self.units]
+
+    @property
+    def hull_m(self) -> np.ndarray:
+        return self.hull * self.metres_per_unit
+
+    @property
+    def com_m(self) -> np.ndarray:
+        return self.center_of_mass * self.metres_per_unit
+
+    @property
+    def normal_deg(self) -> np.ndarray:
+        """Outward normals in degrees, in (-180, 180] as the contract writes them."""
+        d = np.degrees(self.normals)
+        return np.where(d <= -180.0, d + 360.0, d) + 0.0
+
+    def edge(self, i: int) -> tuple[np.ndarray, np.ndarray]:
+        return self.hull[i], self.hull[(i + 1) % self.edge_count]
+
+    def edge_support(self, i: int) -> tuple[float, float, float]:
+        """(h, w0, w1): height of the centre of mass above edge i's line and the tangential
+        distances from its foot to the edge's start and end vertex (positive when the foot lies
+        inside the edge on that side)."""
+        a, b = self.edge(i)
+        t = (b - a) / np.linalg.norm(b - a)
+        n = np.array([t[1], -t[0]])
+        rel = self.center_of_mass - a
+        h = -float(np.dot(rel, n))
+        s = float(np.dot(rel, t))
+        return h, s, float(np.linalg.norm(b - a)) - s
+
+    def is_statically_stable(self, i: int) -> bool:
+        """Edge i can rest on a horizontal palm: the centre of mass projects strictly inside it."""
+        h, w0, w1 = self.edge_support(i)
+        eps = 1e-9 * self.radius_of_gyration
+        return w0 > eps and w1 > eps
+
+    @property
+    def stable_edges(self) -> list[int]:
+        return [i for i in range(self.edge_count) if self.is_statically_stable(i)]
+
+    def mu_crit(self, i: int) -> tuple[float, float]:
+        """Paper section 4.3: w/h for edge i's start and end vertex; the part may roll over that
+        vertex when the system friction exceeds it."""
+        h, w0, w1 = self.edge_support(i)
+        return w0 / h, w1 / h
+
+    @property
+    def edge_shift(self) -> int:
+        """Edges map to edges shifted by this under the smallest symmetry rotation."""
+        return self.edge_count // self.symmetry_order
+
+    def symmetric_edges(self, i: int) -> list[int]:
+        """Edges that look the same as edge i (its symmetry class), i first."""
+        return [(i + k * self.edge_shift) % self.edge_count for k in range(self.symmetry_order)]
+
+
+def _symmetry_order(hull: np.ndarray, com: np.ndarray, tol: float) -> int:
+    m = len(hull)
+    rel = hull - com
+    for k in range(m, 1, -1):
+        if m % k:
+            continue
+        ang = 2.0 * math.pi / k
+        rot = np.array([[math.cos(ang), -math.sin(ang)], [math.sin(ang), math.cos(ang)]])
+        if np.all(np.linalg.norm(rel @ rot.T - np.roll(rel, -m // k, axis=0), axis=1) <= tol):
+            return k
+    return 1
+
+
+def make_part(vertices, center_of_mass=None, name: str = "part", units: str = "m") -> Part:
+    """Build and validate a part; raises PalmInputError with one clear line for bad input."""
+    if not isinstance(units, str) or units not in METRES_PER_UNIT:
+        raise PalmInputError(f"unknown units {units!r}: use one of {', '.join(METRES_PER_UNIT)}")
+    outline = validate_outline(vertices)
+    size = float(np.max(np.ptp(outline, axis=0)))
+    tol = 1e-9 * size
+    hull = convex_hull(outline, tol)
+    com_given = center_of_mass is not None
+    if com_given:
+        try:
+            com = np.asarray(center_of_mass, dtype=float)
+        except (TypeError, ValueError):
+            raise PalmInputError("center_of_mass must be a pair [x, y] of numbers") from None
+        if com.shape != (2,):
+            raise PalmInputError("center_of_mass must be a pair [x, y]")
+        if not np.all(np.isfinite(com)):
+            raise PalmInputError("center_of_mass contains a non-finite number")
+        if np.max(np.abs(com)) > MAX_COORDINATE:   # far outside any outline (which is bounded by it)
+            raise PalmInputError(f"center of mass {com.tolist()} is not strictly inside the convex hull")
+    else:
+        com = area_centroid(outline)
+    if not _point_strictly_inside_convex(hull, com, 1e-9 * size):
+        raise PalmInputError(f"center of mass {com.tolist()} is not strictly inside the convex hull")
+    area = abs(signed_area(outline))
+    r_gyr = math.sqrt(polar_moment_about(outline, com) / area)
+    edges = np.roll(hull, -1, axis=0) - hull
+    normals = np.arctan2(-edges[:, 0], edges[:, 1])
+    normals = np.where(normals <= -math.pi, normals + 2.0 * math.pi, normals)  # (-pi, pi]: atan2(-0.0, x<0) is -pi
+    return Part(name=name, units=units, vertices=outline, center_of_mass=com, com_given=com_given,
+                hull=hull, radius_of_gyration=r_gyr, normals=normals,
+                symmetry_order=_symmetry_order(hull, com, 1e-6 * size))

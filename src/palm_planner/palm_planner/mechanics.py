@@ -1,0 +1,239 @@
+"""Frictionless quasi-static mechanics of a convex part pushed into the two-palm cone.
+
+Conventions (CONTRACT section 1): hinge at the origin, gravity -y, pose (phi, beta) in radians
+here. The *cone frame* is the world rotated by -beta: in it the bisector is vertical and only
+the opening matters, so during a pure tilt the part's configuration in the cone frame is
+rigid and only gravity turns. A state (edge i, palm P) fixes the part's orientation in the
+cone frame; its contacts, and the set of gravity directions it can balance, follow in closed
+form. In the cone frame the reaction needed to hold the part is G(beta) = (sin beta, cos beta),
+so an angular interval of feasible reaction directions *is* an interval of beta.
+
+States are indexed `palm * m + edge` (m hull edges; palm 0 = left, 1 = right).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from palm_planner.geometry import Part
+
+LEFT, RIGHT = 0, 1
+PALM_NAMES = ("left", "right")
+BOUNDARY_TOL = 1e-9   # radians: a region endpoint this close to a valid-pose limit is that limit
+
+
+@dataclass(frozen=True, order=True)
+class State:
+    """An edge of the hull lying flush on a palm."""
+
+    edge: int
+    palm: int
+
+    def index(self, edge_count: int) -> int:
+        return self.palm * edge_count + self.edge
+
+    @staticmethod
+    def from_index(q: int, edge_count: int) -> "State":
+        return State(q % edge_count, q // edge_count)
+
+    def __str__(self) -> str:
+        return f"{self.edge}:{PALM_NAMES[self.palm]}"
+
+
+def half_span(phi: float) -> float:
+    """(pi - phi)/2: the tilt that makes one palm horizontal."""
+    return 0.5 * (math.pi - phi)
+
+
+def palm_elevations(phi: float, beta: float) -> tuple[float, float]:
+    """Elevations above horizontal of the left and right palm (CONTRACT section 1)."""
+    h = half_span(phi)
+    return h - beta, h + beta
+
+
+def is_valid_pose(phi: float, beta: float, tol: float = 1e-9) -> bool:
+    return 0.0 < phi < math.pi and abs(beta) <= half_span(phi) + tol
+
+
+def _rot(angle: np.ndarray) -> np.ndarray:
+    c, s = np.cos(angle), np.sin(angle)
+    return np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+
+
+def palm_normals(phi: float) -> tuple[np.ndarray, np.ndarray]:
+    """Inward unit normals of the left and right palm in the cone frame."""
+    h = half_span(phi)
+    return np.array([math.sin(h), math.cos(h)]), np.array([-math.sin(h), math.cos(h)])
+
+
+@dataclass(frozen=True)
+class Configuration:
+    """Every state of a part at one opening, in the cone frame (arrays indexed by state).
+
+    contacts: (2m, 3, 2) contact points relative to the centre of mass: the resting edge's
+    start and end vertex on palm P, and the support vertex on the other palm Q.
+    contact_normals: (2m, 3, 2) the palms' inward normals at those contacts.
+    """
+
+    phi: float
+    psi: np.ndarray            # (2m,) part orientation in the cone frame
+    contacts: np.ndarray
+    contact_normals: np.ndarray
+    other_vertex: np.ndarray   # (2m,) hull index of the support vertex on the other palm
+    reach: np.ndarray          # (2m,) farthest contact's distance from the hinge, metres
+    margin_coef: np.ndarray    # (2m, 2, 2): margins m0, m1 = A sin(beta) + B cos(beta)
+    lo: np.ndarray             # (2m,) frictionless region in beta (-inf: to the limit)
+    hi: np.ndarray
+
+    def margins(self, beta: float) -> np.ndarray:
+        """(2m, 2) moment margins of the resting palm's reaction to the edge's start and end
+        vertex (both > 0 inside the equivalence region)."""
+        g = np.array([math.sin(beta), math.cos(beta)])
+        return self.margin_coef @ g
+
+
+def clip_to_limits(lo: np.ndarray, hi: np.ndarray, phi: float) -> tuple[np.ndarray, np.ndarray]:
+    """Intersect beta intervals with the valid range; an end at (or past) a limit becomes
+    infinite, because no valid motion can leave through it."""
+    h = half_span(phi)
+    lo = np.where(lo <= -h + BOUNDARY_TOL, -np.inf, lo)
+    hi = np.where(hi >= h - BOUNDARY_TOL, np.inf, hi)
+    empty = (lo >= hi) | (lo >= h) | (hi <= -h)
+    return np.where(empty, np.nan, lo), np.where(empty, np.nan, hi)
+
+
+class ConeMechanics:
+    """Frictionless statics of one part in the cone; configurations are cached per opening."""
+
+    def __init__(self, part: Part, palm_length: float):
+        self.part = part
+        self.m = part.edge_count
+        self.n_states = 2 * self.m
+        self.vertices = part.hull_m - part.com_m            # metres, relative to the com
+        self.palm_length = palm_length
+        self.edges = np.arange(self.m)
+        self.palms = np.repeat([LEFT, RIGHT], self.m)
+        self._cache: dict[float, Configuration] = {}
+
+    # --- placing the part ------------------------------------------------------------
+    def psi(self, phi: float) -> np.ndarray:
+        """Orientation (part frame -> cone frame) of every state at opening phi."""
+        h = half_span(phi)
+        nu = np.tile(self.part.normals, 2)
+        return np.where(self.palms == LEFT, -0.5 * math.pi - h - nu, -0.5 * math.pi + h - nu)
+
+    def push_into_cone(self, psi: np.ndarray, phi: float):
+        """Rotated hull, com position and support vertices for orientations psi (cone frame):
+        the part translated until it touches both palms."""
+        n_l, n_r = palm_normals(phi)
+        r = np.einsum("kij,vj->kvi", _rot(np.asarray(psi)), self.vertices)   # (k, m, 2)
+        dl, dr = r @ n_l, r @ n_r
+        jl, jr = np.argmin(dl, axis=1), np.argmin(dr, axis=1)
+        rhs = np.stack([-dl[np.arange(len(r)), jl], -dr[np.arange(len(r)), jr]], -1)
+        mat = np.array([n_l, n_r])
+        com = np.linalg.solve(mat, rhs.T).T                                   # (k, 2)
+        return r, com, jl, jr
+
+    def com_height(self, theta: float, phi: float, beta: float) -> float:
+        """U(theta): height of the centre of mass of the part pushed into the cone at world
+        orientation theta (metres)."""
+        _, com, _, _ = self.push_into_cone(np.array([theta - beta]), phi)
+        c = com[0]
+        return float(math.sin(beta) * c[0] + math.cos(beta) * c[1])
+
+    # --- per-opening configuration ----------------------------------------------------
+    def configure(self, phi: float) -> Configuration:
+        cfg = self._cache.get(phi)
+        if cfg is None:
+            cfg = self._configure(phi)
+            if len(self._cache) > 20000:
+                self._cache.clear()
+            self._cache[phi] = cfg
+        return cfg
+
+    def _configure(self, phi: float) -> Configuration:
+        m = self.m
+        psi = self.psi(phi)
+        r, com, jl, jr = self.push_into_cone(psi, phi)
+        n_l, n_r = palm_normals(phi)
+        on_left = self.palms == LEFT
+        n_p = np.where(on_left[:, None], n_l, n_r)
+        n_q = np.where(on_left[:, None], n_r, n_l)
+        k = np.arange(self.n_states)
+        i0, i1 = self.edges[k % m], (self.edges[k % m] + 1) % m
+        j = np.where(on_left, jr, jl)
+        r0, r1, rj = r[k, i0], r[k, i1], r[k, j]
+        contacts = np.stack([r0, r1, rj], 1)
+        normals = np.stack([n_p, n_p, n_q], 1)
+        reach = np.linalg.norm(contacts + com[:, None, :], axis=2).max(axis=1)
+        k0, k1, kj = _cross(r0, n_p), _cross(r1, n_p), _cross(rj, n_q)
+        d = _cross(n_p, n_q)
+        # f_P = (nQy sin b - nQx cos b)/d ; f_Q = (-nPy sin b + nPx cos b)/d
+        fp = np.stack([n_q[:, 1], -n_q[:, 0]], -1) / d[:, None]
+        fq = np.stack([-n_p[:, 1], n_p[:, 0]], -1) / d[:, None]
+        m0 = -(fp * k0[:, None] + fq * kj[:, None])
+        m1 = fp * k1[:, None] + fq * kj[:, None]
+        coef = np.stack([m0, m1], 1)
+        lo, hi = self._region_from_margins(coef, phi)
+        return Configuration(phi=phi, psi=psi, contacts=contacts, contact_normals=normals,
+                             other_vertex=j, reach=reach, margin_coef=coef, lo=lo, hi=hi)
+
+    @staticmethod
+    def _region_from_margins(coef: np.ndarray, phi: float) -> tuple[np.ndarray, np.ndarray]:
+        """The beta interval where both margins are positive: each margin is R cos(beta - c),
+        positive on (c - pi/2, c + pi/2); the valid range is shorter than pi."""
+        c = np.arctan2(coef[..., 0], coef[..., 1])          # (2m, 2)
+        lo = np.max(c - 0.5 * math.pi, axis=1)
+        hi = np.min(c + 0.5 * math.pi, axis=1)
+        return clip_to_limits(lo, hi, phi)
+
+    # --- queries -----------------------------------------------------------------------
+    def orientation(self, q: int, phi: float, beta: float) -> float:
+        """World orientation of the part in state q."""
+        return float(self.configure(phi).psi[q] + beta)
+
+    def is_stable(self, q: int, phi: float, beta: float) -> bool:
+        """Closed-form test: the resting palm's reaction falls strictly inside the edge and
+        both reactions are compressive (both palms at or above horizontal)."""
+        if not is_valid_pose(phi, beta):
+            return False
+        cfg = self.configure(phi)
+        return bool(in_region(cfg.lo[q], cfg.hi[q], beta))
+
+    def stable_states(self, phi: float, beta: float) -> list[int]:
+        cfg = self.configure(phi)
+        return [q for q in range(self.n_states) if in_region(cfg.lo[q], cfg.hi[q], beta)]
+
+    def pivot_direction(self, q: int, phi: float, beta: float) -> int:
+        """Sense (+1 ccw, -1 cw) in which the part turns when state q is lost at this pose:
+        about the edge's start vertex when that margin is the smaller one, else its end."""
+        m = self.configure(phi).margin_coef[q] @ np.array([math.sin(beta), math.cos(beta)])
+        return 1 if m[0] < m[1] else -1
+
+    def kinks(self, q: int, phi: float, direction: int) -> list[tuple[int, float]]:
+        """The other states in the order a part leaving q in `direction` meets them, with the
+        rotation needed to reach each (U(theta) has a kink at every state)."""
+        psi = self.configure(phi).psi
+        delta = np.mod((psi - psi[q]) * direction, 2.0 * math.pi)
+        order = np.argsort(delta, kind="stable")
+        return [(int(t), float(delta[t])) for t in order if t != q and delta[t] > 1e-12]
+
+    def landing(self, q: int, phi: float, beta: float, direction: int) -> int:
+        """Frictionless fall from q at a fixed pose: the part turns downhill in `direction`
+        until the first kink that is a local minimum of U (low kinetic energy)."""
+        cfg = self.configure(phi)
+        for t, _ in self.kinks(q, phi, direction):
+            if in_region(cfg.lo[t], cfg.hi[t], beta):
+                return t
+        raise RuntimeError("no stable state at a valid pose: the part model is inconsistent")
+
+
+def in_region(lo: float, hi: float, beta: float) -> bool:
+    """Membership of a closed-form region (nan = empty); ends at the limits are infinite."""
+    return bool(lo <= beta <= hi) if not math.isnan(lo) else False
