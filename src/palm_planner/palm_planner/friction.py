@@ -17,7 +17,7 @@ import numpy as np
 from scipy.optimize import linprog
 
 from palm_planner.errors import PalmInputError
-from palm_planner.mechanics import LEFT, RIGHT, Configuration, ConeMechanics, clip_to_limits
+from palm_planner.mechanics import LEFT, Configuration, ConeMechanics, clip_to_limits
 
 
 @dataclass(frozen=True)
@@ -141,7 +141,3 @@ def roll_possibility(roll: Roll | None, friction: FrictionRange) -> str:
     if roll is None or friction.mu_max <= roll.mu_crit:
         return "none"
     return "certain" if friction.mu_min > roll.mu_crit else "possible"
-
-
-def palm_of(q: int, m: int) -> int:
-    return LEFT if q < m else RIGHT
