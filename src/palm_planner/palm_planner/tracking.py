@@ -23,6 +23,7 @@ from palm_planner.mechanics import ConeMechanics, Configuration, clip_to_limits,
 Pose = tuple[float, float]   # (phi, beta), radians
 SAMPLE_STEP = math.radians(0.25)   # sign-change search step along segments whose opening varies
 MAX_EVENTS = 20000
+JAM_FRACTIONS = np.array([0.1, 0.3, 0.5, 0.7, 0.9])   # where two-vertex rests are checked in a stretch
 
 
 @dataclass(frozen=True)
@@ -48,6 +49,12 @@ class Regions:
     levels: tuple[float, ...]
     lo: np.ndarray     # (levels, 2m)
     hi: np.ndarray
+    ring: np.ndarray         # states in order of orientation (the kinks of U, ccw)
+    ring_pos: np.ndarray     # position of each state in the ring
+    ring_psi: np.ndarray     # their orientations, increasing, in [0, 2 pi)
+    jam_psi: np.ndarray      # (2m, J) orientations sampled between ring[g] and ring[g+1]
+    jam_lo: np.ndarray       # (levels, 2m, J) beta interval where two-vertex rest there holds
+    jam_hi: np.ndarray
 
     def held(self, level: int, q: int, beta: float) -> bool:
         return bool(self.lo[level, q] <= beta <= self.hi[level, q])   # nan: an empty region
@@ -65,10 +72,11 @@ class Regions:
 
 @dataclass
 class Fall:
-    """Outcome of one fall at a fixed pose: possible resting states, possible two-vertex jams
-    as (rotation from the start, beta interval they hold over), or why it is not allowed."""
+    """Outcome of falls at one opening over a range of tilts: each possible resting state with
+    the tilts at which the part may land there, possible two-vertex jams as (rotation from the
+    start, beta interval they hold over), or why the motion is not allowed."""
 
-    landings: list[int]
+    landings: dict[int, tuple[float, float]] = field(default_factory=dict)
     failure: str | None = None
     jams: list[tuple[float, float, float]] = field(default_factory=list)
 
@@ -90,8 +98,27 @@ class Tracker:
     def _regions(self, phi: float) -> Regions:
         cfg = self.mech.configure(phi)
         bounds = [(cfg.lo, cfg.hi) if mu == 0 else held_regions(cfg, mu) for mu in self.levels]
+        psi = np.mod(cfg.psi, 2.0 * math.pi)
+        ring = np.argsort(psi, kind="stable")
+        ring_psi = psi[ring]
+        width = np.diff(np.append(ring_psi, ring_psi[0] + 2.0 * math.pi))
+        jam_psi = ring_psi[:, None] + width[:, None] * JAM_FRACTIONS[None, :]
+        jam_lo = np.full((len(self.levels),) + jam_psi.shape, np.nan)
+        jam_hi = jam_lo.copy()
+        if self.friction.mu_max > 0:
+            r, _, jl, jr = self.mech.push_into_cone(jam_psi.ravel(), phi)
+            idx = np.arange(jam_psi.size)
+            contacts = np.stack([r[idx, jl], r[idx, jr]], 1)
+            normals = np.broadcast_to(np.array(palm_normals(phi)), contacts.shape)
+            for k, mu in enumerate(self.levels):
+                if mu > 0:
+                    lo, hi = feasible_reactions(contacts, normals, mu)
+                    jam_lo[k], jam_hi[k] = lo.reshape(jam_psi.shape), hi.reshape(jam_psi.shape)
+        ring_pos = np.empty_like(ring)
+        ring_pos[ring] = np.arange(len(ring))
         return Regions(cfg, (cfg.lo, cfg.hi), self.levels,
-                       np.array([b[0] for b in bounds]), np.array([b[1] for b in bounds]))
+                       np.array([b[0] for b in bounds]), np.array([b[1] for b in bounds]),
+                       ring, ring_pos, ring_psi, jam_psi, jam_lo, jam_hi)
 
     # --- what can rest where -----------------------------------------------------------
     def restable(self, pose: Pose) -> list[int]:
@@ -101,54 +128,73 @@ class Tracker:
                 if reg.held(-1, q, pose[1]) and reg.cfg.reach[q] <= self.mech.palm_length]
 
     # --- the fall ------------------------------------------------------------------------
-    def fall(self, q: int, pose: Pose, direction: int, mu: float, start: float = 0.0) -> Fall:
-        """Where a part leaving q at this pose (turned `start` past it already) may come to
-        rest, turning in `direction`, for friction up to mu: for certain at a local minimum of
-        U (or where the smallest friction in the range holds it); possibly where mu holds it;
-        possibly jammed on two vertices on the way."""
-        phi, beta = pose
+    def fall(self, q: int, phi: float, betas: tuple[float, float], direction: int, mu: float,
+             start: float = 0.0) -> Fall:
+        """Where a part leaving q at opening phi and a tilt in [betas] (turned `start` past q
+        already) may come to rest, turning in `direction`, for friction up to mu: for certain
+        at a local minimum of U (or where the smallest friction in the range holds it);
+        possibly where mu holds it; possibly jammed on two vertices on the way (the first
+        such orientation of each stretch between kinks)."""
         reg = self.regions(phi)
         strict = self.friction.mu_min > 0
         cap = next((k for k, v in enumerate(reg.levels) if v >= mu - 1e-12), len(reg.levels) - 1)
-        result = Fall([])
-        previous = start
-        for t, delta in self.mech.kinks(q, phi, direction):
-            if delta <= start:
-                continue
+        n = len(reg.ring)
+        p = int(reg.ring_pos[q])
+        psi_q = reg.ring_psi[p]
+        result = Fall()
+        falling = [betas]             # tilts at which the part is still falling
+        for k in range(1, n + 1):
+            t = int(reg.ring[(p + direction * k) % n])
+            gap = (p + k - 1) % n if direction > 0 else (p - k) % n
             if mu > 0:
-                jam = self._jam(q, pose, direction, previous, delta, mu)
-                if jam:
-                    result.jams.append(jam)
-            previous = delta
+                offsets = np.mod((reg.jam_psi[gap] - psi_q) * direction, 2.0 * math.pi)
+                order = range(len(offsets)) if direction > 0 else range(len(offsets) - 1, -1, -1)
+                for j in order:
+                    if offsets[j] > start and _intersect(falling, reg.jam_lo[cap, gap, j], reg.jam_hi[cap, gap, j]):
+                        result.jams.append((float(offsets[j]), float(reg.jam_lo[cap, gap, j]),
+                                            float(reg.jam_hi[cap, gap, j])))
+                        break
+            if np.mod((reg.ring_psi[(p + direction * k) % n] - psi_q) * direction, 2.0 * math.pi) <= start:
+                continue
             if reg.cfg.reach[t] > self.mech.palm_length:
                 result.failure = "a contact would leave the palm"
                 return result
-            if reg.held_frictionless(t, beta) or (strict and reg.held(0, t, beta)):
-                result.landings.append(t)
+            landed = _intersect(falling, reg.lo[cap, t], reg.hi[cap, t])
+            if landed:
+                result.landings[t] = (landed[0][0], landed[-1][1])
+            # held for certain: frictionless minimum, or held by the smallest friction
+            lo, hi = (reg.lo[0, t], reg.hi[0, t]) if strict else (reg.zero[0][t], reg.zero[1][t])
+            falling = _subtract(falling, lo, hi)
+            if not falling:
                 return result
-            if reg.held(cap, t, beta):
-                result.landings.append(t)
         raise RuntimeError("the part found no rest at a valid pose")
 
-    def _jam(self, q: int, pose: Pose, direction: int, start: float, end: float,
-             mu: float) -> tuple[float, float, float] | None:
-        """First orientation between two kinks of a fall where friction mu can hold the part
-        on two vertices (one on each palm), checked at interior points of that stretch, with
-        the beta interval over which that jam holds."""
-        phi, beta = pose
-        offsets = start + np.array([0.1, 0.3, 0.5, 0.7, 0.9]) * (end - start)
-        psi = self.mech.configure(phi).psi[q] + direction * offsets
-        r, _, jl, jr = self.mech.push_into_cone(psi, phi)
-        idx = np.arange(len(psi))
-        contacts = np.stack([r[idx, jl], r[idx, jr]], 1)
-        n_l, n_r = palm_normals(phi)
-        normals = np.broadcast_to(np.array([n_l, n_r]), contacts.shape)
-        lo, hi = feasible_reactions(contacts, normals, mu)
-        hit = np.nonzero((lo <= beta) & (beta <= hi))[0]
-        if not len(hit):
-            return None
-        k = int(hit[0])
-        return float(offsets[k]), float(lo[k]), float(hi[k])
+    def frictionless_tilt(self, q: int, phi: float, beta_a: float, beta_b: float) -> Outcome:
+        """The deterministic frictionless chain of a pure tilt: leave at the region's end,
+        fall to the first minimum of U, repeat (the general tracker with mu_max = 0 gives the
+        same; this is its fast path)."""
+        reg = self.regions(phi)
+        lo, hi = reg.zero
+        up = beta_b > beta_a
+        beta = beta_a
+        n = len(reg.ring)
+        for _ in range(4 * n):
+            if reg.cfg.reach[q] > self.mech.palm_length:
+                return Outcome(frozenset(), "a contact would leave the palm")
+            inside = lo[q] <= beta <= hi[q]
+            exit_beta = (hi[q] if up else lo[q]) if inside else beta
+            if (exit_beta >= beta_b) if up else (exit_beta <= beta_b):
+                return Outcome(frozenset([q]))
+            d = self.mech.pivot_direction(q, phi, exit_beta)
+            p = int(reg.ring_pos[q])
+            for k in range(1, n + 1):
+                t = int(reg.ring[(p + d * k) % n])
+                if reg.cfg.reach[t] > self.mech.palm_length:
+                    return Outcome(frozenset(), "a contact would leave the palm")
+                if lo[t] <= exit_beta <= hi[t]:
+                    break
+            q, beta = t, exit_beta
+        raise RuntimeError("frictionless tracking did not settle")
 
     # --- tracking ------------------------------------------------------------------------
     def track(self, q: int, path: list[Pose]) -> Outcome:
@@ -166,6 +212,8 @@ class Tracker:
         return Outcome(frozenset(current))
 
     def _track_segment(self, q: int, a: Pose, b: Pose) -> Outcome:
+        if self.friction.frictionless and a[0] == b[0]:
+            return self.frictionless_tilt(q, a[0], a[1], b[1])
         seg = _FixedOpening(self, a, b) if a[0] == b[0] else _VaryingOpening(self, a, b)
         ends: set[int] = set()
         seen: set[tuple[int, float, float]] = set()
@@ -184,42 +232,44 @@ class Tracker:
             held_low = seg.held_over(0, t, ua, ub)
             x_hi = seg.exit(-1, t, ub) if seg.held_over(-1, t, ub, ub) else ub
             x_lo = min(max(ua, seg.exit(0, t, ua)) if held_low else ua, x_hi)
-            exits: list[tuple[float, float, float, int, float]] = []   # u, entry lo/hi, sense, mu
+            spans: list[tuple[float, float, float, int]] = []   # u range, friction, sense
             kind = self.roll_kind[t]
             u_roll = seg.roll(t, ua) if kind != "none" else math.inf
             if u_roll <= min(x_hi, 1.0):
-                exits.append((u_roll, u_roll, u_roll, self.rolls[t].direction, self.friction.mu_max))
+                spans.append((u_roll, u_roll, self.friction.mu_max, self.rolls[t].direction))
                 if kind == "certain":
                     x_hi = u_roll
             if x_hi > 1.0:
                 ends.add(t)
             if x_lo <= 1.0 and not (kind == "certain" and x_lo >= u_roll):
-                top = min(x_hi, 1.0)
-                points = sorted({x_lo, *seg.breakpoints(t, x_lo, top), *([top] if x_hi <= 1.0 else [])})
-                # the part leaves at u for the friction that just holds it there
-                mus = [seg.friction_to_hold(t, u) for u in points]
-                exits += [(u, u, u, 0, mu) for u, mu in zip(points, mus)]
-                exits += [(0.5 * (u0 + u1), u0, u1, 0, mu1)
-                          for u0, u1, mu1 in zip(points[:-1], points[1:], mus[1:])]
-            falls = []
-            for u, e0, e1, sense, mu in exits:
-                pose = seg.pose(u)
-                d = sense or self.mech.pivot_direction(t, pose[0], pose[1])
-                falls.append((u, e0, e1, d, mu, 0.0))
+                spans += [(u0, u1, mu, 0) for u0, u1, mu in seg.exit_spans(t, x_lo, x_hi)]
+            falls = [(u0, u1, mu, sense, 0.0) for u0, u1, mu, sense in spans]
+            entries: dict[int, tuple[float, float]] = {}
+            jammed: set[tuple[float, float]] = set()
             while falls:
                 if len(seen) + len(falls) > MAX_EVENTS:
                     return Outcome(frozenset(), "tracking did not settle (too many events)")
-                u, e0, e1, d, mu, start = falls.pop()
-                result = self.fall(t, seg.pose(u), d, mu, start)
+                u0, u1, mu, sense, start = falls.pop()
+                phi, b0 = seg.pose(u0)
+                b1 = seg.pose(u1)[1]
+                d = sense or self.mech.pivot_direction(t, phi, 0.5 * (b0 + b1))
+                result = self.fall(t, phi, (min(b0, b1), max(b0, b1)), d, mu, start)
                 if result.failure:
                     return Outcome(frozenset(), result.failure)
-                for s in result.landings:
-                    work.append((s, e0, e1))
+                for s, (lo, hi) in result.landings.items():
+                    # one entry per landing state, spanning every exit that leads there:
+                    # following it from the whole span covers each of them
+                    e0, e1 = seg.u_range(lo, hi, u0, u1)
+                    old = entries.get(s, (e0, e1))
+                    entries[s] = (min(old[0], e0), max(old[1], e1))
                 for offset, lo, hi in result.jams:
-                    u_release = seg.release(lo, hi, u)
+                    u_release = seg.release(lo, hi)
                     if u_release > 1.0:
                         return Outcome(frozenset(), f"may end wedged on two vertices after leaving state {t}")
-                    falls.append((u_release, u_release, u_release, d, mu, offset))
+                    if (round(offset, 12), round(u_release, 12)) not in jammed:
+                        jammed.add((round(offset, 12), round(u_release, 12)))
+                        falls.append((u_release, u_release, mu, d, offset))
+            work.extend((s, lo, hi) for s, (lo, hi) in entries.items())
         return Outcome(frozenset(ends))
 
 
@@ -258,12 +308,11 @@ class _FixedOpening:
     def friction_to_hold(self, q: int, u: float) -> float:
         return self.reg.friction_to_hold(q, self.pose(u)[1])
 
-    def release(self, lo: float, hi: float, u: float) -> float:
+    def release(self, lo: float, hi: float) -> float:
         """Where a jam that holds over beta in [lo, hi] lets go as the tilt goes on (the
         jammed part is rigid in the cone frame); beyond 1 if it holds to the end."""
         lo, hi = clip_to_limits(np.array([lo]), np.array([hi]), self.phi)
-        ua, ub = sorted((self._u(float(lo[0])), self._u(float(hi[0]))))
-        return max(u, ub) + 1e-9
+        return max(self._u(float(lo[0])), self._u(float(hi[0]))) + 1e-9
 
     def off_palm(self, q: int, u: float) -> str | None:
         if self.reg.cfg.reach[q] > self.tracker.mech.palm_length:
@@ -273,22 +322,30 @@ class _FixedOpening:
     def roll(self, q: int, u_from: float) -> float:
         return _roll_u(self.tracker, q, (self.phi, self.beta_a), (self.phi, self.beta_b), u_from)
 
-    def breakpoints(self, q: int, u0: float, u1: float) -> list[float]:
-        """Every pose inside (u0, u1) where any region ends or the pivot of q changes."""
-        pts = []
-        for v in np.concatenate([self.reg.lo.ravel(), self.reg.hi.ravel()]):
-            if math.isfinite(v):
-                u = self._u(float(v))
-                if u0 < u < u1:
-                    pts.append(u)
-        coef = self.reg.cfg.margin_coef[q]
-        diff = coef[0] - coef[1]
+    def exit_spans(self, q: int, x_lo: float, x_hi: float) -> list[tuple[float, float, float]]:
+        """Stretches of the tilt over which q may be left, each with the friction that holds q
+        up to its far end: cut where q's held region ends at each friction level and where
+        its pivot changes."""
+        top = min(x_hi, 1.0)
+        cuts = {x_lo, top}
+        for level in range(len(self.reg.levels)):
+            u = self.exit(level, q, x_lo)
+            if x_lo < u < top:
+                cuts.add(u)
+        diff = self.reg.cfg.margin_coef[q][0] - self.reg.cfg.margin_coef[q][1]
         c = math.atan2(diff[0], diff[1])     # m0 - m1 = R cos(beta - c): zero at c +- pi/2
         for beta in (c - 0.5 * math.pi, c + 0.5 * math.pi):
             u = self._u(beta)
-            if u0 < u < u1:
-                pts.append(u)
-        return pts
+            if x_lo < u < top:
+                cuts.add(u)
+        pts = sorted(cuts)
+        if len(pts) == 1:
+            return [(pts[0], pts[0], self.friction_to_hold(q, pts[0]))]
+        return [(u0, u1, self.friction_to_hold(q, u1)) for u0, u1 in zip(pts[:-1], pts[1:])]
+
+    def u_range(self, lo: float, hi: float, u0: float, u1: float) -> tuple[float, float]:
+        a, b = sorted((self._u(lo), self._u(hi)))
+        return max(a, u0), min(b, u1)
 
 
 class _VaryingOpening:
@@ -345,10 +402,16 @@ class _VaryingOpening:
     def roll(self, q: int, u_from: float) -> float:
         return _roll_u(self.tracker, q, self.a, self.b, u_from)
 
-    def breakpoints(self, q: int, u0: float, u1: float) -> list[float]:
-        return [s for s in self.samples if u0 < s < u1]
+    def exit_spans(self, q: int, x_lo: float, x_hi: float) -> list[tuple[float, float, float]]:
+        """Exits sampled at the segment's sample points (and the ends of the exit range)."""
+        top = min(x_hi, 1.0)
+        pts = sorted({x_lo, top, *[u for u in self.samples if x_lo < u < top]})
+        return [(u, u, self.friction_to_hold(q, u)) for u in pts]
 
-    def release(self, lo: float, hi: float, u: float) -> float:
+    def u_range(self, lo: float, hi: float, u0: float, u1: float) -> tuple[float, float]:
+        return u0, u1
+
+    def release(self, lo: float, hi: float) -> float:
         """A jam while the opening changes is not followed: taken as holding to the end."""
         return math.inf
 
@@ -371,3 +434,24 @@ def _roll_u(tracker: Tracker, q: int, a: Pose, b: Pose, u_from: float) -> float:
         return u_from
     u = (target - ea) / (eb - ea)
     return u if u <= 1.0 else math.inf
+
+
+def _intersect(intervals: list[tuple[float, float]], lo: float, hi: float) -> list[tuple[float, float]]:
+    """Parts of a union of closed intervals inside [lo, hi] (nan bounds: empty)."""
+    if not lo <= hi:
+        return []
+    return [(max(a, lo), min(b, hi)) for a, b in intervals if max(a, lo) <= min(b, hi)]
+
+
+def _subtract(intervals: list[tuple[float, float]], lo: float, hi: float) -> list[tuple[float, float]]:
+    """A union of closed intervals less [lo, hi] (kept closed: the cut ends stay, which only
+    adds outcomes); nan bounds remove nothing."""
+    if not lo <= hi:
+        return intervals
+    out = []
+    for a, b in intervals:
+        if a < lo:
+            out.append((a, min(b, lo)))
+        if b > hi:
+            out.append((max(a, hi), b))
+    return out

@@ -17,6 +17,7 @@ from typing import Any, TypeVar
 
 import yaml
 
+from palm_planner.config import find_config_dir, read_params
 from palm_planner.errors import PalmInputError
 
 
@@ -96,38 +97,6 @@ def params_from_mapping(cls: type[P], values: dict[str, Any]) -> P:
             raise PalmInputError(f"parameter {f.name} must be finite, got {v!r}")
         kwargs[f.name] = want(v)
     return cls(**kwargs)
-
-
-def read_params(path: Path, node: str = "palm_sim") -> dict[str, Any]:
-    """The parameters in a YAML file: a flat mapping as it is, or what `node` sees in a ROS
-    parameter file (`/**` first, then its own section, else every other section)."""
-    try:
-        doc = yaml.safe_load(Path(path).read_text()) or {}
-    except (OSError, yaml.YAMLError) as exc:
-        raise PalmInputError(f"cannot read parameter file {path}: {exc}".splitlines()[0]) from exc
-    if not isinstance(doc, dict):
-        raise PalmInputError(f"parameter file {path} is not a mapping")
-    sections = [k for k, v in doc.items() if isinstance(v, dict) and "ros__parameters" in v]
-    if not sections:
-        return doc
-    chosen = [k for k in ("/**", node) if k in sections] if node in sections else sections
-    out: dict[str, Any] = {}
-    for key in sorted(chosen, key=lambda k: k != "/**"):
-        params = doc[key]["ros__parameters"]
-        if not isinstance(params, dict):
-            raise PalmInputError(f"parameter file {path}: {key}.ros__parameters is not a mapping")
-        out.update(params)
-    return out
-
-
-def find_config_dir(start: Path | None = None) -> Path | None:
-    """The repository's config/ directory: searched upward from `start` (default: the working
-    directory), then from this file."""
-    for base in (Path(start or Path.cwd()).resolve(), Path(__file__).resolve().parent):
-        for d in (base, *base.parents):
-            if (d / "config" / "device.yaml").is_file() or (d / "config" / "sim.yaml").is_file():
-                return d / "config"
-    return None
 
 
 def load_params(config_dir: Path | None = None) -> tuple[DeviceParams, SimParams]:

@@ -1,0 +1,127 @@
+"""`palm-plan`: homing plans for a part file (CONTRACT section 4).
+
+Exit status: 0 done, 1 no plan exists for (some) goal (the file is still written), 2 bad input
+or usage (one line on stderr, nothing written).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+
+from palm_planner.config import load_planner_settings
+from palm_planner.errors import PalmInputError
+from palm_planner.mechanics import PALM_NAMES
+from palm_planner.part_io import load_part
+from palm_planner.plan_io import GOALS_FORMAT, Plan, plan_document, write_json_atomic
+from palm_planner.planning import Planner
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, exit 2
+        raise PalmInputError(f"usage: {message}")
+
+
+def parse_state(text: str, edge_count: int) -> int:
+    """`EDGE:PALM` -> state index."""
+    edge, sep, palm = text.strip().partition(":")
+    if not sep or not edge.strip().isdigit() or palm.strip() not in PALM_NAMES:
+        raise PalmInputError(f"state {text!r} must be EDGE:PALM with PALM left or right, e.g. 3:left")
+    e = int(edge)
+    if e >= edge_count:
+        raise PalmInputError(f"state {text!r}: the hull has edges 0..{edge_count - 1}")
+    return PALM_NAMES.index(palm.strip()) * edge_count + e
+
+
+def _friction(value: str) -> float:
+    try:
+        v = float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{value!r} is not a number") from None
+    if not math.isfinite(v) or v < 0:
+        raise argparse.ArgumentTypeError(f"{value!r} must be a finite number >= 0")
+    return v
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="palm-plan", description="Plan tilts of the two-palm cone that bring a part to a goal "
+                "state from an unknown (or known) initial state, with no sensors.")
+    p.add_argument("part", help="part file (YAML, CONTRACT section 2)")
+    goal = p.add_mutually_exclusive_group(required=True)
+    goal.add_argument("--goal", metavar="EDGE:PALM", help="the goal state")
+    goal.add_argument("--all-goals", action="store_true", help="plan every goal state (needs --out)")
+    p.add_argument("--initial", default="unknown", metavar="unknown|EDGE:PALM[,EDGE:PALM...]",
+                   help="initial belief (default: every state that can rest at the start pose)")
+    p.add_argument("--mu-min", type=_friction, help="lowest friction the plan must work for (default: config)")
+    p.add_argument("--mu-max", type=_friction, help="highest friction the plan must work for (default: config)")
+    p.add_argument("--out", metavar="FILE", help="write the plan JSON here (default: stdout)")
+    p.add_argument("--config", metavar="DIR", help="directory of device.yaml and planner.yaml (default: ./config)")
+    return p
+
+
+def summary(plan: Plan) -> str:
+    """A table of steps and beliefs for people."""
+    part = plan.part
+    m = part.edge_count
+
+    def states(qs: list[int]) -> str:
+        return " ".join(f"{q % m}:{PALM_NAMES[q // m]}" for q in qs)
+
+    goal = states([plan.goal])
+    lines = [f"part {part.name}: goal {goal}"
+             + (f" (symmetry class {states(plan.goal_class)}: these states look the same)" if plan.goal_class else "")]
+    lines.append(f"  start  phi {plan.start_pose[0]:6.1f}  beta {plan.start_pose[1]:6.1f}   belief {states(plan.initial)}")
+    if plan.steps is None:
+        lines.append(f"  no plan: {plan.reason}")
+        return "\n".join(lines)
+    lines.append("  step  dir   phi_deg  margin_deg  belief after the step")
+    for k, st in enumerate(plan.steps, 1):
+        lines.append(f"  {k:4d}  {st.direction:<4s} {st.phi_deg:8.2f}  {st.phi_margin_deg:10.2f}  {states(st.belief)}")
+    return "\n".join(lines)
+
+
+def run(argv: list[str] | None) -> int:
+    args = build_parser().parse_args(argv)
+    if args.all_goals and not args.out:
+        raise PalmInputError("--all-goals needs --out FILE")
+    if args.out and not Path(args.out).resolve().parent.is_dir():
+        raise PalmInputError(f"--out {args.out}: the directory does not exist")
+    part = load_part(args.part)
+    if args.config and not Path(args.config).is_dir():
+        raise PalmInputError(f"--config {args.config}: not a directory")
+    settings = load_planner_settings(Path(args.config) if args.config else None, args.mu_min, args.mu_max)
+    planner = Planner(part, settings)
+    initial = None
+    if args.initial.strip() != "unknown":
+        initial = [parse_state(s, part.edge_count) for s in args.initial.split(",")]
+    if args.all_goals:
+        plans = planner.plan_goals(planner.goal_states, planner.initial_belief(initial))
+        write_json_atomic(args.out, {"format": GOALS_FORMAT, "plans": [plan_document(p) for p in plans]})
+        print("\n\n".join(summary(p) for p in plans))
+        found = sum(p.steps is not None for p in plans)
+        print(f"\n{found} of {len(plans)} goals have a homing plan; written to {args.out}")
+        return 0 if found == len(plans) else 1
+    plan = planner.plan(parse_state(args.goal, part.edge_count), initial)
+    doc = plan_document(plan)
+    if args.out:
+        write_json_atomic(args.out, doc)
+        print(summary(plan))
+    else:
+        json.dump(doc, sys.stdout, indent=1)
+        sys.stdout.write("\n")
+        print(summary(plan), file=sys.stderr)
+    return 0 if plan.steps is not None else 1
+
+
+def main(argv: list[str] | None = None) -> int:
+    try:
+        return run(argv)
+    except PalmInputError as e:
+        print(f"palm-plan: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,93 @@
+"""Reading the project's parameter files (config/*.yaml): flat mappings or the ROS parameter
+file layout, so nodes take the same files with `--params-file` and libraries read them
+directly; and the planner's settings from config/device.yaml and config/planner.yaml.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from palm_planner.errors import PalmInputError
+from palm_planner.friction import FrictionRange
+from palm_planner.motions import DeviceLimits
+
+
+def read_params(path: Path, node: str = "palm_sim") -> dict[str, Any]:
+    """The parameters in a YAML file: a flat mapping as it is, or what `node` sees in a ROS
+    parameter file (`/**` first, then its own section, else every other section)."""
+    try:
+        doc = yaml.safe_load(Path(path).read_text()) or {}
+    except (OSError, yaml.YAMLError) as exc:
+        raise PalmInputError(f"cannot read parameter file {path}: {exc}".splitlines()[0]) from exc
+    if not isinstance(doc, dict):
+        raise PalmInputError(f"parameter file {path} is not a mapping")
+    sections = [k for k, v in doc.items() if isinstance(v, dict) and "ros__parameters" in v]
+    if not sections:
+        return doc
+    chosen = [k for k in ("/**", node) if k in sections] if node in sections else sections
+    out: dict[str, Any] = {}
+    for key in sorted(chosen, key=lambda k: k != "/**"):
+        params = doc[key]["ros__parameters"]
+        if not isinstance(params, dict):
+            raise PalmInputError(f"parameter file {path}: {key}.ros__parameters is not a mapping")
+        out.update(params)
+    return out
+
+
+def find_config_dir(start: Path | None = None) -> Path | None:
+    """The repository's config/ directory: searched upward from `start` (default: the working
+    directory), then from this file."""
+    for base in (Path(start or Path.cwd()).resolve(), Path(__file__).resolve().parent):
+        for d in (base, *base.parents):
+            if (d / "config" / "device.yaml").is_file() or (d / "config" / "sim.yaml").is_file():
+                return d / "config"
+    return None
+
+
+def _number(values: dict[str, Any], key: str, default: float, source: str) -> float:
+    v = values.get(key, default)
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        raise PalmInputError(f"{source}: {key} must be a finite number, got {v!r}")
+    return float(v)
+
+
+@dataclass(frozen=True)
+class PlannerSettings:
+    """Device limits, friction range and search resolution, in radians and metres."""
+
+    limits: DeviceLimits
+    friction: FrictionRange
+    resolution: float
+
+
+def load_planner_settings(config_dir: Path | None = None, mu_min: float | None = None,
+                          mu_max: float | None = None) -> PlannerSettings:
+    """Settings from config/device.yaml and config/planner.yaml (defaults where missing);
+    explicit friction values override the file."""
+    d = Path(config_dir) if config_dir is not None else find_config_dir()
+    device: dict[str, Any] = {}
+    planner: dict[str, Any] = {}
+    if d is not None and (d / "device.yaml").is_file():
+        device = read_params(d / "device.yaml", "palm_planner")
+    if d is not None and (d / "planner.yaml").is_file():
+        planner = read_params(d / "planner.yaml", "palm_planner")
+    start = device.get("start_pose", {})
+    if not isinstance(start, dict):
+        raise PalmInputError("device.yaml: start_pose must be a mapping with phi_deg and beta_deg")
+    limits = DeviceLimits(
+        phi_min=math.radians(_number(device, "phi_min_deg", 20.0, "device.yaml")),
+        phi_max=math.radians(_number(device, "phi_max_deg", 160.0, "device.yaml")),
+        palm_length=_number(device, "palm_length", 0.3, "device.yaml"),
+        start=(math.radians(_number(start, "phi_deg", 90.0, "device.yaml start_pose")),
+               math.radians(_number(start, "beta_deg", 0.0, "device.yaml start_pose"))))
+    friction = FrictionRange(
+        mu_min=_number(planner, "mu_min", 0.0, "planner.yaml") if mu_min is None else mu_min,
+        mu_max=_number(planner, "mu_max", 0.2, "planner.yaml") if mu_max is None else mu_max)
+    resolution = math.radians(_number(planner, "phi_resolution_deg", 0.05, "planner.yaml"))
+    if not resolution > 0:
+        raise PalmInputError("planner.yaml: phi_resolution_deg must be positive")
+    return PlannerSettings(limits, friction, resolution)

@@ -1,0 +1,103 @@
+"""The planner as one object: part + settings -> motion library -> homing plans as Plan values
+(plan_io). Shared by the command line and the ROS node, so both give the same plans."""
+from __future__ import annotations
+
+import math
+
+from palm_planner.config import PlannerSettings
+from palm_planner.errors import PalmInputError
+from palm_planner.geometry import Part
+from palm_planner.mechanics import ConeMechanics, State
+from palm_planner.motions import MotionLibrary
+from palm_planner.plan_io import Plan, PlanStep
+from palm_planner.search import HomingSearch, PlannedStep
+from palm_planner.tracking import Tracker
+
+
+class Planner:
+    """Builds the motion library of one part once; plans any goal from it."""
+
+    def __init__(self, part: Part, settings: PlannerSettings):
+        self.part = part
+        self.settings = settings
+        self.mechanics = ConeMechanics(part, settings.limits.palm_length)
+        self.tracker = Tracker(self.mechanics, settings.friction)
+        self.library = MotionLibrary(self.tracker, settings.limits, settings.resolution)
+        self.search = HomingSearch(self.library)
+        m = part.edge_count
+        self.goal_states = [p * m + e for p in (0, 1) for e in part.stable_edges]
+
+    @property
+    def model(self) -> dict:
+        s = self.settings
+        return {"mu_min": s.friction.mu_min, "mu_max": s.friction.mu_max,
+                "phi_min_deg": round(math.degrees(s.limits.phi_min), 9),
+                "phi_max_deg": round(math.degrees(s.limits.phi_max), 9),
+                "palm_length": s.limits.palm_length,
+                "phi_resolution_deg": round(math.degrees(s.resolution), 9)}
+
+    def goal_class(self, goal: int) -> list[int]:
+        """States that look the same as the goal (rotational symmetry of hull and com)."""
+        m = self.part.edge_count
+        palm = goal // m
+        return [palm * m + e for e in self.part.symmetric_edges(goal % m)]
+
+    def check_state(self, q: int, what: str) -> None:
+        if not 0 <= q < self.mechanics.n_states:
+            raise PalmInputError(f"{what} {State.from_index(q, self.part.edge_count)} is not a state of this part")
+
+    def initial_belief(self, initial: list[int] | None) -> list[int]:
+        """Every state that can rest at the start pose, or the given ones (checked)."""
+        if initial is None:
+            return list(self.library.initial_states)
+        for q in initial:
+            self.check_state(q, "initial state")
+            if q not in self.library.initial_states:
+                raise PalmInputError(f"initial state {State.from_index(q, self.part.edge_count)} "
+                                     "cannot rest at the start pose")
+        return sorted(set(initial))
+
+    def plan_goals(self, goals: list[int], initial: list[int] | None = None) -> list[Plan]:
+        """One search from the initial belief answers every goal."""
+        for g in goals:
+            self.check_state(g, "goal")
+        belief = self.initial_belief(initial)
+        classes = {g: self.goal_class(g) for g in goals}
+        result = self.search.search(belief, classes)
+        plans = []
+        for g in goals:
+            steps = result.plans[g]
+            cls = classes[g] if self.part.symmetry_order > 1 else None
+            if steps is None:
+                why = ("no homing sequence reaches this goal" if result.exhausted
+                       else "search stopped at its node limit before reaching this goal")
+                reason = (f"{why} from the initial belief with tilts at openings "
+                          f"{self.model['phi_min_deg']:g}-{self.model['phi_max_deg']:g} deg "
+                          f"(friction {self.settings.friction.mu_min:g}-{self.settings.friction.mu_max:g}, "
+                          f"{result.nodes} beliefs searched)")
+                plans.append(Plan(self.part, self.model, self._start_deg(), belief, g, None, cls, reason))
+            else:
+                plans.append(Plan(self.part, self.model, self._start_deg(), belief, g,
+                                  self._plan_steps(steps), cls))
+        return plans
+
+    def plan(self, goal: int, initial: list[int] | None = None) -> Plan:
+        return self.plan_goals([goal], initial)[0]
+
+    def _start_deg(self) -> tuple[float, float]:
+        phi, beta = self.settings.limits.start
+        return round(math.degrees(phi), 9), round(math.degrees(beta), 9)
+
+    def _plan_steps(self, steps: list[PlannedStep]) -> list[PlanStep]:
+        pose = self.settings.limits.start
+        out = []
+        for st in steps:
+            path = st.motion.path_from(pose)
+            pose = path[-1]
+            out.append(PlanStep(
+                direction=st.motion.direction,
+                phi_deg=math.degrees(st.motion.phi),
+                waypoints=[(math.degrees(p), math.degrees(b)) for p, b in path],
+                belief=sorted(st.belief),
+                phi_margin_deg=math.degrees(st.motion.margin)))
+        return out

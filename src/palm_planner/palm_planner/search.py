@@ -1,0 +1,195 @@
+"""Homing-sequence search: breadth-first over beliefs (sets of states, as bitsets) from the
+initial belief, shortest plans first, ties broken by the largest smallest opening margin;
+one search answers every goal. Also the single-state transition graph (the paper's Fig. 2).
+
+A search node is (belief, horizontal palm, opening): the device's pose matters because the
+next tilt's direction is fixed by which palm is horizontal, and because the change of opening
+before a tilt can move friction-held states. Beliefs whose states all ignore that change (a
+statically stable edge on the horizontal palm, always on the palm) drop the opening from the
+node, so they are searched once.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import networkx as nx
+
+from palm_planner.mechanics import LEFT, PALM_NAMES
+from palm_planner.motions import CCW, CW, Motion, MotionLibrary, landing_palm
+
+MAX_NODES = 500_000
+
+
+@dataclass(frozen=True)
+class PlannedStep:
+    motion: Motion
+    belief: frozenset[int]
+
+
+@dataclass(frozen=True)
+class SearchResult:
+    """Per goal (a state index): the steps of the best homing plan, or None."""
+
+    plans: dict[int, list[PlannedStep] | None]
+    nodes: int
+    exhausted: bool      # the whole reachable belief space was searched
+
+
+def _bits(mask: int) -> list[int]:
+    out = []
+    while mask:
+        low = mask & -mask
+        out.append(low.bit_length() - 1)
+        mask ^= low
+    return out
+
+
+def _mask(states) -> int:
+    m = 0
+    for q in states:
+        m |= 1 << q
+    return m
+
+
+class HomingSearch:
+    """Breadth-first search over beliefs with one motion library."""
+
+    def __init__(self, library: MotionLibrary):
+        self.library = library
+        tracker = library.tracker
+        self.m = tracker.mech.m
+        self._motion_masks: dict[int, dict[int, int | None]] = {}
+        self._changes: dict[tuple[int, int, float, float], int | None] = {}
+        self.opening_invariant = self._opening_invariant()
+
+    def _opening_invariant(self) -> int:
+        """States on a horizontal palm that no change of opening can move: statically stable
+        edges on that palm whose contacts stay on the palms at every opening of the range."""
+        tracker, lib = self.library.tracker, self.library
+        phis = [m.phi for d in (CW, CCW) for m in lib.full[d]]
+        phis += [m.phi_lo for d in (CW, CCW) for m in lib.full[d]] + [lib.limits.phi_max, lib.limits.start[0]]
+        mask = 0
+        part = tracker.mech.part
+        for q in range(tracker.mech.n_states):
+            if part.is_statically_stable(q % self.m) and all(
+                    tracker.regions(p).cfg.reach[q] <= tracker.mech.palm_length for p in phis):
+                mask |= 1 << q
+        return mask
+
+    def _transitions(self, motion: Motion) -> dict[int, int | None]:
+        key = id(motion)
+        if key not in self._motion_masks:
+            self._motion_masks[key] = {q: (None if o.failure else _mask(o.states))
+                                       for q, o in motion.transitions.items()}
+        return self._motion_masks[key]
+
+    def _opening_change(self, q: int, side: int, phi_from: float, phi_to: float) -> int | None:
+        if (self.opening_invariant >> q) & 1 or phi_from == phi_to:
+            return 1 << q
+        key = (q, side, phi_from, phi_to)
+        if key not in self._changes:
+            out = self.library.opening_change(q, side, phi_from, phi_to)
+            self._changes[key] = None if out.failure else _mask(out.states)
+        return self._changes[key]
+
+    def image(self, belief: int, side: int | None, phi: float | None, motion: Motion) -> int | None:
+        """The belief after `motion` from `belief`, or None if the motion is not allowed for
+        some state of it."""
+        if motion.kind == "full":
+            moved = 0
+            for q in _bits(belief):
+                r = self._opening_change(q, side, phi, motion.phi)
+                if r is None:
+                    return None
+                moved |= r
+            belief = moved
+        trans = self._transitions(motion)
+        out = 0
+        for q in _bits(belief):
+            r = trans.get(q)
+            if r is None:
+                return None
+            out |= r
+        return out
+
+    def _moves(self, side: int | None) -> list[Motion]:
+        if side is None:
+            return self.library.half
+        return self.library.full[CW if side == LEFT else CCW]
+
+    def search(self, initial: list[int], goal_classes: dict[int, list[int]]) -> SearchResult:
+        """Shortest homing plans from `initial` to every goal (each with its symmetry class)."""
+        class_masks = {g: _mask(c) for g, c in goal_classes.items()}
+        start = (_mask(initial), None, None)
+        # node -> (bottleneck margin, parent node, motion)
+        seen: dict[tuple, tuple[float, tuple | None, Motion | None]] = {start: (math.inf, None, None)}
+        best: dict[int, tuple] = {}
+        for g, cm in class_masks.items():
+            if start[0] and not start[0] & ~cm:
+                best[g] = start
+        frontier = [start]
+        while frontier and len(best) < len(class_masks) and len(seen) < MAX_NODES:
+            layer: dict[tuple, tuple[float, tuple, Motion]] = {}
+            for node in frontier:
+                belief, side, phi = node
+                margin = seen[node][0]
+                for motion in self._moves(side):
+                    img = self.image(belief, side, phi, motion)
+                    if not img:
+                        continue
+                    palm = landing_palm(motion.direction)
+                    key_phi = None if not img & ~self.opening_invariant else motion.phi
+                    child = (img, palm, key_phi)
+                    if child in seen:
+                        continue
+                    value = min(margin, motion.margin)
+                    if child not in layer or value > layer[child][0]:
+                        layer[child] = (value, node, motion)
+            seen.update(layer)
+            for g, cm in class_masks.items():
+                if g in best:
+                    continue
+                hits = [n for n in layer if not n[0] & ~cm]
+                if hits:
+                    best[g] = max(hits, key=lambda n: layer[n][0])
+            frontier = list(layer)
+        exhausted = not frontier or len(best) == len(class_masks)
+        plans = {g: (self._steps(best[g], seen) if g in best else None) for g in class_masks}
+        return SearchResult(plans, len(seen), exhausted)
+
+    @staticmethod
+    def _steps(node: tuple, seen: dict) -> list[PlannedStep]:
+        steps = []
+        while True:
+            _, parent, motion = seen[node]
+            if parent is None:
+                return steps[::-1]
+            steps.append(PlannedStep(motion, frozenset(_bits(node[0]))))
+            node = parent
+
+
+def transition_graph(library: MotionLibrary) -> nx.DiGraph:
+    """The single-state transition graph: an arc q -> r for every full tilt that may take a
+    part from q to r, with the opening intervals (degrees) per direction as arc attributes
+    `cw` and `ccw`."""
+    mech = library.tracker.mech
+    g = nx.DiGraph()
+    for q in range(mech.n_states):
+        g.add_node(q, edge=q % mech.m, palm=PALM_NAMES[q // mech.m],
+                   restable_at_start=q in library.initial_states)
+    for direction in (CW, CCW):
+        for motion in library.full[direction]:
+            lo, hi = math.degrees(motion.phi_lo), math.degrees(motion.phi_hi)
+            for q, out in motion.transitions.items():
+                if out.failure:
+                    continue
+                for r in out.states:
+                    if not g.has_edge(q, r):
+                        g.add_edge(q, r, cw=[], ccw=[])
+                    spans = g.edges[q, r][direction]
+                    if spans and abs(spans[-1][1] - lo) < 1e-9:
+                        spans[-1][1] = hi
+                    else:
+                        spans.append([lo, hi])
+    return g
