@@ -94,11 +94,20 @@ def plan_document(plan: Plan) -> dict:
         doc["steps"] = [{
             "direction": s.direction,
             "phi_deg": round(s.phi_deg, 6),
-            "waypoints": [[round(p, 6), round(b, 6)] for p, b in s.waypoints],
+            "waypoints": [list(_rounded_pose(p, b)) for p, b in s.waypoints],
             "belief": [state_json(part, q) for q in s.belief],
             "phi_margin_deg": round(s.phi_margin_deg, 6),
         } for s in plan.steps]
     return doc
+
+
+def _rounded_pose(phi_deg: float, beta_deg: float) -> tuple[float, float]:
+    """A pose rounded to 1e-6 degrees without leaving the valid poses: the tilt is rounded
+    towards zero and never past the rounded opening's limit."""
+    phi = round(phi_deg, 6)
+    limit = math.floor((180.0 - phi) / 2.0 * 1e6) / 1e6
+    beta = min(math.floor(abs(beta_deg) * 1e6 + 1e-6) / 1e6, limit)
+    return phi, math.copysign(beta, beta_deg) + 0.0
 
 
 def write_json_atomic(path: str | os.PathLike, doc: dict) -> None:

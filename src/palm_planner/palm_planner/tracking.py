@@ -35,7 +35,7 @@ class Outcome:
     failure: str | None = None
 
 
-FRICTION_LEVEL_STEP = 0.05   # friction levels between mu_min and mu_max are this far apart at most
+FRICTION_LEVEL_STEP = 0.025   # friction levels between mu_min and mu_max are this far apart at most
 
 
 @dataclass(frozen=True)
@@ -53,14 +53,25 @@ class Regions:
     ring_pos: np.ndarray     # position of each state in the ring
     ring_psi: np.ndarray     # their orientations, increasing, in [0, 2 pi)
     jam_psi: np.ndarray      # (2m, J) orientations sampled between ring[g] and ring[g+1]
-    jam_lo: np.ndarray       # (levels, 2m, J) beta interval where two-vertex rest there holds
-    jam_hi: np.ndarray
+    jam_tables: dict = field(default_factory=dict, compare=False, repr=False)
 
     def held(self, level: int, q: int, beta: float) -> bool:
         return bool(self.lo[level, q] <= beta <= self.hi[level, q])   # nan: an empty region
 
     def held_frictionless(self, q: int, beta: float) -> bool:
         return bool(self.zero[0][q] <= beta <= self.zero[1][q])
+
+    def jams(self, level: int, mech: ConeMechanics) -> tuple[np.ndarray, np.ndarray]:
+        """(2m, J) beta intervals over which the part can rest on two vertices at the sampled
+        orientations, with friction of that level; computed when first needed."""
+        if level not in self.jam_tables:
+            r, _, jl, jr = mech.push_into_cone(self.jam_psi.ravel(), self.cfg.phi)
+            idx = np.arange(self.jam_psi.size)
+            contacts = np.stack([r[idx, jl], r[idx, jr]], 1)
+            normals = np.broadcast_to(np.array(palm_normals(self.cfg.phi)), contacts.shape)
+            lo, hi = feasible_reactions(contacts, normals, self.levels[level])
+            self.jam_tables[level] = (lo.reshape(self.jam_psi.shape), hi.reshape(self.jam_psi.shape))
+        return self.jam_tables[level]
 
     def friction_to_hold(self, q: int, beta: float) -> float:
         """The smallest friction level that holds q at beta (mu_max when none does)."""
@@ -103,22 +114,11 @@ class Tracker:
         ring_psi = psi[ring]
         width = np.diff(np.append(ring_psi, ring_psi[0] + 2.0 * math.pi))
         jam_psi = ring_psi[:, None] + width[:, None] * JAM_FRACTIONS[None, :]
-        jam_lo = np.full((len(self.levels),) + jam_psi.shape, np.nan)
-        jam_hi = jam_lo.copy()
-        if self.friction.mu_max > 0:
-            r, _, jl, jr = self.mech.push_into_cone(jam_psi.ravel(), phi)
-            idx = np.arange(jam_psi.size)
-            contacts = np.stack([r[idx, jl], r[idx, jr]], 1)
-            normals = np.broadcast_to(np.array(palm_normals(phi)), contacts.shape)
-            for k, mu in enumerate(self.levels):
-                if mu > 0:
-                    lo, hi = feasible_reactions(contacts, normals, mu)
-                    jam_lo[k], jam_hi[k] = lo.reshape(jam_psi.shape), hi.reshape(jam_psi.shape)
         ring_pos = np.empty_like(ring)
         ring_pos[ring] = np.arange(len(ring))
         return Regions(cfg, (cfg.lo, cfg.hi), self.levels,
                        np.array([b[0] for b in bounds]), np.array([b[1] for b in bounds]),
-                       ring, ring_pos, ring_psi, jam_psi, jam_lo, jam_hi)
+                       ring, ring_pos, ring_psi, jam_psi)
 
     # --- what can rest where -----------------------------------------------------------
     def restable(self, pose: Pose) -> list[int]:
@@ -147,12 +147,12 @@ class Tracker:
             t = int(reg.ring[(p + direction * k) % n])
             gap = (p + k - 1) % n if direction > 0 else (p - k) % n
             if mu > 0:
+                jam_lo, jam_hi = reg.jams(cap, self.mech)
                 offsets = np.mod((reg.jam_psi[gap] - psi_q) * direction, 2.0 * math.pi)
                 order = range(len(offsets)) if direction > 0 else range(len(offsets) - 1, -1, -1)
                 for j in order:
-                    if offsets[j] > start and _intersect(falling, reg.jam_lo[cap, gap, j], reg.jam_hi[cap, gap, j]):
-                        result.jams.append((float(offsets[j]), float(reg.jam_lo[cap, gap, j]),
-                                            float(reg.jam_hi[cap, gap, j])))
+                    if offsets[j] > start and _intersect(falling, jam_lo[gap, j], jam_hi[gap, j]):
+                        result.jams.append((float(offsets[j]), float(jam_lo[gap, j]), float(jam_hi[gap, j])))
                         break
             if np.mod((reg.ring_psi[(p + direction * k) % n] - psi_q) * direction, 2.0 * math.pi) <= start:
                 continue
