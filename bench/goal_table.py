@@ -3,7 +3,6 @@ frictionless model and a friction range (the README's pentagon table comes from 
 from __future__ import annotations
 
 import argparse
-import math
 import time
 
 from palm_planner.config import load_planner_settings

@@ -15,8 +15,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TypeVar
 
-import yaml
-
 from palm_planner.config import find_config_dir, read_params
 from palm_planner.errors import PalmInputError
 
