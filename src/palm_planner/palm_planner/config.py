@@ -62,6 +62,7 @@ class PlannerSettings:
     limits: DeviceLimits
     friction: FrictionRange
     resolution: float
+    search_time_budget: float = 60.0   # seconds one search may take before it gives up
 
 
 def load_planner_settings(config_dir: Path | None = None, mu_min: float | None = None,
@@ -90,4 +91,7 @@ def load_planner_settings(config_dir: Path | None = None, mu_min: float | None =
     resolution = math.radians(_number(planner, "phi_resolution_deg", 0.05, "planner.yaml"))
     if not resolution > 0:
         raise PalmInputError("planner.yaml: phi_resolution_deg must be positive")
-    return PlannerSettings(limits, friction, resolution)
+    budget = _number(planner, "search_time_budget_s", 60.0, "planner.yaml")
+    if not budget > 0:
+        raise PalmInputError("planner.yaml: search_time_budget_s must be positive")
+    return PlannerSettings(limits, friction, resolution, budget)

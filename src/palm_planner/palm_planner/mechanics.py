@@ -22,6 +22,7 @@ from palm_planner.geometry import Part
 LEFT, RIGHT = 0, 1
 PALM_NAMES = ("left", "right")
 BOUNDARY_TOL = 1e-9   # radians: a region endpoint this close to a valid-pose limit is that limit
+COINCIDENT_TOL = 1e-9  # radians: states this close in orientation are one rest, flush on both palms
 
 
 @dataclass(frozen=True, order=True)
@@ -218,15 +219,26 @@ class ConeMechanics:
 
     def kinks(self, q: int, phi: float, direction: int) -> list[tuple[int, float]]:
         """The other states in the order a part leaving q in `direction` meets them, with the
-        rotation needed to reach each (U(theta) has a kink at every state)."""
+        rotation needed to reach each (U(theta) has a kink at every state). States with q's own
+        orientation (an edge flush on each palm: the same rest under another label) come
+        first, with no rotation."""
         psi = self.configure(phi).psi
         delta = np.mod((psi - psi[q]) * direction, 2.0 * math.pi)
+        delta = np.where((delta <= COINCIDENT_TOL) | (delta >= 2.0 * math.pi - COINCIDENT_TOL), 0.0, delta)
         order = np.argsort(delta, kind="stable")
-        return [(int(t), float(delta[t])) for t in order if t != q and delta[t] > 1e-12]
+        return [(int(t), float(delta[t])) for t in order if t != q]
+
+    def twins(self, q: int, phi: float) -> list[int]:
+        """Other states with q's orientation at this opening: q's edge flush on its palm and
+        another edge flush on the other palm, one rest under two labels."""
+        psi = self.configure(phi).psi
+        d = np.abs(np.mod(psi - psi[q] + math.pi, 2.0 * math.pi) - math.pi)
+        return [int(t) for t in np.flatnonzero(d <= COINCIDENT_TOL) if t != q]
 
     def landing(self, q: int, phi: float, beta: float, direction: int) -> int:
         """Frictionless fall from q at a fixed pose: the part turns downhill in `direction`
-        until the first kink that is a local minimum of U (low kinetic energy)."""
+        until the first kink that is a local minimum of U (low kinetic energy); a state with the
+        same orientation (flush on both palms) that holds takes over without any rotation."""
         cfg = self.configure(phi)
         for t, _ in self.kinks(q, phi, direction):
             if in_region(cfg.lo[t], cfg.hi[t], beta):

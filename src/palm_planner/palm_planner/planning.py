@@ -10,7 +10,7 @@ from palm_planner.geometry import Part
 from palm_planner.mechanics import ConeMechanics, State
 from palm_planner.motions import MotionLibrary
 from palm_planner.plan_io import Plan, PlanStep
-from palm_planner.search import HomingSearch, PlannedStep
+from palm_planner.search import MAX_NODES, HomingSearch, PlannedStep
 from palm_planner.tracking import Tracker
 
 
@@ -63,14 +63,15 @@ class Planner:
             self.check_state(g, "goal")
         belief = self.initial_belief(initial)
         classes = {g: self.goal_class(g) for g in goals}
-        result = self.search.search(belief, classes)
+        result = self.search.search(belief, classes, self.settings.search_time_budget)
         plans = []
         for g in goals:
             steps = result.plans[g]
             cls = classes[g] if self.part.symmetry_order > 1 else None
             if steps is None:
                 why = ("no homing sequence reaches this goal" if result.exhausted
-                       else "search stopped at its node limit before reaching this goal")
+                       else f"search stopped at its limit ({self.settings.search_time_budget:g} s or "
+                            f"{MAX_NODES} beliefs) before reaching this goal")
                 reason = (f"{why} from the initial belief with tilts at openings "
                           f"{self.model['phi_min_deg']:g}-{self.model['phi_max_deg']:g} deg "
                           f"(friction {self.settings.friction.mu_min:g}-{self.settings.friction.mu_max:g}, "

@@ -11,6 +11,7 @@ node, so they are searched once.
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
 
 import networkx as nx
@@ -59,33 +60,45 @@ class HomingSearch:
         self.library = library
         tracker = library.tracker
         self.m = tracker.mech.m
-        self._motion_masks: dict[int, dict[int, int | None]] = {}
+        self._tables: dict[tuple[int, int], list[int]] = {}
+        self._fail = 1 << tracker.mech.n_states
         self._changes: dict[tuple[int, int, float, float], int | None] = {}
         self.opening_invariant = self._opening_invariant()
 
-    def _opening_invariant(self) -> int:
-        """States on a horizontal palm that no change of opening can move: statically stable
-        edges on that palm whose contacts stay on the palms at every opening of the range."""
+    def _opening_invariant(self) -> tuple[int, int]:
+        """Per horizontal palm (left, right): the states on it that no change of opening can
+        move, statically stable edges on that palm whose contacts stay on the palms at every
+        opening of the range. (A state on the other palm leans on a palm that turns.)"""
         tracker, lib = self.library.tracker, self.library
         phis = [m.phi for d in (CW, CCW) for m in lib.full[d]]
         phis += [m.phi_lo for d in (CW, CCW) for m in lib.full[d]] + [lib.limits.phi_max, lib.limits.start[0]]
-        mask = 0
+        masks = [0, 0]
         part = tracker.mech.part
         for q in range(tracker.mech.n_states):
             if part.is_statically_stable(q % self.m) and all(
                     tracker.regions(p).cfg.reach[q] <= tracker.mech.palm_length for p in phis):
-                mask |= 1 << q
-        return mask
+                masks[q // self.m] |= 1 << q
+        return masks[0], masks[1]
 
-    def _transitions(self, motion: Motion) -> dict[int, int | None]:
-        key = id(motion)
-        if key not in self._motion_masks:
-            self._motion_masks[key] = {q: (None if o.failure else _mask(o.states))
-                                       for q, o in motion.transitions.items()}
-        return self._motion_masks[key]
+    def _chunk_table(self, motion: Motion, chunk: int) -> list[int]:
+        """Images of every subset of the states 8*chunk .. 8*chunk+7 under `motion`, as
+        bitsets; the FAIL bit marks a subset with a state the motion must not be used from."""
+        key = (id(motion), chunk)
+        table = self._tables.get(key)
+        if table is None:
+            masks = []
+            for q in range(8 * chunk, 8 * chunk + 8):
+                out = motion.transitions.get(q)
+                masks.append(self._fail if out is None or out.failure else _mask(out.states))
+            table = [0] * 256
+            for v in range(1, 256):
+                low = v & -v
+                table[v] = table[v ^ low] | masks[low.bit_length() - 1]
+            self._tables[key] = table
+        return table
 
     def _opening_change(self, q: int, side: int, phi_from: float, phi_to: float) -> int | None:
-        if (self.opening_invariant >> q) & 1 or phi_from == phi_to:
+        if (self.opening_invariant[side] >> q) & 1 or phi_from == phi_to:
             return 1 << q
         key = (q, side, phi_from, phi_to)
         if key not in self._changes:
@@ -96,7 +109,7 @@ class HomingSearch:
     def image(self, belief: int, side: int | None, phi: float | None, motion: Motion) -> int | None:
         """The belief after `motion` from `belief`, or None if the motion is not allowed for
         some state of it."""
-        if motion.kind == "full":
+        if motion.kind == "full" and belief & ~self.opening_invariant[side]:
             moved = 0
             for q in _bits(belief):
                 r = self._opening_change(q, side, phi, motion.phi)
@@ -104,22 +117,24 @@ class HomingSearch:
                     return None
                 moved |= r
             belief = moved
-        trans = self._transitions(motion)
-        out = 0
-        for q in _bits(belief):
-            r = trans.get(q)
-            if r is None:
-                return None
-            out |= r
-        return out
+        out, chunk = 0, 0
+        while belief:
+            if belief & 255:
+                out |= self._chunk_table(motion, chunk)[belief & 255]
+            belief >>= 8
+            chunk += 1
+        return None if out & self._fail else out
 
     def _moves(self, side: int | None) -> list[Motion]:
         if side is None:
             return self.library.half
         return self.library.full[CW if side == LEFT else CCW]
 
-    def search(self, initial: list[int], goal_classes: dict[int, list[int]]) -> SearchResult:
-        """Shortest homing plans from `initial` to every goal (each with its symmetry class)."""
+    def search(self, initial: list[int], goal_classes: dict[int, list[int]],
+               time_budget: float = math.inf) -> SearchResult:
+        """Shortest homing plans from `initial` to every goal (each with its symmetry class);
+        stops (not exhausted) past MAX_NODES beliefs or `time_budget` seconds."""
+        deadline = time.monotonic() + time_budget
         class_masks = {g: _mask(c) for g, c in goal_classes.items()}
         start = (_mask(initial), None, None)
         # node -> (bottleneck margin, parent node, motion)
@@ -129,9 +144,13 @@ class HomingSearch:
             if start[0] and not start[0] & ~cm:
                 best[g] = start
         frontier = [start]
-        while frontier and len(best) < len(class_masks) and len(seen) < MAX_NODES:
+        out_of_budget = False
+        while frontier and len(best) < len(class_masks) and len(seen) < MAX_NODES and not out_of_budget:
             layer: dict[tuple, tuple[float, tuple, Motion]] = {}
             for node in frontier:
+                if time.monotonic() > deadline:
+                    out_of_budget = True
+                    break
                 belief, side, phi = node
                 margin = seen[node][0]
                 for motion in self._moves(side):
@@ -139,7 +158,7 @@ class HomingSearch:
                     if not img:
                         continue
                     palm = landing_palm(motion.direction)
-                    key_phi = None if not img & ~self.opening_invariant else motion.phi
+                    key_phi = None if not img & ~self.opening_invariant[palm] else motion.phi
                     child = (img, palm, key_phi)
                     if child in seen:
                         continue
@@ -154,7 +173,7 @@ class HomingSearch:
                 if hits:
                     best[g] = max(hits, key=lambda n: layer[n][0])
             frontier = list(layer)
-        exhausted = not frontier or len(best) == len(class_masks)
+        exhausted = not out_of_budget and (not frontier or len(best) == len(class_masks))
         plans = {g: (self._steps(best[g], seen) if g in best else None) for g in class_masks}
         return SearchResult(plans, len(seen), exhausted)
 

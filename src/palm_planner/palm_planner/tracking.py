@@ -18,7 +18,8 @@ from functools import lru_cache
 import numpy as np
 
 from palm_planner.friction import FrictionRange, feasible_reactions, held_regions, roll_of, roll_possibility
-from palm_planner.mechanics import ConeMechanics, Configuration, clip_to_limits, half_span, palm_normals
+from palm_planner.mechanics import (COINCIDENT_TOL, ConeMechanics, Configuration, clip_to_limits, half_span,
+                                    palm_normals)
 
 Pose = tuple[float, float]   # (phi, beta), radians
 SAMPLE_STEP = math.radians(0.25)   # sign-change search step along segments whose opening varies
@@ -54,6 +55,7 @@ class Regions:
     ring_psi: np.ndarray     # their orientations, increasing, in [0, 2 pi)
     jam_psi: np.ndarray      # (2m, J) orientations sampled between ring[g] and ring[g+1]
     jam_tables: dict = field(default_factory=dict, compare=False, repr=False)
+    twins: tuple[tuple[int, ...], ...] = ()   # per state: the others with its orientation (flush on both palms)
 
     def held(self, level: int, q: int, beta: float) -> bool:
         return bool(self.lo[level, q] <= beta <= self.hi[level, q])   # nan: an empty region
@@ -116,9 +118,10 @@ class Tracker:
         jam_psi = ring_psi[:, None] + width[:, None] * JAM_FRACTIONS[None, :]
         ring_pos = np.empty_like(ring)
         ring_pos[ring] = np.arange(len(ring))
+        twins = tuple(tuple(self.mech.twins(q, phi)) for q in range(self.mech.n_states))
         return Regions(cfg, (cfg.lo, cfg.hi), self.levels,
                        np.array([b[0] for b in bounds]), np.array([b[1] for b in bounds]),
-                       ring, ring_pos, ring_psi, jam_psi)
+                       ring, ring_pos, ring_psi, jam_psi, twins=twins)
 
     # --- what can rest where -----------------------------------------------------------
     def restable(self, pose: Pose) -> list[int]:
@@ -129,12 +132,14 @@ class Tracker:
 
     # --- the fall ------------------------------------------------------------------------
     def fall(self, q: int, phi: float, betas: tuple[float, float], direction: int, mu: float,
-             start: float = 0.0) -> Fall:
+             start: float = 0.0, ahead: float = 0.0) -> Fall:
         """Where a part leaving q at opening phi and a tilt in [betas] (turned `start` past q
         already) may come to rest, turning in `direction`, for friction up to mu: for certain
         at a local minimum of U (or where the smallest friction in the range holds it);
         possibly where mu holds it; possibly jammed on two vertices on the way (the first
-        such orientation of each stretch between kinks)."""
+        such orientation of each stretch between kinks). A state with q's orientation (flush
+        on both palms) whose region goes on in the sense `ahead` the tilt moves in (0: either)
+        takes over first, without any rotation."""
         reg = self.regions(phi)
         strict = self.friction.mu_min > 0
         cap = next((k for k, v in enumerate(reg.levels) if v >= mu - 1e-12), len(reg.levels) - 1)
@@ -143,10 +148,25 @@ class Tracker:
         psi_q = reg.ring_psi[p]
         result = Fall()
         falling = [betas]             # tilts at which the part is still falling
+        twins = reg.twins[q] if reg.twins else ()
+        if start <= 0.0:
+            for t in twins:
+                lo, hi = reg.lo[cap, t], reg.hi[cap, t]
+                landed = _twin_part(falling, lo, hi, ahead)
+                if landed:   # clamped into the region, so tracking t goes on from inside it
+                    result.landings[t] = (min(max(landed[0][0], lo), hi), min(max(landed[-1][1], lo), hi))
+                lo, hi = (reg.lo[0, t], reg.hi[0, t]) if strict else (reg.zero[0][t], reg.zero[1][t])
+                for a, b in _twin_part(falling, lo, hi, ahead):
+                    falling = _subtract(falling, a, b)
+            if not falling:
+                return result
         for k in range(1, n + 1):
             t = int(reg.ring[(p + direction * k) % n])
             gap = (p + k - 1) % n if direction > 0 else (p - k) % n
-            if mu > 0:
+            width = np.mod(reg.ring_psi[(gap + 1) % n] - reg.ring_psi[gap], 2.0 * math.pi)
+            if COINCIDENT_TOL < width < 2.0 * math.pi - COINCIDENT_TOL and mu > 0:
+                # (a gap of no width lies between two labels of one rest flush on both palms:
+                # the two-vertex rest there is that flush rest itself, not a jam)
                 jam_lo, jam_hi = reg.jams(cap, self.mech)
                 offsets = np.mod((reg.jam_psi[gap] - psi_q) * direction, 2.0 * math.pi)
                 order = range(len(offsets)) if direction > 0 else range(len(offsets) - 1, -1, -1)
@@ -154,7 +174,8 @@ class Tracker:
                     if offsets[j] > start and _intersect(falling, jam_lo[gap, j], jam_hi[gap, j]):
                         result.jams.append((float(offsets[j]), float(jam_lo[gap, j]), float(jam_hi[gap, j])))
                         break
-            if np.mod((reg.ring_psi[(p + direction * k) % n] - psi_q) * direction, 2.0 * math.pi) <= start:
+            if t in twins or np.mod((reg.ring_psi[(p + direction * k) % n] - psi_q) * direction,
+                                    2.0 * math.pi) <= start:
                 continue
             if reg.cfg.reach[t] > self.mech.palm_length:
                 result.failure = "a contact would leave the palm"
@@ -185,10 +206,17 @@ class Tracker:
             exit_beta = (hi[q] if up else lo[q]) if inside else beta
             if (exit_beta >= beta_b) if up else (exit_beta <= beta_b):
                 return Outcome(frozenset([q]))
+            twin = next((t for t in reg.twins[q] if _twin_part([(exit_beta, exit_beta)], lo[t], hi[t],
+                                                              1.0 if up else -1.0)), None)
+            if twin is not None:       # flush on both palms: the other label holds, nothing moves
+                q, beta = twin, min(max(exit_beta, lo[twin]), hi[twin])
+                continue
             d = self.mech.pivot_direction(q, phi, exit_beta)
             p = int(reg.ring_pos[q])
             for k in range(1, n + 1):
                 t = int(reg.ring[(p + d * k) % n])
+                if t in reg.twins[q]:
+                    continue
                 if reg.cfg.reach[t] > self.mech.palm_length:
                     return Outcome(frozenset(), "a contact would leave the palm")
                 if lo[t] <= exit_beta <= hi[t]:
@@ -215,6 +243,9 @@ class Tracker:
         if self.friction.frictionless and a[0] == b[0]:
             return self.frictionless_tilt(q, a[0], a[1], b[1])
         seg = _FixedOpening(self, a, b) if a[0] == b[0] else _VaryingOpening(self, a, b)
+        # the sense beta moves in, for the fall's twin rule (where the opening changes, the
+        # fall is taken just past the exit, so the state left no longer holds: either sense)
+        ahead = float(np.sign(b[1] - a[1])) if a[0] == b[0] else 0.0
         ends: set[int] = set()
         seen: set[tuple[int, float, float]] = set()
         work = [(q, 0.0, 0.0)]
@@ -253,7 +284,7 @@ class Tracker:
                 phi, b0 = seg.pose(u0)
                 b1 = seg.pose(u1)[1]
                 d = sense or self.mech.pivot_direction(t, phi, 0.5 * (b0 + b1))
-                result = self.fall(t, phi, (min(b0, b1), max(b0, b1)), d, mu, start)
+                result = self.fall(t, phi, (min(b0, b1), max(b0, b1)), d, mu, start, ahead)
                 if result.failure:
                     return Outcome(frozenset(), result.failure)
                 for s, (lo, hi) in result.landings.items():
@@ -263,7 +294,7 @@ class Tracker:
                     old = entries.get(s, (e0, e1))
                     entries[s] = (min(old[0], e0), max(old[1], e1))
                 for offset, lo, hi in result.jams:
-                    u_release = seg.release(lo, hi)
+                    u_release = seg.release(lo, hi, u1)
                     if u_release > 1.0:
                         return Outcome(frozenset(), f"may end wedged on two vertices after leaving state {t}")
                     if (round(offset, 12), round(u_release, 12)) not in jammed:
@@ -308,7 +339,7 @@ class _FixedOpening:
     def friction_to_hold(self, q: int, u: float) -> float:
         return self.reg.friction_to_hold(q, self.pose(u)[1])
 
-    def release(self, lo: float, hi: float) -> float:
+    def release(self, lo: float, hi: float, u: float) -> float:
         """Where a jam that holds over beta in [lo, hi] lets go as the tilt goes on (the
         jammed part is rigid in the cone frame); beyond 1 if it holds to the end."""
         lo, hi = clip_to_limits(np.array([lo]), np.array([hi]), self.phi)
@@ -403,15 +434,19 @@ class _VaryingOpening:
         return _roll_u(self.tracker, q, self.a, self.b, u_from)
 
     def exit_spans(self, q: int, x_lo: float, x_hi: float) -> list[tuple[float, float, float]]:
-        """Exits sampled at the segment's sample points (and the ends of the exit range)."""
+        """Exits sampled at the segment's sample points (and the ends of the exit range). The
+        fall is taken a hair (1e-10 rad of opening) past each exit: an exit is often where the
+        contact on the other palm switches vertex, i.e. where another state's orientation
+        crosses q's, and there that state's region jumps; just past it is what the part meets."""
         top = min(x_hi, 1.0)
         pts = sorted({x_lo, top, *[u for u in self.samples if x_lo < u < top]})
-        return [(u, u, self.friction_to_hold(q, u)) for u in pts]
+        nudge = COINCIDENT_TOL / 10.0 / max(abs(self.b[0] - self.a[0]), 1e-300)
+        return [(min(u + nudge, 1.0), min(u + nudge, 1.0), self.friction_to_hold(q, u)) for u in pts]
 
     def u_range(self, lo: float, hi: float, u0: float, u1: float) -> tuple[float, float]:
         return u0, u1
 
-    def release(self, lo: float, hi: float) -> float:
+    def release(self, lo: float, hi: float, u: float) -> float:
         """A jam while the opening changes is not followed: taken as holding to the end."""
         return math.inf
 
@@ -434,6 +469,23 @@ def _roll_u(tracker: Tracker, q: int, a: Pose, b: Pose, u_from: float) -> float:
         return u_from
     u = (target - ea) / (eb - ea)
     return u if u <= 1.0 else math.inf
+
+
+def _twin_part(intervals: list[tuple[float, float]], lo: float, hi: float, ahead: float) -> list[tuple[float, float]]:
+    """Tilts of `intervals` at which a state with region [lo, hi] takes over from its twin
+    (the same rest under another label): inside the region up to rounding (the twins'
+    regions meet end to end), and with the region going on in the sense `ahead` (+1: beta
+    rising, -1: falling, 0: either), so the part does not pass straight back."""
+    if not lo <= hi:
+        return []
+    top = hi - COINCIDENT_TOL if ahead > 0 else hi + COINCIDENT_TOL
+    bottom = lo + COINCIDENT_TOL if ahead < 0 else lo - COINCIDENT_TOL
+    out = []
+    for a, b in intervals:
+        a2, b2 = max(a, bottom), min(b, top)
+        if a2 <= b2:
+            out.append((a2, b2))
+    return out
 
 
 def _intersect(intervals: list[tuple[float, float]], lo: float, hi: float) -> list[tuple[float, float]]:

@@ -1,0 +1,315 @@
+"""Coulomb statics (friction.py): the closed form `feasible_reactions` and the linear program
+`held_by_lp` against answers known by hand (a block on an incline, a leaning ladder), against
+each other on random contact sets, monotone in mu, equal to the frictionless regions at mu = 0;
+the paper's rolling rule; the friction range's checks."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, assume, event, given, settings
+from hypothesis import strategies as st
+
+from palm_planner.errors import PalmInputError
+from palm_planner.friction import (FrictionRange, Roll, feasible_reactions, gravity_reaction, held_by_lp,
+                                   held_regions, roll_of, roll_possibility)
+from palm_planner.geometry import Part, make_part
+from palm_planner.mechanics import LEFT, RIGHT, ConeMechanics, half_span
+
+PROPERTY = settings(max_examples=80, deadline=None, derandomize=True,
+                    suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+PENTAGON = [[0, 30], [27, 0], [69, 16], [56, 61], [29, 77]]
+L_BRACKET = [[0, 0], [60, 0], [60, 12], [12, 12], [12, 40], [0, 40]]
+
+
+def _angle(v) -> float:
+    """Angle of a direction from +y towards +x (the convention of feasible_reactions)."""
+    return math.atan2(v[0], v[1])
+
+
+def _inside(lo: float, hi: float, angle: float) -> bool:
+    """angle (mod 2 pi) in [lo, hi]; nan: empty, infinite ends: every direction."""
+    if math.isnan(lo):
+        return False
+    if math.isinf(lo) or math.isinf(hi):
+        return True
+    return any(lo <= angle + k * 2 * math.pi <= hi for k in (-1, 0, 1))
+
+
+def _closed_form_holds(contacts, normals, reaction, mu) -> bool:
+    lo, hi = feasible_reactions(np.asarray(contacts, float), np.asarray(normals, float), mu)
+    return _inside(float(lo), float(hi), _angle(reaction))
+
+
+# ---------------------------------------------------------------- a block on an incline
+
+def _block_on_incline(alpha: float, half_width: float, height: float):
+    """Contacts (relative to the com) and inward normals of a block's bottom corners on a plane
+    inclined by alpha (rising to the right); gravity's reaction is vertical."""
+    t = np.array([math.cos(alpha), math.sin(alpha)])
+    n = np.array([-math.sin(alpha), math.cos(alpha)])
+    contacts = np.array([-half_width * t - height * n, half_width * t - height * n])
+    return contacts, np.array([n, n])
+
+
+@pytest.mark.parametrize("mu", [0.1, 0.2, 0.35, 0.5])
+def test_wide_block_on_an_incline_is_held_below_atan_mu_and_slides_above(mu):
+    critical = math.atan(mu)
+    up = np.array([0.0, 1.0])
+    for alpha, held in ((critical - math.radians(0.5), True), (0.5 * critical, True), (0.0, True),
+                        (critical + math.radians(0.5), False), (critical + math.radians(5), False)):
+        contacts, normals = _block_on_incline(alpha, half_width=0.05, height=0.01)   # far from tipping
+        assert held_by_lp(contacts, normals, up, mu) is held, (mu, math.degrees(alpha))
+        assert _closed_form_holds(contacts, normals, up, mu) is held, (mu, math.degrees(alpha))
+
+
+@pytest.mark.parametrize("alpha_deg", [0.0, 10.0, 25.0])
+@pytest.mark.parametrize("mu", [0.0, 0.2, 0.5])
+def test_block_reaction_cone_is_the_friction_cone_about_the_normal(alpha_deg, mu):
+    """A wide block: the balanced reactions are the normal plus or minus atan(mu)."""
+    alpha = math.radians(alpha_deg)
+    contacts, normals = _block_on_incline(alpha, 0.05, 0.01)
+    lo, hi = feasible_reactions(contacts, normals, mu)
+    assert float(lo) == pytest.approx(-alpha - math.atan(mu), abs=1e-9)
+    assert float(hi) == pytest.approx(-alpha + math.atan(mu), abs=1e-9)
+
+
+@pytest.mark.parametrize("mu", [0.2, 0.6])
+def test_tall_block_tips_at_atan_half_width_over_height(mu):
+    """A 20 x 60 mm block (com 30 mm above its base): the reaction must pass through the base,
+    so it may lean at most atan(10/30) from the normal. With mu = 0.2 the friction cone is the
+    tighter limit (it slides first), with mu = 0.6 the base is (it tips at 18.4 deg)."""
+    half_width, height = 0.01, 0.03
+    contacts, normals = _block_on_incline(0.0, half_width, height)
+    lo, hi = feasible_reactions(contacts, normals, mu)
+    limit = min(math.atan(mu), math.atan(half_width / height))
+    assert float(hi) == pytest.approx(limit, abs=1e-9)
+    assert float(lo) == pytest.approx(-limit, abs=1e-9)
+    tip = math.atan(half_width / height)
+    for alpha, held in ((tip - math.radians(0.5), True), (tip + math.radians(0.5), False)):
+        c, n = _block_on_incline(alpha, half_width, height)
+        expect = held and alpha <= math.atan(mu)
+        assert held_by_lp(c, n, np.array([0.0, 1.0]), mu) is expect
+        assert _closed_form_holds(c, n, np.array([0.0, 1.0]), mu) is expect
+
+
+# ---------------------------------------------------------------- a leaning ladder
+
+def _ladder(theta: float, length: float = 0.1):
+    """A rectangle standing on a corner on a horizontal floor with the opposite corner against a
+    vertical wall on its right: a ladder along the diagonal, com at its middle."""
+    d = 0.5 * length * np.array([math.cos(theta), math.sin(theta)])
+    contacts = np.array([-d, d])                      # floor corner, wall corner
+    normals = np.array([[0.0, 1.0], [-1.0, 0.0]])    # floor pushes up, wall pushes left
+    return contacts, normals
+
+
+@pytest.mark.parametrize("theta_deg", [40.0, 55.0, 70.0])
+def test_leaning_ladder_is_held_above_its_critical_friction_and_not_below(theta_deg):
+    """Same mu on floor and wall: held iff tan(theta) >= (1 - mu^2) / (2 mu), i.e. iff
+    mu >= sec(theta) - tan(theta)."""
+    theta = math.radians(theta_deg)
+    critical = 1.0 / math.cos(theta) - math.tan(theta)
+    contacts, normals = _ladder(theta)
+    up = np.array([0.0, 1.0])
+    for mu, held in ((critical * 0.97, False), (critical * 0.5, False), (0.0, False),
+                     (critical * 1.03, True), (min(0.99, critical * 1.5), True)):
+        assert held_by_lp(contacts, normals, up, mu) is held, (theta_deg, mu, critical)
+        assert _closed_form_holds(contacts, normals, up, mu) is held, (theta_deg, mu, critical)
+
+
+# ---------------------------------------------------------------- closed form = LP, at random
+
+@st.composite
+def contact_sets(draw):
+    """2 or 3 contacts within 5 cm of the com, each with a random inward normal."""
+    k = draw(st.sampled_from([2, 3]))
+    pts = np.array([[draw(st.floats(-0.05, 0.05)), draw(st.floats(-0.05, 0.05))] for _ in range(k)])
+    angles = np.array([draw(st.floats(-math.pi, math.pi)) for _ in range(k)])
+    normals = np.c_[np.sin(angles), np.cos(angles)]
+    return pts, normals
+
+
+def _polar(angles, radii):
+    return np.c_[radii * np.cos(angles), radii * np.sin(angles)]
+
+
+@st.composite
+def parts(draw) -> Part:
+    n = draw(st.integers(3, 10))
+    angles = np.sort(np.array(draw(st.lists(st.floats(0.0, 2 * math.pi, exclude_max=True),
+                                            min_size=n, max_size=n, unique=True))))
+    noise = np.array(draw(st.lists(st.floats(0.6, 1.2), min_size=n, max_size=n)))
+    try:
+        return make_part(_polar(angles, draw(st.floats(10.0, 40.0)) * noise), units="mm")
+    except PalmInputError:
+        assume(False)
+
+
+@st.composite
+def cone_contact_sets(draw):
+    """The three contacts of a state of a random part in the cone at a random opening."""
+    part = draw(parts())
+    phi = math.radians(draw(st.floats(20.0, 160.0)))
+    cfg = ConeMechanics(part, 10.0).configure(phi)
+    q = draw(st.integers(0, 2 * part.edge_count - 1))
+    return cfg.contacts[q], cfg.contact_normals[q]
+
+
+@PROPERTY
+@given(st.one_of(contact_sets(), cone_contact_sets()), st.floats(0.0, 0.5), st.floats(-math.pi, math.pi),
+       st.floats(-0.5, 1.5))
+def test_closed_form_agrees_with_the_linear_program(contacts, mu, gamma, frac):
+    pts, normals = contacts
+    lo, hi = (float(x) for x in feasible_reactions(pts, normals, mu))
+    if math.isfinite(lo) and math.isfinite(hi) and hi - lo > 1e-6:
+        gamma = lo + frac * (hi - lo)            # probe inside and outside, near the ends too
+        assume(min(abs(gamma - lo), abs(gamma - hi)) > 1e-6)
+    elif math.isfinite(lo):
+        assume(min(abs(_wrap(gamma - lo)), abs(_wrap(gamma - hi))) > 1e-6)
+    reaction = np.array([math.sin(gamma), math.cos(gamma)])
+    expected = _inside(lo, hi, gamma)
+    event("held" if expected else "not held")
+    assert held_by_lp(pts, normals, reaction, mu) is expected, (lo, hi, gamma)
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+# ---------------------------------------------------------------- held regions
+
+@PROPERTY
+@given(parts(), st.floats(20.0, 160.0), st.floats(0.0, 0.45), st.floats(0.001, 0.5))
+def test_held_regions_grow_with_friction(part, phi_deg, mu1, dmu):
+    mu2 = min(mu1 + dmu, 0.95)
+    cfg = ConeMechanics(part, 10.0).configure(math.radians(phi_deg))
+    lo1, hi1 = held_regions(cfg, mu1)
+    lo2, hi2 = held_regions(cfg, mu2)
+    for q in range(len(lo1)):
+        if math.isnan(lo1[q]):
+            continue
+        assert not math.isnan(lo2[q]), q
+        assert lo2[q] <= lo1[q] + 1e-9 and hi1[q] <= hi2[q] + 1e-9, (q, lo1[q], hi1[q], lo2[q], hi2[q])
+
+
+@PROPERTY
+@given(parts(), st.floats(20.0, 160.0), st.floats(-1.0, 1.0), st.floats(0.0, 0.45), st.floats(0.001, 0.5))
+def test_held_by_lp_is_monotone_in_mu(part, phi_deg, frac, mu1, dmu):
+    phi = math.radians(phi_deg)
+    beta = frac * half_span(phi)
+    cfg = ConeMechanics(part, 10.0).configure(phi)
+    g = gravity_reaction(beta)
+    for q in range(2 * part.edge_count):
+        if held_by_lp(cfg.contacts[q], cfg.contact_normals[q], g, mu1):
+            assert held_by_lp(cfg.contacts[q], cfg.contact_normals[q], g, mu1 + dmu)
+
+
+@PROPERTY
+@given(parts(), st.floats(20.0, 160.0))
+def test_zero_friction_held_regions_are_the_frictionless_regions(part, phi_deg):
+    cfg = ConeMechanics(part, 10.0).configure(math.radians(phi_deg))
+    lo, hi = held_regions(cfg, 0.0)
+    assert np.array_equal(np.isnan(lo), np.isnan(cfg.lo)) and np.array_equal(np.isnan(hi), np.isnan(cfg.hi))
+    ok = ~np.isnan(cfg.lo)
+    assert np.allclose(lo[ok], cfg.lo[ok], atol=1e-9, rtol=0) and np.allclose(hi[ok], cfg.hi[ok], atol=1e-9, rtol=0)
+
+
+@PROPERTY
+@given(parts(), st.floats(20.0, 160.0), st.floats(-1.0, 1.0), st.floats(0.0, 0.5))
+def test_held_regions_agree_with_the_linear_program_at_the_gravity_reaction(part, phi_deg, frac, mu):
+    phi = math.radians(phi_deg)
+    beta = frac * half_span(phi)
+    cfg = ConeMechanics(part, 10.0).configure(phi)
+    lo, hi = held_regions(cfg, mu)
+    ends = np.concatenate([lo, hi])
+    ends = ends[np.isfinite(ends)]
+    assume(ends.size == 0 or np.min(np.abs(ends - beta)) > 1e-6)
+    g = gravity_reaction(beta)
+    event(f"{int(np.sum((lo <= beta) & (beta <= hi)))} held")
+    for q in range(2 * part.edge_count):
+        in_region = bool(lo[q] <= beta <= hi[q])
+        assert held_by_lp(cfg.contacts[q], cfg.contact_normals[q], g, mu) is in_region, (q, math.degrees(beta))
+
+
+def test_gravity_reaction_is_vertical_in_the_world():
+    for beta in (-0.7, 0.0, 0.3):
+        g = gravity_reaction(beta)
+        assert np.linalg.norm(g) == pytest.approx(1.0)
+        # rotate the cone frame back to the world by +beta: straight up
+        c, s = math.cos(beta), math.sin(beta)
+        world = np.array([c * g[0] - s * g[1], s * g[0] + c * g[1]])
+        assert world == pytest.approx([0.0, 1.0], abs=1e-12)
+
+
+# ---------------------------------------------------------------- rolling (paper section 4.3)
+
+@pytest.mark.parametrize("mu_min,mu_max,expected", [
+    (0.0, 0.0, "none"),
+    (0.0, 0.1, "none"),
+    (0.0, 0.15, "none"),           # mu_max must exceed mu_crit
+    (0.0, 0.2, "possible"),
+    (0.15, 0.2, "possible"),       # mu_min must exceed mu_crit for certainty
+    (0.16, 0.2, "certain"),
+    (0.3, 0.4, "certain"),
+])
+def test_roll_possibility(mu_min, mu_max, expected):
+    roll = Roll(mu_crit=0.15, direction=1, elevation=math.atan(0.15))
+    assert roll_possibility(roll, FrictionRange(mu_min, mu_max)) == expected
+    assert roll_possibility(None, FrictionRange(mu_min, mu_max)) == "none"
+
+
+def test_roll_of_uses_the_hinge_side_vertex():
+    part = make_part(PENTAGON, units="mm")
+    mech = ConeMechanics(part, 10.0)
+    m = part.edge_count
+    for e in range(m):
+        w0, w1 = part.mu_crit(e)
+        left, right = roll_of(mech, LEFT * m + e), roll_of(mech, RIGHT * m + e)
+        assert (left.mu_crit, left.direction) == (pytest.approx(w1), -1)
+        assert (right.mu_crit, right.direction) == (pytest.approx(w0), 1)
+        assert left.elevation == pytest.approx(math.atan(w1))
+    # the pentagon's lowest critical friction is about 0.15 (config/parts/pentagon.yaml)
+    lowest = min(min(part.mu_crit(e)) for e in range(m))
+    assert 0.1 < lowest < 0.2
+
+
+def test_roll_of_an_unstable_edge_is_none():
+    part = make_part(L_BRACKET, units="mm")
+    mech = ConeMechanics(part, 10.0)
+    unstable = [e for e in range(part.edge_count) if not part.is_statically_stable(e)]
+    assert unstable
+    for e in unstable:
+        assert roll_of(mech, e) is None and roll_of(mech, part.edge_count + e) is None
+
+
+def test_rectangle_rolls_at_atan_w_over_h():
+    """80 x 30 mm standing on its short edge: mu_crit = 15/40; lying on its long edge: 40/15."""
+    part = make_part([[0, 0], [80, 0], [80, 30], [0, 30]], units="mm")
+    mech = ConeMechanics(part, 10.0)
+    assert roll_of(mech, 1).mu_crit == pytest.approx(15 / 40)      # edge 1 (short) on the left palm
+    assert roll_of(mech, 4).mu_crit == pytest.approx(40 / 15)      # edge 0 (long) on the right palm
+
+
+# ---------------------------------------------------------------- the friction range
+
+@pytest.mark.parametrize("mu_min,mu_max,words", [
+    (-0.1, 0.2, "mu_min"),
+    (0.0, -0.2, "mu_max"),
+    (float("nan"), 0.2, "mu_min"),
+    (0.0, float("inf"), "mu_max"),
+    (0.3, 0.2, "greater than"),
+    (0.0, 1.0, "below 1"),
+    ("0.1", 0.2, "mu_min"),
+])
+def test_bad_friction_ranges_are_refused(mu_min, mu_max, words):
+    with pytest.raises(PalmInputError) as err:
+        FrictionRange(mu_min, mu_max)
+    assert words in str(err.value) and "\n" not in str(err.value)
+
+
+def test_frictionless_means_mu_max_zero():
+    assert FrictionRange().frictionless and FrictionRange(0.0, 0.0).frictionless
+    assert not FrictionRange(0.0, 0.1).frictionless
+    assert not FrictionRange(0.1, 0.1).frictionless

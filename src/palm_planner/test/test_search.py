@@ -1,0 +1,446 @@
+"""Homing search (search.py, planning.py): plans replayed along their waypoints by the tracker
+end in the goal and stay inside every step's belief; plans are as short as an independent
+breadth-first search says; symmetric parts plan symmetry classes; a known initial state never
+needs a longer plan; the transition graph."""
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import tempfile
+from pathlib import Path
+
+import networkx as nx
+import pytest
+
+from palm_planner.config import PlannerSettings, load_planner_settings
+from palm_planner.friction import FrictionRange
+from palm_planner.mechanics import LEFT, RIGHT, ConeMechanics
+from palm_planner.motions import CCW, CW, MotionLibrary, landing_palm, tilt_end, tilt_start
+from palm_planner.part_io import load_part
+from palm_planner.plan_io import plan_document, plan_from_document
+from palm_planner.planning import Planner
+from palm_planner.search import HomingSearch, transition_graph
+from palm_planner.tracking import Tracker
+
+ROOT = Path(__file__).resolve().parents[3]
+CONFIG = ROOT / "config"
+PARTS = CONFIG / "parts"
+FRICTIONS = [0.0, 0.1, 0.2]
+PALM_PLAN = ROOT / ".venv" / "bin" / "palm-plan"
+SLOW = (0.1, 0.2)     # friction-aware searches take seconds: run by palm-plan in the background
+
+_jobs: dict = {}
+_tmp = tempfile.TemporaryDirectory(prefix="palm-search-test-")
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _background_plans():
+    """Start the slow friction-aware pentagon searches (palm-plan --all-goals) at once, in
+    parallel with the fast tests; the replay tests read their documents."""
+    for mu in SLOW:
+        out = Path(_tmp.name) / f"goals-{mu}.json"
+        _jobs[mu] = (subprocess.Popen([str(PALM_PLAN), str(PARTS / "pentagon.yaml"), "--all-goals",
+                                       "--mu-min", "0", "--mu-max", str(mu), "--out", str(out)],
+                                      cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True), out)
+    yield
+    for proc, _ in _jobs.values():
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    _tmp.cleanup()
+
+
+def _goals_document(mu: float) -> dict:
+    proc, out = _jobs[mu]
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode in (0, 1), err
+    return json.loads(out.read_text())
+
+_planners: dict = {}
+
+
+def planner_for(name: str, mu_max: float, mu_min: float = 0.0) -> Planner:
+    key = (name, mu_min, mu_max)
+    if key not in _planners:
+        settings = load_planner_settings(CONFIG, mu_min=mu_min, mu_max=mu_max)
+        planner = Planner(load_part(PARTS / f"{name}.yaml"), settings)
+        _share_opening_changes(planner)
+        _planners[key] = planner
+    return _planners[key]
+
+
+def _share_opening_changes(planner: Planner) -> None:
+    _share_opening_changes_of(planner.library)
+
+
+def _share_opening_changes_of(lib: MotionLibrary) -> None:
+    """Memoize the library's opening changes (a pure function of its arguments), so the
+    search and the checks here pay for each one once."""
+    compute = lib.opening_change
+    cache: dict = {}
+
+    def opening_change(q, side, phi_from, phi_to):
+        key = (q, side, phi_from, phi_to)
+        if key not in cache:
+            cache[key] = compute(q, side, phi_from, phi_to)
+        return cache[key]
+
+    lib.opening_change = opening_change
+
+
+_plans: dict = {}
+
+
+def all_plans(name: str, mu_max: float):
+    """Every goal's plan: planned here when frictionless, else read from palm-plan's document."""
+    key = (name, mu_max)
+    if key not in _plans:
+        if mu_max in SLOW and name == "pentagon":
+            _plans[key] = [plan_from_document(d) for d in _goals_document(mu_max)["plans"]]
+        else:
+            p = planner_for(name, mu_max)
+            _plans[key] = p.plan_goals(p.goal_states)
+    return _plans[key]
+
+
+_trackers: dict = {}
+
+
+def tracker_for(name: str, mu_max: float) -> Tracker:
+    """The planner's tracker for this part and friction (the same model, built on its own)."""
+    key = (name, mu_max)
+    if key not in _trackers:
+        settings = load_planner_settings(CONFIG, mu_min=0.0, mu_max=mu_max)
+        mech = ConeMechanics(load_part(PARTS / f"{name}.yaml"), settings.limits.palm_length)
+        _trackers[key] = Tracker(mech, settings.friction)
+    return _trackers[key]
+
+
+def _radians(path):
+    return [(math.radians(p), math.radians(b)) for p, b in path]
+
+
+# ---------------------------------------------------------------- replaying plans
+
+NO_PLANS_AT_0_2 = (
+    "model limit, not fixed here: at mu_max 0.2 the pentagon has no plan for any goal (12 beliefs "
+    "searched). The cw half tilt from the start leaves leaning states on the non-horizontal palm "
+    "(e.g. 4:left with the right palm horizontal), and their changes of opening 'may end wedged' "
+    "(a jam while the opening changes is taken as holding to the end, _VaryingOpening.release): "
+    "e.g. 4:left, right palm horizontal, phi 90 -> 145.578 deg: 'may end wedged on two vertices "
+    "after leaving state 4'. The 10 plans found before used exactly such steps, because the "
+    "search treated leaning states as unmoved by opening changes (fixed in search.py).")
+
+
+def _replay(tracker: Tracker, plan, waypoints_of):
+    """Track every state of each step's previous belief along the step's waypoints; returns
+    the problems found (empty: the plan is what it says)."""
+    problems = []
+    belief = set(plan.initial)
+    for k, step in enumerate(plan.steps):
+        path = _radians(waypoints_of(k, step))
+        reached = set()
+        for q in sorted(belief):
+            out = tracker.track(q, path)
+            if out.failure:
+                problems.append(f"step {k} from {q}: {out.failure}")
+            reached |= out.states
+        if not reached <= set(step.belief):
+            problems.append(f"step {k}: reached {sorted(reached)} outside belief {step.belief}")
+        belief = set(step.belief)
+    goal = set(plan.goal_class or [plan.goal])
+    if not belief <= goal:
+        problems.append(f"last belief {sorted(belief)} is not inside the goal {sorted(goal)}")
+    return problems
+
+
+def test_written_waypoints_replay_like_the_planned_ones():
+    """The document rounds waypoints to 1e-6 deg (towards valid poses): the device executes
+    those, and they must give the same beliefs (the friction-aware replays at the end of
+    this file use palm-plan's documents)."""
+    tracker = tracker_for("pentagon", 0.0)
+    for plan in all_plans("pentagon", 0.0):
+        doc = plan_document(plan)
+        found = _replay(tracker, plan, lambda k, step: doc["steps"][k]["waypoints"])
+        assert not found, (plan.goal, found)
+
+
+def test_search_tracks_opening_changes_of_leaning_states():
+    """A state on the palm that is not horizontal leans on a palm that turns while the opening
+    changes: the search must track it (it may move, or wedge), not assume it stays put. The
+    state on the horizontal palm with a statically stable edge does stay put. (A coarse
+    library, 10 deg grid, keeps this fast: only its openings matter here.)"""
+    settings = load_planner_settings(CONFIG, mu_min=0.0, mu_max=0.1)
+    tracker = tracker_for("pentagon", 0.1)
+    lib = MotionLibrary(tracker, settings.limits, math.radians(1.0), math.radians(10.0))
+    _share_opening_changes_of(lib)
+    search, m = HomingSearch(lib), tracker.mech.m
+    phi_from = lib.limits.start[0]
+    changed = 0
+    for motion in lib.full[CCW][::3]:           # right palm horizontal, as after a cw tilt
+        for q in range(m):                      # states on the left palm: leaning
+            got = search._opening_change(q, RIGHT, phi_from, motion.phi)
+            out = lib.opening_change(q, RIGHT, phi_from, motion.phi)
+            want = None if out.failure else sum(1 << r for r in out.states)
+            assert got == want, (q, math.degrees(motion.phi))
+            changed += want != 1 << q
+        for q in range(m, 2 * m):               # statically stable edges on the horizontal palm
+            assert search._opening_change(q, RIGHT, phi_from, motion.phi) == 1 << q
+            assert lib.opening_change(q, RIGHT, phi_from, motion.phi).states == frozenset([q])
+    assert changed, "some opening change moves or wedges a leaning state"
+
+
+# ---------------------------------------------------------------- shortest plans
+
+def _bfs_lengths(planner: Planner, goals: dict[int, set[int]], max_depth: int) -> dict[int, int | None]:
+    """Independent breadth-first search over beliefs with the library's motions: the first
+    step is a half tilt from the start pose, each later one a full tilt in the direction the
+    horizontal palm allows, preceded by the change of opening (tracked for every state that is
+    not a statically stable edge lying on the horizontal palm)."""
+    lib = planner.library
+    mech = planner.mechanics
+    m = mech.m
+    part = mech.part
+    change_cache: dict = {}
+
+    def opening_change(q, side, phi_from, phi_to):
+        if phi_from == phi_to or (q // m == side and part.is_statically_stable(q % m)):
+            return frozenset([q])
+        key = (q, side, phi_from, phi_to)
+        if key not in change_cache:
+            out = lib.opening_change(q, side, phi_from, phi_to)
+            change_cache[key] = None if out.failure else out.states
+        return change_cache[key]
+
+    def image(belief, side, phi, motion):
+        states = set()
+        for q in belief:
+            moved = {q} if motion.kind == "half" else opening_change(q, side, phi, motion.phi)
+            if moved is None:
+                return None
+            for r in moved:
+                out = motion.transitions.get(r)
+                if out is None or out.failure:
+                    return None
+                states |= out.states
+        return frozenset(states)
+
+    def key(belief, side, phi):
+        fixed = all(q // m == side and part.is_statically_stable(q % m) for q in belief)
+        return belief, side, None if fixed else phi
+
+    found: dict[int, int | None] = {g: None for g in goals}
+    frontier = [(frozenset(lib.initial_states), None, None)]
+    seen = {key(*frontier[0])}
+    for depth in range(1, max_depth + 1):
+        nxt = []
+        for belief, side, phi in frontier:
+            moves = lib.half if side is None else lib.full[CW if side == LEFT else CCW]
+            for motion in moves:
+                img = image(belief, side, phi, motion)
+                if not img:
+                    continue
+                node = (img, landing_palm(motion.direction), motion.phi)
+                k = key(*node)
+                if k in seen:
+                    continue
+                seen.add(k)
+                nxt.append(node)
+                for g, cls in goals.items():
+                    if found[g] is None and img <= cls:
+                        found[g] = depth
+        if all(v is not None for v in found.values()):
+            break
+        frontier = nxt
+    return found
+
+
+@pytest.mark.parametrize("name", ["pentagon", "square", "rectangle", "trapezoid"])
+def test_plans_are_as_short_as_a_brute_force_search_finds(name):
+    """Frictionless (with friction the opening changes of leaning states cost seconds each
+    search: the brute force would pay for all of them again)."""
+    planner = planner_for(name, 0.0)
+    plans = all_plans(name, 0.0)
+    goals = {p.goal: set(planner.goal_class(p.goal)) for p in plans}
+    longest = max(len(p.steps) for p in plans if p.steps is not None)
+    lengths = _bfs_lengths(planner, goals, longest)
+    for p in plans:
+        assert len(p.steps) == lengths[p.goal], (p.goal, len(p.steps), lengths[p.goal])
+
+
+# ---------------------------------------------------------------- symmetric parts
+
+@pytest.mark.parametrize("name,order", [("square", 4), ("rectangle", 2)])
+def test_symmetric_parts_plan_symmetry_classes(name, order):
+    planner = planner_for(name, 0.0)
+    part = planner.part
+    assert part.symmetry_order == order
+    plans = all_plans(name, 0.0)
+    assert plans
+    for plan in plans:
+        m = part.edge_count
+        palm = plan.goal // m
+        expected = sorted(palm * m + (plan.goal % m + k * (m // order)) % m for k in range(order))
+        assert plan.goal_class is not None and sorted(plan.goal_class) == expected
+        assert plan.steps is not None, plan.goal
+        assert set(plan.steps[-1].belief) <= set(plan.goal_class)
+        assert not _replay(planner.tracker, plan, lambda k, step: step.waypoints)
+
+
+def test_asymmetric_part_has_no_goal_class():
+    for plan in all_plans("pentagon", 0.0):
+        assert plan.goal_class is None
+        assert plan.steps[-1].belief == [plan.goal]
+
+
+def test_rectangle_first_tilt_keeps_the_box_flush():
+    """The rectangle at the start pose (phi 90) is flush on both palms; the half tilt leaves it
+    in place, so after a cw half tilt every edge may be the one on the right palm (two long
+    edges, two short ones), not only the long ones."""
+    planner = planner_for("rectangle", 0.0)
+    half_cw = next(m for m in planner.library.half if m.direction == CW)
+    ends = set().union(*(o.states for o in half_cw.transitions.values()))
+    assert ends == {4, 5, 6, 7}
+
+
+# ---------------------------------------------------------------- known initial states
+
+@pytest.mark.parametrize("name", ["pentagon", "rectangle"])
+def test_a_known_initial_state_never_needs_a_longer_plan(name):
+    planner = planner_for(name, 0.0)
+    unknown = {p.goal: p for p in all_plans(name, 0.0)}
+    for q in planner.library.initial_states:
+        for plan in planner.plan_goals(planner.goal_states, [q]):
+            assert plan.initial == [q]
+            ref = unknown[plan.goal]
+            if ref.steps is None:
+                continue
+            assert plan.steps is not None and len(plan.steps) <= len(ref.steps), (q, plan.goal)
+            assert not _replay(planner.tracker, plan, lambda k, step: step.waypoints)
+
+
+def test_the_initial_belief_is_every_state_that_rests_at_the_start_pose():
+    planner = planner_for("pentagon", 0.0)
+    start = planner.settings.limits.start
+    assert planner.initial_belief(None) == planner.mechanics.stable_states(*start)
+    for plan in all_plans("pentagon", 0.0):
+        assert plan.initial == planner.initial_belief(None)
+
+
+# ---------------------------------------------------------------- the transition graph
+
+@pytest.mark.parametrize("name", ["pentagon", "trapezoid"])
+def test_transition_graph(name):
+    mu_max = 0.0
+    planner = planner_for(name, mu_max)
+    lib = planner.library
+    g = transition_graph(lib)
+    m = planner.part.edge_count
+    assert isinstance(g, nx.DiGraph)
+    assert sorted(g.nodes) == list(range(2 * m))
+    for q, data in g.nodes(data=True):
+        assert data["edge"] == q % m and data["palm"] == ("left" if q < m else "right")
+        assert data["restable_at_start"] == (q in lib.initial_states)
+    phi_min, phi_max = (math.degrees(v) for v in (lib.limits.phi_min, lib.limits.phi_max))
+    assert g.number_of_edges() > 0
+    for q, r, data in g.edges(data=True):
+        assert data["cw"] or data["ccw"]
+        for direction in (CW, CCW):
+            spans = data[direction]
+            for lo, hi in spans:
+                assert phi_min - 1e-9 <= lo < hi <= phi_max + 1e-9
+            assert all(a[1] < b[0] + 1e-9 for a, b in zip(spans, spans[1:])), "sorted, disjoint"
+            for lo, hi in spans:
+                # the middle of each interval really takes q to r
+                mid = math.radians(0.5 * (lo + hi))
+                a, b = tilt_start(direction, mid), tilt_end(direction, mid)
+                out = planner.tracker.track(q, [a, b])
+                assert out.failure is None and r in out.states, (q, r, direction, lo, hi, out)
+    # and every transition of every motion is an arc
+    for direction in (CW, CCW):
+        for motion in lib.full[direction]:
+            for q, out in motion.transitions.items():
+                for r in ([] if out.failure else out.states):
+                    assert g.has_edge(q, r)
+                    assert any(lo - 1e-9 <= math.degrees(motion.phi) <= hi + 1e-9 for lo, hi in g.edges[q, r][direction])
+    # frictionless, a full tilt ends on the palm that becomes horizontal
+    if mu_max == 0.0:
+        for q, r, data in g.edges(data=True):
+            if data["cw"]:
+                assert r >= m
+            if data["ccw"]:
+                assert r < m
+
+
+# ---------------------------------------------------------------- plans replayed (these wait for palm-plan)
+
+@pytest.mark.parametrize("mu_max", [0.0, 0.1, pytest.param(0.2, marks=pytest.mark.xfail(strict=True, reason=NO_PLANS_AT_0_2))])
+def test_pentagon_has_a_plan_for_every_goal(mu_max):
+    plans = all_plans("pentagon", mu_max)
+    assert len(plans) == 10
+    missing = [p.goal for p in plans if p.steps is None]
+    assert not missing, f"no plan at mu_max {mu_max} for goals {missing}"
+
+
+@pytest.mark.parametrize("mu_max", FRICTIONS)
+def test_every_pentagon_plan_replays_into_its_beliefs_and_the_goal(mu_max):
+    tracker = tracker_for("pentagon", mu_max)
+    problems = {}
+    for plan in all_plans("pentagon", mu_max):
+        if plan.steps is None:
+            continue
+        found = _replay(tracker, plan, lambda k, step: step.waypoints)
+        if found:
+            problems[plan.goal] = found
+    assert not problems, problems
+
+
+@pytest.mark.parametrize("mu_max", FRICTIONS)
+def test_every_pentagon_plan_replays_from_each_single_initial_state(mu_max):
+    """From each initial state alone, following the whole plan ends in the goal."""
+    tracker = tracker_for("pentagon", mu_max)
+    for plan in all_plans("pentagon", mu_max):
+        if plan.steps is None:
+            continue
+        goal = set(plan.goal_class or [plan.goal])
+        path = _radians([pt for k, st in enumerate(plan.steps) for pt in (st.waypoints if k == 0 else st.waypoints[1:])])
+        for q in plan.initial:
+            out = tracker.track(q, path)
+            assert out.failure is None and out.states and out.states <= goal, (plan.goal, q, out)
+
+
+def test_waypoints_follow_the_motions():
+    """Each step starts where the last ended; a full tilt first changes the opening with the
+    horizontal palm kept horizontal, then tilts from that palm horizontal to the other."""
+    start = tuple(math.degrees(v) for v in load_planner_settings(CONFIG).limits.start)
+    for plan in all_plans("pentagon", 0.1):
+        pose = start
+        for k, step in enumerate(plan.steps):
+            wps = step.waypoints
+            assert wps[0] == pytest.approx(pose)
+            phi = math.radians(step.phi_deg)
+            end = tuple(math.degrees(v) for v in tilt_end(step.direction, phi))
+            assert wps[-1] == pytest.approx(end, abs=1e-5)
+            if k > 0:
+                assert tuple(wps[-2]) == pytest.approx(tuple(math.degrees(v) for v in tilt_start(step.direction, phi)),
+                                                       abs=1e-5)
+                # the previous step left the palm this tilt starts from horizontal
+                assert landing_palm(plan.steps[k - 1].direction) == (LEFT if step.direction == CW else RIGHT)
+            pose = tuple(wps[-1])
+
+
+# ---------------------------------------------------------------- zero friction, explicitly
+
+def test_explicit_zero_friction_range_gives_the_same_plans_as_the_default_frictionless_one():
+    part = load_part(PARTS / "pentagon.yaml")
+    explicit = load_planner_settings(CONFIG, mu_min=0.0, mu_max=0.0)
+    base = load_planner_settings(CONFIG)
+    default = PlannerSettings(base.limits, FrictionRange(), base.resolution)
+    a = Planner(part, explicit)
+    b = Planner(part, default)
+    docs_a = [plan_document(p) for p in a.plan_goals(a.goal_states)]
+    docs_b = [plan_document(p) for p in b.plan_goals(b.goal_states)]
+    assert docs_a == docs_b
+    # and friction changes the plans themselves: the comparison can fail
+    assert [d["steps"] for d in _goals_document(0.1)["plans"]] != [d["steps"] for d in docs_a]

@@ -1,0 +1,272 @@
+"""Set-valued tracking (tracking.py): the frictionless fast path against the general tracker
+run at zero friction, frictionless outcomes inside friction-aware ones, determinism at zero
+friction, the horizontal-palm rule under opening changes, boxes flush on both palms, reach."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
+
+from palm_planner.errors import PalmInputError
+from palm_planner.friction import FrictionRange
+from palm_planner.geometry import Part, convex_hull, make_part
+from palm_planner.mechanics import LEFT, RIGHT, ConeMechanics, half_span
+from palm_planner.tracking import Tracker
+
+PALM = 10.0
+PROPERTY = settings(max_examples=60, deadline=None, derandomize=True,
+                    suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+SQUARE = [[0, 0], [50, 0], [50, 50], [0, 50]]
+RECTANGLE = [[0, 0], [80, 0], [80, 30], [0, 30]]
+PENTAGON = [[0, 30], [27, 0], [69, 16], [56, 61], [29, 77]]
+
+
+class _GeneralZeroFriction(FrictionRange):
+    """mu_min = mu_max = 0, but not reported as frictionless: the tracker then takes its general
+    event-driven path (friction levels, exit spans, falls) instead of the fast path."""
+
+    @property
+    def frictionless(self) -> bool:
+        return False
+
+
+def _polar(angles, radii):
+    return np.c_[radii * np.cos(angles), radii * np.sin(angles)]
+
+
+@st.composite
+def convex_parts(draw) -> Part:
+    n = draw(st.integers(3, 12))
+    angles = np.sort(np.array(draw(st.lists(st.floats(0.0, 2 * math.pi, exclude_max=True),
+                                            min_size=n, max_size=n, unique=True))))
+    noise = np.array(draw(st.lists(st.floats(0.8, 1.2), min_size=n, max_size=n)))
+    scale = draw(st.floats(10.0, 40.0))
+    try:
+        return make_part(convex_hull(_polar(angles, scale * noise), 1e-9), units="mm")
+    except PalmInputError:
+        assume(False)
+
+
+@st.composite
+def star_parts(draw) -> Part:
+    n = draw(st.integers(4, 14))
+    gaps = np.array(draw(st.lists(st.floats(1.0, 1.9), min_size=n, max_size=n)))
+    angles = draw(st.floats(0.0, 2 * math.pi)) + np.cumsum(gaps) / gaps.sum() * 2 * math.pi
+    radii = np.array(draw(st.lists(st.floats(0.3, 1.0), min_size=n, max_size=n)))
+    try:
+        return make_part(_polar(angles, draw(st.floats(10.0, 40.0)) * radii), units="mm")
+    except PalmInputError:
+        assume(False)
+
+
+any_part = st.one_of(convex_parts(), star_parts())
+
+
+@st.composite
+def tilts(draw) -> tuple[float, float, float]:
+    """(phi, beta_a, beta_b): a pure tilt, often a full one (palm horizontal to palm horizontal)."""
+    phi = math.radians(draw(st.floats(20.0, 160.0)))
+    h = half_span(phi)
+    if draw(st.booleans()):
+        s = draw(st.sampled_from([-1.0, 1.0]))
+        return phi, s * h, -s * h
+    a, b = draw(st.floats(-1.0, 1.0)), draw(st.floats(-1.0, 1.0))
+    assume(abs(a - b) > 1e-3)
+    return phi, a * h, b * h
+
+
+# ---------------------------------------------------------------- fast path = general tracker
+
+@PROPERTY
+@given(any_part, tilts())
+def test_fast_frictionless_tilt_matches_the_general_tracker_at_zero_friction(part, tilt):
+    phi, a, b = tilt
+    mech = ConeMechanics(part, PALM)
+    fast = Tracker(mech, FrictionRange(0.0, 0.0))
+    general = Tracker(mech, _GeneralZeroFriction(0.0, 0.0))
+    starts = mech.stable_states(phi, a)
+    assert starts
+    for q in starts:
+        expected = fast.frictionless_tilt(q, phi, a, b)
+        assert fast.track(q, [(phi, a), (phi, b)]) == expected          # track takes the fast path
+        got = general.track(q, [(phi, a), (phi, b)])
+        assert got == expected, (q, math.degrees(phi), math.degrees(a), math.degrees(b))
+        assert len(expected.states) == 1 and expected.failure is None
+
+
+def test_general_zero_friction_tracker_really_is_the_general_path(monkeypatch):
+    """Guard for the comparison above: the subclass must not reach the fast path."""
+    mech = ConeMechanics(make_part(PENTAGON, units="mm"), PALM)
+    general = Tracker(mech, _GeneralZeroFriction(0.0, 0.0))
+
+    def boom(*args, **kwargs):
+        raise AssertionError("fast path used")
+
+    monkeypatch.setattr(general, "frictionless_tilt", boom)
+    phi = math.radians(90.0)
+    general.track(0, [(phi, 0.0), (phi, -half_span(phi))])
+
+
+# ---------------------------------------------------------------- friction-aware outcomes
+
+@PROPERTY
+@given(any_part, tilts())
+def test_frictionless_outcome_is_inside_the_friction_aware_outcome(part, tilt):
+    phi, a, b = tilt
+    mech = ConeMechanics(part, PALM)
+    zero = Tracker(mech, FrictionRange(0.0, 0.0))
+    rough = Tracker(mech, FrictionRange(0.0, 0.2))
+    for q in mech.stable_states(phi, a):
+        with_friction = rough.track(q, [(phi, a), (phi, b)])
+        if with_friction.failure:
+            continue
+        frictionless = zero.track(q, [(phi, a), (phi, b)])
+        assert frictionless.states <= with_friction.states, \
+            (q, math.degrees(phi), math.degrees(a), math.degrees(b), frictionless, with_friction)
+
+
+@st.composite
+def paths(draw):
+    phi = math.radians(draw(st.floats(20.0, 160.0)))
+    path = [(phi, draw(st.floats(-1.0, 1.0)) * half_span(phi))]
+    for _ in range(draw(st.integers(1, 3))):
+        if draw(st.booleans()):
+            phi = math.radians(draw(st.floats(20.0, 160.0)))
+        path.append((phi, draw(st.floats(-1.0, 1.0)) * half_span(phi)))
+    return path
+
+
+@settings(max_examples=40, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+@given(any_part, paths())
+def test_zero_friction_tracking_is_deterministic(part, path):
+    mech = ConeMechanics(part, PALM)
+    tracker = Tracker(mech, FrictionRange(0.0, 0.0))
+    general = Tracker(mech, _GeneralZeroFriction(0.0, 0.0))
+    phi, beta = path[0]
+    for q in mech.stable_states(phi, beta):
+        for tr in (tracker, general):
+            out = tr.track(q, path)
+            assert out.failure is None
+            assert len(out.states) == 1, (q, out)
+            (r,) = out.states
+            assert mech.is_stable(r, *path[-1]), "the end state must rest at the end pose"
+
+
+@PROPERTY
+@given(any_part, st.floats(20.0, 160.0))
+def test_restable_states(part, phi_deg):
+    phi = math.radians(phi_deg)
+    mech = ConeMechanics(part, PALM)
+    zero = Tracker(mech, FrictionRange(0.0, 0.0))
+    rough = Tracker(mech, FrictionRange(0.0, 0.3))
+    for frac in (-1.0, -0.5, 0.0, 0.3, 1.0):
+        pose = (phi, frac * half_span(phi))
+        frictionless = zero.restable(pose)
+        assert frictionless == mech.stable_states(*pose)
+        assert set(frictionless) <= set(rough.restable(pose))
+
+
+# ---------------------------------------------------------------- the horizontal palm
+
+def _well_supported(part: Part) -> bool:
+    size = float(np.max(np.ptp(part.hull, axis=0)))
+    return all(min(abs(w0), abs(w1)) > 1e-3 * size
+               for w0, w1 in (part.edge_support(i)[1:] for i in range(part.edge_count)))
+
+
+@PROPERTY
+@given(any_part, st.floats(20.0, 160.0), st.floats(20.0, 160.0), st.sampled_from([LEFT, RIGHT]))
+def test_changing_the_opening_with_a_palm_horizontal_keeps_the_state(part, phi0, phi1, palm):
+    """Fact 2 of the mechanics notes: frictionless, a statically stable edge on the horizontal
+    palm stays put while the opening changes with that palm kept horizontal."""
+    assume(_well_supported(part) and abs(phi1 - phi0) > 0.5)
+    mech = ConeMechanics(part, PALM)
+    tracker = Tracker(mech, FrictionRange(0.0, 0.0))
+    sign = 1.0 if palm == LEFT else -1.0
+    a = (math.radians(phi0), sign * half_span(math.radians(phi0)))
+    b = (math.radians(phi1), sign * half_span(math.radians(phi1)))
+    for e in part.stable_edges:
+        q = palm * part.edge_count + e
+        assert tracker.track(q, [a, b]).states == frozenset([q])
+
+
+# ---------------------------------------------------------------- boxes flush on both palms
+
+@pytest.mark.parametrize("vertices", [SQUARE, RECTANGLE], ids=["square", "rectangle"])
+def test_box_in_a_right_angle_v_does_not_move_when_tilted(vertices):
+    """At phi = 90 deg (the default start pose) a box sits flush on both palms, and it can
+    balance gravity at every tilt: tilting it until one palm is horizontal leaves it where it
+    was, so it ends on the edge that was flush on that palm (edge i on the left palm has edge
+    i+1 flush on the right one)."""
+    part = make_part(vertices, units="mm")
+    m = part.edge_count
+    mech = ConeMechanics(part, PALM)
+    phi = math.pi / 2
+    h = half_span(phi)
+    for friction in (FrictionRange(0.0, 0.0), _GeneralZeroFriction(0.0, 0.0)):
+        tracker = Tracker(mech, friction)
+        for q in mech.stable_states(phi, 0.0):
+            edge, palm = q % m, q // m
+            left_edge = edge if palm == LEFT else (edge - 1) % m
+            right = RIGHT * m + (left_edge + 1) % m
+            left = LEFT * m + left_edge
+            assert tracker.track(q, [(phi, 0.0), (phi, -h)]).states == frozenset([right]), q
+            assert tracker.track(q, [(phi, 0.0), (phi, h)]).states == frozenset([left]), q
+
+
+@pytest.mark.parametrize("vertices", [SQUARE, RECTANGLE], ids=["square", "rectangle"])
+def test_box_in_a_right_angle_v_with_friction_stays_flush(vertices):
+    """With friction the box may keep either label of its flush configuration, but it does not
+    move and it cannot wedge: it is resting on two whole edges."""
+    part = make_part(vertices, units="mm")
+    m = part.edge_count
+    mech = ConeMechanics(part, PALM)
+    tracker = Tracker(mech, FrictionRange(0.0, 0.2))
+    phi = math.pi / 2
+    h = half_span(phi)
+    for q in mech.stable_states(phi, 0.0):
+        edge, palm = q % m, q // m
+        left_edge = edge if palm == LEFT else (edge - 1) % m
+        same = {LEFT * m + left_edge, RIGHT * m + (left_edge + 1) % m}
+        for end in (-h, h):
+            out = tracker.track(q, [(phi, 0.0), (phi, end)])
+            assert out.failure is None, (q, end, out.failure)
+            assert out.states and out.states <= same, (q, end, out.states)
+
+
+# ---------------------------------------------------------------- hand-checked tilts
+
+def test_pentagon_full_tilt_matches_the_fixed_step_picture():
+    """Known frictionless transitions of the example pentagon at phi = 120 deg, cw: each state
+    on the (horizontal) left palm ends on the right palm; the chain is deterministic."""
+    part = make_part(PENTAGON, units="mm")
+    mech = ConeMechanics(part, PALM)
+    tracker = Tracker(mech, FrictionRange(0.0, 0.0))
+    phi = math.radians(120.0)
+    h = half_span(phi)
+    ends = {q: tracker.track(q, [(phi, h), (phi, -h)]) for q in mech.stable_states(phi, h)}
+    assert sorted(ends) == list(range(5))           # every edge is stable on the left palm
+    for q, out in ends.items():
+        (r,) = out.states
+        assert r >= part.edge_count, "a full cw tilt ends on the right palm"
+        assert part.is_statically_stable(r % part.edge_count)
+    # the cw tilt turns the part cw in the world: the images are distinct right-palm edges
+    assert len({next(iter(o.states)) for o in ends.values()}) >= 3
+
+
+def test_a_contact_beyond_the_palm_is_a_failure():
+    part = make_part(RECTANGLE, units="mm")
+    phi = math.radians(60.0)
+    short = ConeMechanics(part, 0.05)       # 5 cm palms: the 8 cm rectangle overhangs them
+    tracker = Tracker(short, FrictionRange(0.0, 0.0))
+    cfg = short.configure(phi)
+    h = half_span(phi)
+    far = [q for q in short.stable_states(phi, h) if cfg.reach[q] > 0.05]
+    assert far, "some state reaches beyond a 5 cm palm"
+    assert not set(far) & set(tracker.restable((phi, h)))
+    out = tracker.track(far[0], [(phi, h), (phi, -h)])
+    assert out.failure == "a contact would leave the palm" and not out.states
