@@ -21,7 +21,7 @@ STAMP        := $(VENV)/.stamp-$(SETUP_HASH)
 .PHONY: help setup test demo bench clean
 
 help:
-	@echo "make demo    plan every goal of the pentagon example (runs setup first)"
+	@echo "make demo    plan the pentagon example and run the plan in the simulator (runs setup first)"
 	@echo "make test    run the whole test suite (runs setup first)"
 	@echo "make setup   create or update $(VENV)/ (Python packages and console scripts)"
 	@echo "make bench   run the planner benchmark"
@@ -59,14 +59,16 @@ test: setup
 	if [ $$rc -eq 5 ]; then echo "make test: pytest collected no tests, which counts as a failure" >&2; fi; \
 	exit $$rc
 
-# palm-plan exits 1 when some goal has no plan; the goals file is still written then.
-DEMO_PART := config/parts/pentagon.yaml
-DEMO_OUT  := /tmp/palm-demo-goals.json
+# The demo plans a homing sequence for the pentagon from an unknown initial state, valid
+# for any friction in [0, 0.1], and executes it in the simulator from every initial state.
+DEMO_PART   := config/parts/pentagon.yaml
+DEMO_PLAN   := /tmp/palm-demo-plan.json
+DEMO_TRIALS := /tmp/palm-demo-trials.json
 demo: setup
-	@rm -f $(DEMO_OUT); rc=0; \
-	$(VENV)/bin/palm-plan $(DEMO_PART) --all-goals --out $(DEMO_OUT) || rc=$$?; \
-	if [ $$rc -gt 1 ] || [ ! -s $(DEMO_OUT) ]; then echo "demo: palm-plan failed (exit $$rc)" >&2; exit 1; fi; \
-	echo "demo: plans for every goal of $(DEMO_PART) written to $(DEMO_OUT)"
+	@set -e; rm -f $(DEMO_PLAN) $(DEMO_TRIALS); \
+	$(VENV)/bin/palm-plan $(DEMO_PART) --goal 4:right --mu-min 0 --mu-max 0.1 --out $(DEMO_PLAN); \
+	$(VENV)/bin/palm-sim trials $(DEMO_PLAN) --mu 0 --mu 0.05 --mu 0.1 --out $(DEMO_TRIALS); \
+	echo "demo: plan in $(DEMO_PLAN), simulator trials in $(DEMO_TRIALS)"
 
 bench: setup
 	$(VPY) bench/plan_bench.py
