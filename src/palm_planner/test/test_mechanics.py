@@ -11,11 +11,11 @@ import pytest
 from hypothesis import HealthCheck, assume, event, given, settings
 from hypothesis import strategies as st
 
-from palm_planner.errors import PalmInputError
 from palm_planner.friction import FrictionRange
-from palm_planner.geometry import Part, convex_hull, make_part
+from palm_planner.geometry import Part, make_part
 from palm_planner.mechanics import LEFT, RIGHT, ConeMechanics, half_span, in_region, palm_elevations
 from palm_planner.tracking import Tracker
+from part_strategies import any_part  # this folder is on sys.path (conftest.py)
 
 PALM = 10.0                      # metres: reach never matters in these tests
 GRID_DEG = 0.01                  # brute-force grid of orientations
@@ -30,39 +30,6 @@ RECTANGLE = [[0, 0], [80, 0], [80, 30], [0, 30]]
 
 # ---------------------------------------------------------------- random parts and poses
 
-def _polar(angles, radii):
-    return np.c_[radii * np.cos(angles), radii * np.sin(angles)]
-
-
-@st.composite
-def convex_parts(draw) -> Part:
-    """Hull of points on a noisy circle, 20-80 mm across."""
-    n = draw(st.integers(3, 12))
-    angles = np.sort(np.array(draw(st.lists(st.floats(0.0, 2 * math.pi, exclude_max=True),
-                                            min_size=n, max_size=n, unique=True))))
-    noise = np.array(draw(st.lists(st.floats(0.8, 1.2), min_size=n, max_size=n)))
-    scale = draw(st.floats(10.0, 40.0))          # radius, mm
-    try:
-        return make_part(convex_hull(_polar(angles, scale * noise), 1e-9), units="mm")
-    except PalmInputError:
-        assume(False)
-
-
-@st.composite
-def star_parts(draw) -> Part:
-    """Star-shaped (generally non-convex) outline; the com is the outline's area centroid."""
-    n = draw(st.integers(4, 14))
-    gaps = np.array(draw(st.lists(st.floats(1.0, 1.9), min_size=n, max_size=n)))
-    angles = draw(st.floats(0.0, 2 * math.pi)) + np.cumsum(gaps) / gaps.sum() * 2 * math.pi
-    radii = np.array(draw(st.lists(st.floats(0.3, 1.0), min_size=n, max_size=n)))
-    scale = draw(st.floats(10.0, 40.0))
-    try:
-        return make_part(_polar(angles, scale * radii), units="mm")
-    except PalmInputError:
-        assume(False)
-
-
-any_part = st.one_of(convex_parts(), star_parts())
 
 
 @st.composite

@@ -10,11 +10,11 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from palm_planner.errors import PalmInputError
 from palm_planner.friction import FrictionRange
-from palm_planner.geometry import Part, convex_hull, make_part
+from palm_planner.geometry import Part, make_part
 from palm_planner.mechanics import LEFT, RIGHT, ConeMechanics, half_span
 from palm_planner.tracking import Tracker
+from part_strategies import any_part  # this folder is on sys.path (conftest.py)
 
 PALM = 10.0
 PROPERTY = settings(max_examples=60, deadline=None, derandomize=True,
@@ -33,36 +33,6 @@ class _GeneralZeroFriction(FrictionRange):
         return False
 
 
-def _polar(angles, radii):
-    return np.c_[radii * np.cos(angles), radii * np.sin(angles)]
-
-
-@st.composite
-def convex_parts(draw) -> Part:
-    n = draw(st.integers(3, 12))
-    angles = np.sort(np.array(draw(st.lists(st.floats(0.0, 2 * math.pi, exclude_max=True),
-                                            min_size=n, max_size=n, unique=True))))
-    noise = np.array(draw(st.lists(st.floats(0.8, 1.2), min_size=n, max_size=n)))
-    scale = draw(st.floats(10.0, 40.0))
-    try:
-        return make_part(convex_hull(_polar(angles, scale * noise), 1e-9), units="mm")
-    except PalmInputError:
-        assume(False)
-
-
-@st.composite
-def star_parts(draw) -> Part:
-    n = draw(st.integers(4, 14))
-    gaps = np.array(draw(st.lists(st.floats(1.0, 1.9), min_size=n, max_size=n)))
-    angles = draw(st.floats(0.0, 2 * math.pi)) + np.cumsum(gaps) / gaps.sum() * 2 * math.pi
-    radii = np.array(draw(st.lists(st.floats(0.3, 1.0), min_size=n, max_size=n)))
-    try:
-        return make_part(_polar(angles, draw(st.floats(10.0, 40.0)) * radii), units="mm")
-    except PalmInputError:
-        assume(False)
-
-
-any_part = st.one_of(convex_parts(), star_parts())
 
 
 @st.composite

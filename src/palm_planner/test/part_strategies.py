@@ -1,0 +1,46 @@
+"""Hypothesis strategies for random parts, shared by the planner's property tests."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from hypothesis import assume
+from hypothesis import strategies as st
+
+from palm_planner.errors import PalmInputError
+from palm_planner.geometry import Part, convex_hull, make_part
+
+
+def polar(angles, radii):
+    return np.c_[radii * np.cos(angles), radii * np.sin(angles)]
+
+
+@st.composite
+def convex_parts(draw) -> Part:
+    """Hull of points on a noisy circle, 20-80 mm across."""
+    n = draw(st.integers(3, 12))
+    angles = np.sort(np.array(draw(st.lists(st.floats(0.0, 2 * math.pi, exclude_max=True),
+                                            min_size=n, max_size=n, unique=True))))
+    noise = np.array(draw(st.lists(st.floats(0.8, 1.2), min_size=n, max_size=n)))
+    scale = draw(st.floats(10.0, 40.0))          # radius, mm
+    try:
+        return make_part(convex_hull(polar(angles, scale * noise), 1e-9), units="mm")
+    except PalmInputError:
+        assume(False)
+
+
+@st.composite
+def star_parts(draw) -> Part:
+    """Star-shaped (generally non-convex) outline; the com is the outline's area centroid."""
+    n = draw(st.integers(4, 14))
+    gaps = np.array(draw(st.lists(st.floats(1.0, 1.9), min_size=n, max_size=n)))
+    angles = draw(st.floats(0.0, 2 * math.pi)) + np.cumsum(gaps) / gaps.sum() * 2 * math.pi
+    radii = np.array(draw(st.lists(st.floats(0.3, 1.0), min_size=n, max_size=n)))
+    scale = draw(st.floats(10.0, 40.0))
+    try:
+        return make_part(polar(angles, scale * radii), units="mm")
+    except PalmInputError:
+        assume(False)
+
+
+any_part = st.one_of(convex_parts(), star_parts())
