@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import time
 
 from palm_planner.config import PlannerSettings
 from palm_planner.errors import PalmInputError
@@ -63,10 +64,17 @@ class Planner:
             self.check_state(g, "goal")
         belief = self.initial_belief(initial)
         classes = {g: self.goal_class(g) for g in goals}
-        result = self.search.search(belief, classes, self.settings.search_time_budget)
+        started = time.monotonic()
+        # the exhaustive search gets half the budget; a greedy search the rest if it runs out
+        result = self.search.search(belief, classes, 0.5 * self.settings.search_time_budget)
+        found = dict(result.plans)
+        missing = {g: classes[g] for g in goals if found[g] is None}
+        if missing and not result.exhausted:
+            left = max(1.0, self.settings.search_time_budget - (time.monotonic() - started))
+            found.update({g: p for g, p in self.search.greedy(belief, missing, left).items() if p})
         plans = []
         for g in goals:
-            steps = result.plans[g]
+            steps = found[g]
             cls = classes[g] if self.part.symmetry_order > 1 else None
             if steps is None:
                 why = ("no homing sequence reaches this goal" if result.exhausted

@@ -130,6 +130,63 @@ class HomingSearch:
             return self.library.half
         return self.library.full[CW if side == LEFT else CCW]
 
+    def _children(self, node: tuple):
+        """(child node, motion) for every motion allowed from a node."""
+        belief, side, phi = node
+        for motion in self._moves(side):
+            img = self.image(belief, side, phi, motion)
+            if img:
+                palm = landing_palm(motion.direction)
+                key_phi = None if not img & ~self.opening_invariant[palm] else motion.phi
+                yield (img, palm, key_phi), motion
+
+    def _shortest(self, start: tuple, accept, max_nodes: int, deadline: float) -> list[tuple] | None:
+        """Shortest path (as (motion, node) pairs) from `start` to a node whose belief
+        `accept`s, by breadth-first search over at most max_nodes nodes."""
+        parent: dict[tuple, tuple | None] = {start: None}
+        frontier = [start]
+        while frontier and len(parent) < max_nodes and time.monotonic() < deadline:
+            nxt = []
+            for node in frontier:
+                for child, motion in self._children(node):
+                    if child in parent:
+                        continue
+                    parent[child] = (node, motion)
+                    if accept(child[0]):
+                        path = []
+                        while parent[child] is not None:
+                            prev, mv = parent[child]
+                            path.append((mv, child))
+                            child = prev
+                        return path[::-1]
+                    nxt.append(child)
+            frontier = nxt
+        return None
+
+    def greedy(self, initial: list[int], goal_classes: dict[int, list[int]],
+               time_budget: float, max_nodes: int = 20000) -> dict[int, list[PlannedStep] | None]:
+        """Homing plans when the full search is too big: shrink the belief one state at a
+        time, each by the shortest sequence found by a bounded search, then go from the
+        single state to each goal. Every step is still the model's; plans are valid but not
+        always shortest."""
+        deadline = time.monotonic() + time_budget
+        node: tuple = (_mask(initial), None, None)
+        path: list[tuple] = []
+        while node[0].bit_count() > 1:
+            size = node[0].bit_count()
+            more = self._shortest(node, lambda b: b.bit_count() < size, max_nodes, deadline)
+            if more is None:
+                break
+            path += more
+            node = path[-1][1]
+        plans: dict[int, list[PlannedStep] | None] = {}
+        for g, cls in goal_classes.items():
+            cm = _mask(cls)
+            rest = [] if not node[0] & ~cm else self._shortest(node, lambda b: not b & ~cm, max_nodes, deadline)
+            plans[g] = None if rest is None or not path + rest else [
+                PlannedStep(mv, frozenset(_bits(n[0]))) for mv, n in path + rest]
+        return plans
+
     def search(self, initial: list[int], goal_classes: dict[int, list[int]],
                time_budget: float = math.inf) -> SearchResult:
         """Shortest homing plans from `initial` to every goal (each with its symmetry class);
@@ -151,15 +208,8 @@ class HomingSearch:
                 if time.monotonic() > deadline:
                     out_of_budget = True
                     break
-                belief, side, phi = node
                 margin = seen[node][0]
-                for motion in self._moves(side):
-                    img = self.image(belief, side, phi, motion)
-                    if not img:
-                        continue
-                    palm = landing_palm(motion.direction)
-                    key_phi = None if not img & ~self.opening_invariant[palm] else motion.phi
-                    child = (img, palm, key_phi)
+                for child, motion in self._children(node):
                     if child in seen:
                         continue
                     value = min(margin, motion.margin)

@@ -18,7 +18,7 @@ from palm_planner.friction import FrictionRange
 from palm_planner.mechanics import LEFT, RIGHT, ConeMechanics
 from palm_planner.motions import CCW, CW, MotionLibrary, landing_palm, tilt_end, tilt_start
 from palm_planner.part_io import load_part
-from palm_planner.plan_io import plan_document, plan_from_document
+from palm_planner.plan_io import Plan, plan_document, plan_from_document
 from palm_planner.planning import Planner
 from palm_planner.search import HomingSearch, transition_graph
 from palm_planner.tracking import Tracker
@@ -444,3 +444,24 @@ def test_explicit_zero_friction_range_gives_the_same_plans_as_the_default_fricti
     assert docs_a == docs_b
     # and friction changes the plans themselves: the comparison can fail
     assert [d["steps"] for d in _goals_document(0.1)["plans"]] != [d["steps"] for d in docs_a]
+
+
+# ---------------------------------------------------------------- the greedy fallback
+
+@pytest.mark.parametrize("name", ["pentagon", "trapezoid"])
+def test_greedy_plans_replay_and_are_no_shorter_than_the_full_search(name):
+    """The fallback for belief spaces too big to search whole: every plan it gives is valid
+    under the model (replayed state by state) and never shorter than the shortest plan."""
+    planner = planner_for(name, 0.0)
+    classes = {g: planner.goal_class(g) for g in planner.goal_states}
+    initial = planner.initial_belief(None)
+    greedy = planner.search.greedy(initial, classes, time_budget=30.0)
+    full = planner.search.search(initial, classes).plans
+    assert any(greedy.values())
+    for g, steps in greedy.items():
+        if steps is None:
+            continue
+        assert full[g] is not None and len(steps) >= len(full[g])
+        plan = Plan(planner.part, planner.model, planner._start_deg(), initial, g, planner._plan_steps(steps))
+        replayed = plan_from_document(plan_document(plan))
+        assert _replay(planner.tracker, replayed, lambda k, st: st.waypoints) == []
