@@ -228,12 +228,15 @@ class ConeMechanics:
         order = np.argsort(delta, kind="stable")
         return [(int(t), float(delta[t])) for t in order if t != q]
 
-    def twins(self, q: int, phi: float) -> list[int]:
-        """Other states with q's orientation at this opening: q's edge flush on its palm and
-        another edge flush on the other palm, one rest under two labels."""
+    def twins(self, phi: float) -> tuple[tuple[int, ...], ...]:
+        """For every state, the others with its orientation at this opening: its edge flush on
+        its palm and another edge flush on the other palm, one rest under two labels."""
         psi = self.configure(phi).psi
-        d = np.abs(np.mod(psi - psi[q] + math.pi, 2.0 * math.pi) - math.pi)
-        return [int(t) for t in np.flatnonzero(d <= COINCIDENT_TOL) if t != q]
+        d = np.abs(np.mod(psi[:, None] - psi[None, :] + math.pi, 2.0 * math.pi) - math.pi)
+        close = (d <= COINCIDENT_TOL) & ~np.eye(len(psi), dtype=bool)
+        if not close.any():
+            return ((),) * len(psi)
+        return tuple(tuple(int(t) for t in np.flatnonzero(row)) for row in close)
 
     def landing(self, q: int, phi: float, beta: float, direction: int) -> int:
         """Frictionless fall from q at a fixed pose: the part turns downhill in `direction`

@@ -118,7 +118,7 @@ class Tracker:
         jam_psi = ring_psi[:, None] + width[:, None] * JAM_FRACTIONS[None, :]
         ring_pos = np.empty_like(ring)
         ring_pos[ring] = np.arange(len(ring))
-        twins = tuple(tuple(self.mech.twins(q, phi)) for q in range(self.mech.n_states))
+        twins = self.mech.twins(phi)
         return Regions(cfg, (cfg.lo, cfg.hi), self.levels,
                        np.array([b[0] for b in bounds]), np.array([b[1] for b in bounds]),
                        ring, ring_pos, ring_psi, jam_psi, twins=twins)
