@@ -86,17 +86,10 @@ class Configuration:
     psi: np.ndarray            # (2m,) part orientation in the cone frame
     contacts: np.ndarray
     contact_normals: np.ndarray
-    other_vertex: np.ndarray   # (2m,) hull index of the support vertex on the other palm
     reach: np.ndarray          # (2m,) farthest contact's distance from the hinge, metres
     margin_coef: np.ndarray    # (2m, 2, 2): margins m0, m1 = A sin(beta) + B cos(beta)
     lo: np.ndarray             # (2m,) frictionless region in beta (-inf: to the limit)
     hi: np.ndarray
-
-    def margins(self, beta: float) -> np.ndarray:
-        """(2m, 2) moment margins of the resting palm's reaction to the edge's start and end
-        vertex (both > 0 inside the equivalence region)."""
-        g = np.array([math.sin(beta), math.cos(beta)])
-        return self.margin_coef @ g
 
 
 def clip_to_limits(lo: np.ndarray, hi: np.ndarray, phi: float) -> tuple[np.ndarray, np.ndarray]:
@@ -183,7 +176,7 @@ class ConeMechanics:
         coef = np.stack([m0, m1], 1)
         lo, hi = self._region_from_margins(coef, phi)
         return Configuration(phi=phi, psi=psi, contacts=contacts, contact_normals=normals,
-                             other_vertex=j, reach=reach, margin_coef=coef, lo=lo, hi=hi)
+                             reach=reach, margin_coef=coef, lo=lo, hi=hi)
 
     @staticmethod
     def _region_from_margins(coef: np.ndarray, phi: float) -> tuple[np.ndarray, np.ndarray]:
