@@ -267,8 +267,9 @@ def sections_summary(timer: SectionTimer, total: float) -> dict:
 def run_case(spec: dict) -> dict:
     """Timing (best of repeats) or one profiled run, stopped at the budget."""
     from palm_planner.config import load_planner_settings
+    import importlib
     import palm_planner
-    from palm_planner.planning import Planner  # noqa: F401  (imported before any timing)
+    importlib.import_module("palm_planner.planning")   # imported before any timing
     snap = os.environ.get(SNAPSHOT_ENV)
     if snap and not Path(palm_planner.__file__).resolve().is_relative_to(Path(snap).resolve()):
         raise RuntimeError(f"palm_planner imported from {palm_planner.__file__}, not the snapshot {snap}")
@@ -277,6 +278,10 @@ def run_case(spec: dict) -> dict:
     settings = load_planner_settings(CONFIG_DIR, mu_max=spec["mu"])
     info = {"part": part.name, "vertices": part.edge_count, "stable": len(part.stable_edges),
             "mu_min": settings.friction.mu_min, "mu_max": settings.friction.mu_max}
+    from palm_planner import search as search_module
+    limits = {"max_nodes": getattr(search_module, "MAX_NODES", None),
+              "search_time_budget_s": getattr(settings, "search_time_budget", None)}
+    info["search_limits"] = {k: v for k, v in limits.items() if v is not None and math.isfinite(v)}
     budget = spec["budget_s"]
     start = time.perf_counter()
     stage = ["setup"]
@@ -377,7 +382,7 @@ def row_md(spec: dict, res: dict, budget: float) -> str:
                     f"**over budget** (> {budget:g} s) | - | -/{ob['goals']} |")
         return (f"{head} - | {mu} | - | > {budget:g} s | - | **over budget** (> {budget:g} s, "
                 f"stopped in the {ob['stage']}) | - | - |")
-    nodes = f"{res['nodes']}" + ("" if res["exhausted"] else " (limit)")
+    nodes = f"{res['nodes']}" + ("" if res["exhausted"] else " (stopped)")
     return (f"{head} {res['restable']} | {mu} | {res['motions_cw']}+{res['motions_ccw']} | "
             f"{fmt_t(res['library_s'])} | {fmt_t(res['search_s'])} | **{fmt_t(res['total_s'])}** | "
             f"{nodes} | {res['planned']}/{res['goals']} |")
@@ -417,7 +422,8 @@ def breakdown_md(title: str, sec: dict, prof: dict) -> tuple[list[str], str]:
         note = (f"; stopped at the budget in the {sec['stage']}, so these are the first {fmt_t(tot)}"
                 if sec["partial"] else "")
         out += [f"Sections of one instrumented run ({fmt_t(tot)}{note}; rows: what the planner is "
-                "doing, columns: innermost kind of work):", "",
+                "doing, columns: innermost kind of work, *other* being the planner's own code outside "
+                "the held-region, jam-table and tracking functions):", "",
                 "| phase | " + " | ".join(KINDS) + " | total | share | tilt maps | trackings |",
                 "|---|" + "---:|" * (len(KINDS) + 4)]
         phase_tot = {}
@@ -439,9 +445,11 @@ def breakdown_md(title: str, sec: dict, prof: dict) -> tuple[list[str], str]:
                 + ".", ""]
         top_ph = sorted(phase_tot.items(), key=lambda kv: kv[1], reverse=True)[:2]
         top_k = max(kind_tot.items(), key=lambda kv: kv[1])
+        top_kind = top_k[0] if top_k[0] != "other" else "the planner's own code"
         summary = (f"{title}{' (first ' + fmt_t(tot) + ', stopped at the budget)' if sec['partial'] else ''}: "
                    + ", ".join(f"{ph} {100 * t / tot:.0f} %" for ph, t in top_ph)
-                   + f"; by kind, {top_k[0]} {100 * top_k[1] / tot:.0f} %")
+                   + f"; by kind, {top_kind} "
+                   f"{100 * top_k[1] / tot:.0f} %")
     else:
         out += [f"Sections: failed ({sec.get('error', sec.get('over_budget', 'no result'))}).", ""]
     if "profile" in prof:
@@ -449,10 +457,15 @@ def breakdown_md(title: str, sec: dict, prof: dict) -> tuple[list[str], str]:
         note = (f", stopped at the budget in the {prof['stage']}" if prof["partial"] else "")
         out += [f"cProfile of another run ({fmt_t(P['profiled_total_s'])} with profiler overhead{note}):", "",
                 "| top functions by cumulative time | calls | cumulative |", "|---|---:|---:|"]
-        out += [f"| `{label}` | {n} | {fmt_t(t)} |" for label, n, t in P["top_cum"]]
+        tot_p = P["profiled_total_s"]
+        out += [f"| `{label}`" + (" (overcounted: recursive calls still open when the run was stopped)"
+                                  if prof["partial"] and t > 1.001 * tot_p else "") + f" | {n} | {fmt_t(t)} |"
+                for label, n, t in P["top_cum"]]
         out += ["", "| top functions by own time | calls | own time |", "|---|---:|---:|"]
         out += [f"| `{label}` | {n} | {fmt_t(t)} |" for label, n, t in P["top_self"]]
         out.append("")
+        summary += "; most own time in " + ", ".join(
+            f"`{label}` ({100 * t / tot_p:.0f} % of the profiled run)" for label, n, t in P["top_self"][:3])
     else:
         out += [f"cProfile: failed ({prof.get('error', prof.get('over_budget', 'no result'))}).", ""]
     return out, summary
@@ -498,19 +511,31 @@ def machine_line() -> str:
 
 
 def write_section(text: str, path: Path) -> None:
+    """Replace this benchmark's section of the markdown file (up to the next "## " heading), or
+    add it; "### " subsections that others added to the section and this script does not
+    generate are kept, after the new text."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    if path.exists():
-        doc = path.read_text()
-        start = doc.find(SECTION)
-        if start >= 0:
-            nxt = doc.find("\n## ", start + len(SECTION))
-            end = len(doc) if nxt < 0 else nxt + 1
-            doc = doc[:start] + text.rstrip("\n") + "\n" + ("\n" + doc[end:] if nxt >= 0 else "")
-        else:
-            doc = doc.rstrip("\n") + "\n\n" + text
-    else:
-        doc = "# Benchmarks\n\n" + text
-    path.write_text(doc.rstrip("\n") + "\n")
+    if not path.exists():
+        path.write_text("# Benchmarks\n\n" + text.rstrip("\n") + "\n")
+        return
+    doc = path.read_text()
+    start = doc.find(SECTION)
+    if start < 0:
+        path.write_text(doc.rstrip("\n") + "\n\n" + text.rstrip("\n") + "\n")
+        return
+    nxt = doc.find("\n## ", start + len(SECTION))
+    end = len(doc) if nxt < 0 else nxt + 1
+    old = doc[start:end]
+    ours = {line for line in text.splitlines() if line.startswith("### ")}
+    kept, keep = [], False
+    for line in old.splitlines():
+        if line.startswith("### "):
+            keep = line not in ours
+        if keep:
+            kept.append(line)
+    body = text.rstrip("\n") + "\n" + ("\n" + "\n".join(kept).rstrip("\n") + "\n" if kept else "")
+    rest = doc[end:]
+    path.write_text(doc[:start] + body + ("\n" + rest if rest else ""))
 
 
 def main() -> int:
@@ -609,6 +634,20 @@ def publish(run: dict, args) -> int:
     return 0
 
 
+def search_limits_text(results) -> str:
+    """The planner's own search limits, as the cases reported them."""
+    lims = next((r["search_limits"] for _, r in results if r.get("search_limits")), None)
+    if not lims:
+        return "node limit search.MAX_NODES, checked once per breadth-first layer, or time budget " \
+               "search_time_budget_s of config/planner.yaml, checked once per belief expanded"
+    out = []
+    if "max_nodes" in lims:
+        out.append(f"search.MAX_NODES = {lims['max_nodes']} beliefs, checked once per breadth-first layer")
+    if "search_time_budget_s" in lims:
+        out.append(f"search_time_budget_s = {lims['search_time_budget_s']:g} s, checked once per belief expanded")
+    return " or ".join(out)
+
+
 def report(run: dict) -> str:
     meta, results, profiles = run["meta"], run["results"], run["profiles"]
     repeats, budget, quick, sizes, load = (meta["repeats"], meta["budget_s"], meta["quick"],
@@ -625,9 +664,12 @@ def report(run: dict) -> str:
            f"survives). Budget {budget:g} s per case. Settings from config/ (phi 20-160 deg, start "
            "phi 90 beta 0, resolution 0.05 deg, mu_min 0) with mu_max as given. Random parts: convex "
            f"{'/'.join(map(str, sizes))}-gons, one point per sector of a {RADIUS_MM:g} mm circle with jittered "
-           "angle and radial noise, seeds n*1000+k kept when the hull has all n vertices. "
-           "*beliefs searched* is the search's node count (*(limit)*: it stopped at MAX_NODES "
-           "before answering every goal).", "",
+           "angle (+-30 % of the sector) and radial noise (+-30 % of the sector chord's sagitta, so "
+           "that all n points stay on the hull: the larger parts are close to regular polygons), seeds "
+           "n*1000+k kept when the hull has all n vertices. "
+           "*beliefs searched* is the search's node count; *(stopped)*: the search gave up at its own "
+           f"limit ({search_limits_text(results)}) before answering every goal, so its time there is "
+           "that limit (plus the layer it was in), not the cost of an answer.", "",
            "| part | vertices | stable edges | restable at start | mu_max | library motions (cw+ccw) "
            "| library | search | total | beliefs searched | goals with a plan |",
            "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
@@ -721,9 +763,24 @@ def report(run: dict) -> str:
             if done:
                 lim = sum(1 for r in done if r.get("exhausted") is False)
                 planned.append(f"n = {n} {sum(r['planned'] for r in done)}/{sum(r['goals'] for r in done)}"
-                               + (f" ({lim} search{'es' if lim > 1 else ''} stopped at the node limit)" if lim else ""))
+                               + (f" ({lim} of {len(done)} searches stopped at their limit)" if lim else ""))
+        # sizes where every part finished and every search ran to its end (not stopped at its limit)
+        complete = [n for n in sizes if cases(n, mu) and all("total_s" in r and r.get("exhausted") for r in cases(n, mu))]
+        stopped = [n for n in sizes if any("total_s" in r and r.get("exhausted") is False for r in cases(n, mu))]
+        notes = []
+        if stopped:
+            notes.append(f"at n = {', '.join(map(str, stopped))} some searches stopped at their limit, so the "
+                         "search and total medians there are capped by that limit (an answer would cost more) "
+                         "and a fit through them is not the growth of the cost of an answer")
+        if len(complete) >= 2:
+            f_c = power_fit([(n, fits[(mu, "total_s")][1][n]) for n in complete])
+            cheap = all(r["search_s"] < 0.01 * r["total_s"] for n in complete for r in cases(n, mu))
+            notes.append(f"over the sizes where every search ran to its end (n = {', '.join(map(str, complete))}) "
+                         f"the total grows as n^{f_c[0]:.1f}"
+                         + (", and there the search is under 1 % of it: the total is the library" if cheap else ""))
         para.append(f"With mu_max {mu:g}, " + "; ".join(bits) + "."
                     + (" " + "; ".join(over) + ", so the fit leaves those sizes out." if over else "")
+                    + (" " + "; ".join(notes).capitalize()[0] + "; ".join(notes)[1:] + "." if notes else "")
                     + (" Goals planned by the parts that finished: " + ", ".join(planned) + "." if planned else ""))
     out += ["How cost grows with the number of vertices: " + " ".join(para), ""]
 
@@ -735,8 +792,8 @@ def report(run: dict) -> str:
             lines, line = breakdown_md(f"{part['name']}, mu_max {mu:g}", sec, prof)
             out += lines
             summary.append(line)
-        out += ["Summary of the breakdowns (largest phases; largest kind of work): "
-                + "; ".join(summary) + ".", ""]
+        out += ["Where the time goes, in short (largest phases; largest kind of work; functions with the "
+                "most own time under cProfile): " + ". ".join(summary) + ".", ""]
     return "\n".join(out).rstrip("\n") + "\n"
 
 
