@@ -42,19 +42,28 @@ class FrictionRange:
         return self.mu_max == 0.0
 
 
-def _cone_generators(contacts: np.ndarray, normals: np.ndarray, mu: float):
+def _cone_generators(contacts: np.ndarray, normals: np.ndarray, mu: float, sense: np.ndarray | None = None):
+    """The two edge forces of every contact's friction cone and their moments. With `sense`
+    (..., C) of +1/-1, a contact's cone is only its half whose friction points along
+    +-tangent (sliding friction opposes the slip): its generators are then n and n +- mu t."""
     tangents = np.stack([-normals[..., 1], normals[..., 0]], -1)
-    forces = np.concatenate([normals + mu * tangents, normals - mu * tangents], axis=-2)
+    up = down = np.ones(normals.shape[:-1] + (1,))
+    if sense is not None:
+        sense = np.asarray(sense, float)[..., None]
+        up, down = np.where(sense < 0, 0.0, 1.0), np.where(sense > 0, 0.0, 1.0)
+    forces = np.concatenate([normals + mu * up * tangents, normals - mu * down * tangents], axis=-2)
     points = np.concatenate([contacts, contacts], axis=-2)
     torques = points[..., 0] * forces[..., 1] - points[..., 1] * forces[..., 0]
     return forces, torques
 
 
-def feasible_reactions(contacts: np.ndarray, normals: np.ndarray, mu: float) -> tuple[np.ndarray, np.ndarray]:
+def feasible_reactions(contacts: np.ndarray, normals: np.ndarray, mu: float,
+                       sense: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Interval [lo, hi] of the angle (from +y towards +x) of the net reaction that the contacts
     can exert with zero moment about the centre of mass; nan when none, +-inf when every
-    direction can be balanced. contacts/normals: (..., C, 2), relative to the centre of mass."""
-    forces, torques = _cone_generators(contacts, normals, mu)
+    direction can be balanced. contacts/normals: (..., C, 2), relative to the centre of mass;
+    `sense` restricts contacts to half-cones (see _cone_generators)."""
+    forces, torques = _cone_generators(contacts, normals, mu, sense)
     scale = np.max(np.abs(torques), axis=-1, keepdims=True) + 1e-300
     tau = torques / scale
     pos, neg = tau[..., :, None] > 1e-12, tau[..., None, :] < -1e-12
@@ -101,10 +110,12 @@ def held_regions(cfg: Configuration, mu: float) -> tuple[np.ndarray, np.ndarray]
     return clip_to_limits(lo, hi, cfg.phi)
 
 
-def held_by_lp(contacts: np.ndarray, normals: np.ndarray, reaction: np.ndarray, mu: float) -> bool:
-    """Reference definition: is there a set of contact forces, each inside its friction cone,
-    whose sum is `reaction` and whose moment about the centre of mass (the origin) is zero?"""
-    forces, torques = _cone_generators(np.asarray(contacts, float), np.asarray(normals, float), mu)
+def held_by_lp(contacts: np.ndarray, normals: np.ndarray, reaction: np.ndarray, mu: float,
+               sense: np.ndarray | None = None) -> bool:
+    """Reference definition: is there a set of contact forces, each inside its friction cone
+    (or the half-cone given by `sense`), whose sum is `reaction` and whose moment about the
+    centre of mass (the origin) is zero?"""
+    forces, torques = _cone_generators(np.asarray(contacts, float), np.asarray(normals, float), mu, sense)
     a_eq = np.vstack([forces[:, 0], forces[:, 1], torques])
     b_eq = np.array([reaction[0], reaction[1], 0.0])
     res = linprog(np.zeros(len(torques)), A_eq=a_eq, b_eq=b_eq, bounds=(0, None), method="highs")

@@ -134,6 +134,22 @@ class ConeMechanics:
         com = np.linalg.solve(mat, rhs.T).T                                   # (k, 2)
         return r, com, jl, jr
 
+    def slip_rates(self, psi: np.ndarray, phi: float) -> np.ndarray:
+        """(k, 2): how fast the left and right contact points slide along their palms, in the
+        palm tangent t = (-n_y, n_x), per unit increase of psi, for the part pushed into the
+        cone (both contacts kept). Sliding friction acts against it."""
+        n_l, n_r = palm_normals(phi)
+        r, _, jl, jr = self.push_into_cone(psi, phi)
+        idx = np.arange(len(r))
+        # d/dpsi of a vertex R(psi) v is the perpendicular J r; the com moves so that both
+        # contact vertices stay on their palm lines: n . (dcom + J r_j) = 0
+        jrl = np.stack([-r[idx, jl, 1], r[idx, jl, 0]], -1)
+        jrr = np.stack([-r[idx, jr, 1], r[idx, jr, 0]], -1)
+        rhs = np.stack([-(jrl @ n_l), -(jrr @ n_r)], -1)
+        dcom = np.linalg.solve(np.array([n_l, n_r]), rhs.T).T
+        t_l, t_r = np.array([-n_l[1], n_l[0]]), np.array([-n_r[1], n_r[0]])
+        return np.stack([(dcom + jrl) @ t_l, (dcom + jrr) @ t_r], -1)
+
     def com_height(self, theta: float, phi: float, beta: float) -> float:
         """U(theta): height of the centre of mass of the part pushed into the cone at world
         orientation theta (metres)."""

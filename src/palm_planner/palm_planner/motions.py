@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 from palm_planner.errors import PalmInputError
 from palm_planner.mechanics import LEFT, RIGHT, half_span
-from palm_planner.tracking import Outcome, Pose, Tracker
+from palm_planner.tracking import SAMPLE_STEP, Outcome, Pose, Tracker
 
 CW, CCW = "cw", "ccw"
 
@@ -91,6 +91,7 @@ class MotionLibrary:
         self.limits = limits
         self.resolution = resolution
         self.grid_step = grid_step
+        self._legs: dict[tuple[int, int, float, float], Outcome] = {}
         start = limits.start
         self.initial_states = tracker.restable(start)
         self.half = [self._half_motion(d) for d in (CW, CCW)]
@@ -161,8 +162,31 @@ class MotionLibrary:
         return self._changes(direction, p0, m0, mid, mm) + self._changes(direction, mid, mm, p1, m1)
 
     def opening_change(self, q: int, side: int, phi_from: float, phi_to: float) -> Outcome:
-        """Outcome of changing the opening with palm `side` kept horizontal."""
-        h0, h1 = half_span(phi_from), half_span(phi_to)
-        a = (phi_from, h0 if side == LEFT else -h0)
-        b = (phi_to, h1 if side == LEFT else -h1)
-        return self.tracker.track(q, [a, b])
+        """Outcome of changing the opening with palm `side` kept horizontal. The change is
+        tracked leg by leg between the openings of the tracker's sample grid (where it samples
+        anyway; the part rests at the end of each leg in the quasi-static model, so this is
+        the same outcome as one long segment), and every leg is tracked once per state: the
+        search asks for changes between many pairs of openings, which share their legs."""
+        lo, hi = sorted((phi_from, phi_to))
+        inner = [k * SAMPLE_STEP for k in range(math.floor(lo / SAMPLE_STEP) + 1, math.ceil(hi / SAMPLE_STEP))]
+        stops = [phi_from, *(inner if phi_to > phi_from else inner[::-1]), phi_to]
+        current = {q}
+        for p0, p1 in zip(stops[:-1], stops[1:]):
+            ends: set[int] = set()
+            for s in current:
+                out = self._opening_leg(s, side, p0, p1)
+                if out.failure:
+                    return out
+                ends |= out.states
+            current = ends
+        return Outcome(frozenset(current))
+
+    def _opening_leg(self, q: int, side: int, phi_from: float, phi_to: float) -> Outcome:
+        key = (q, side, phi_from, phi_to)
+        out = self._legs.get(key)
+        if out is None:
+            h0, h1 = half_span(phi_from), half_span(phi_to)
+            a = (phi_from, h0 if side == LEFT else -h0)
+            b = (phi_to, h1 if side == LEFT else -h1)
+            out = self._legs[key] = self.tracker.track(q, [a, b])
+        return out

@@ -63,17 +63,25 @@ class Regions:
     def held_frictionless(self, q: int, beta: float) -> bool:
         return bool(self.zero[0][q] <= beta <= self.zero[1][q])
 
-    def jams(self, level: int, mech: ConeMechanics) -> tuple[np.ndarray, np.ndarray]:
-        """(2m, J) beta intervals over which the part can rest on two vertices at the sampled
-        orientations, with friction of that level; computed when first needed."""
-        if level not in self.jam_tables:
-            r, _, jl, jr = mech.push_into_cone(self.jam_psi.ravel(), self.cfg.phi)
-            idx = np.arange(self.jam_psi.size)
+    def jams(self, level: int, direction: int, mech: ConeMechanics) -> tuple[np.ndarray, np.ndarray]:
+        """(2m, J) beta intervals over which a part falling on two vertices (turning in
+        `direction`, +1: psi increasing) comes to rest at the sampled orientations, with
+        friction of that level; computed when first needed. Both contacts slide during such a
+        fall, so each friction force lies on the half of its cone that opposes the slip: the
+        part stops where those half-cones can balance gravity (a squeeze that needs friction
+        along the slip at one contact cannot build up from a slow fall)."""
+        key = (level, direction)
+        if key not in self.jam_tables:
+            psi = self.jam_psi.ravel()
+            r, _, jl, jr = mech.push_into_cone(psi, self.cfg.phi)
+            idx = np.arange(psi.size)
             contacts = np.stack([r[idx, jl], r[idx, jr]], 1)
             normals = np.broadcast_to(np.array(palm_normals(self.cfg.phi)), contacts.shape)
-            lo, hi = feasible_reactions(contacts, normals, self.levels[level])
-            self.jam_tables[level] = (lo.reshape(self.jam_psi.shape), hi.reshape(self.jam_psi.shape))
-        return self.jam_tables[level]
+            rate = mech.slip_rates(psi, self.cfg.phi) * direction
+            sense = np.where(np.abs(rate) > 1e-12, -np.sign(rate), 0.0)
+            lo, hi = feasible_reactions(contacts, normals, self.levels[level], sense)
+            self.jam_tables[key] = (lo.reshape(self.jam_psi.shape), hi.reshape(self.jam_psi.shape))
+        return self.jam_tables[key]
 
     def friction_to_hold(self, q: int, beta: float) -> float:
         """The smallest friction level that holds q at beta (mu_max when none does)."""
@@ -167,7 +175,7 @@ class Tracker:
             if COINCIDENT_TOL < width < 2.0 * math.pi - COINCIDENT_TOL and mu > 0:
                 # (a gap of no width lies between two labels of one rest flush on both palms:
                 # the two-vertex rest there is that flush rest itself, not a jam)
-                jam_lo, jam_hi = reg.jams(cap, self.mech)
+                jam_lo, jam_hi = reg.jams(cap, direction, self.mech)
                 offsets = np.mod((reg.jam_psi[gap] - psi_q) * direction, 2.0 * math.pi)
                 order = range(len(offsets)) if direction > 0 else range(len(offsets) - 1, -1, -1)
                 for j in order:
@@ -447,7 +455,12 @@ class _VaryingOpening:
         return u0, u1
 
     def release(self, lo: float, hi: float, u: float) -> float:
-        """A jam while the opening changes is not followed: taken as holding to the end."""
+        """Where a jam found at u lets go. While the cone opens, the turning palm moves away
+        from the part, so the jam lets go at once and the fall goes on; while it closes, the
+        palm presses on the jammed part, which this model does not follow: taken as holding
+        to the end (the motion is then not used from this state)."""
+        if self.b[0] > self.a[0]:
+            return min(u + 1e-9, 1.0)
         return math.inf
 
 

@@ -174,6 +174,42 @@ def test_closed_form_agrees_with_the_linear_program(contacts, mu, gamma, frac):
     assert held_by_lp(pts, normals, reaction, mu) is expected, (lo, hi, gamma)
 
 
+@PROPERTY
+@given(st.one_of(contact_sets(), cone_contact_sets()), st.floats(0.0, 0.5), st.floats(-math.pi, math.pi),
+       st.floats(-0.5, 1.5), st.lists(st.sampled_from([-1, 0, 1]), min_size=3, max_size=10))
+def test_half_cones_agree_with_the_linear_program(contacts, mu, gamma, frac, senses):
+    """Sliding friction (a half of each cone) in the closed form and in the LP."""
+    pts, normals = contacts
+    assume(len(senses) >= len(pts))
+    sense = np.array(senses[:len(pts)], float)
+    lo, hi = (float(x) for x in feasible_reactions(pts, normals, mu, sense))
+    if math.isfinite(lo) and math.isfinite(hi) and hi - lo > 1e-6:
+        gamma = lo + frac * (hi - lo)
+        assume(min(abs(gamma - lo), abs(gamma - hi)) > 1e-6)
+    elif math.isfinite(lo):
+        assume(min(abs(_wrap(gamma - lo)), abs(_wrap(gamma - hi))) > 1e-6)
+    reaction = np.array([math.sin(gamma), math.cos(gamma)])
+    expected = _inside(lo, hi, gamma)
+    event("held" if expected else "not held")
+    assert held_by_lp(pts, normals, reaction, mu, sense) is expected, (lo, hi, gamma)
+
+
+def test_a_block_sliding_down_an_incline_stops_only_below_atan_mu():
+    """Friction against the slip holds the block up to atan(mu); friction along the slip
+    (the other half-cone) holds nothing on a downhill incline."""
+    mu = 0.3
+    contacts, normals = _block_on_incline(0.8 * math.atan(mu), 1.0, 0.5)
+    up = np.array([0.0, 1.0])
+    # sense is along the tangent (-n_y, n_x), which points downhill here; sliding down, the
+    # friction points uphill: sense -1
+    assert held_by_lp(contacts, normals, up, mu, np.array([-1.0, -1.0]))
+    assert not held_by_lp(contacts, normals, up, mu, np.array([1.0, 1.0]))
+    assert _inside(*(float(x) for x in feasible_reactions(contacts, normals, mu, np.array([-1.0, -1.0]))),
+                   _angle(up))
+    assert not _inside(*(float(x) for x in feasible_reactions(contacts, normals, mu, np.array([1.0, 1.0]))),
+                       _angle(up))
+
+
 def _wrap(a: float) -> float:
     return (a + math.pi) % (2 * math.pi) - math.pi
 

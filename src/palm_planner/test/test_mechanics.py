@@ -13,7 +13,8 @@ from hypothesis import strategies as st
 
 from palm_planner.friction import FrictionRange
 from palm_planner.geometry import Part, make_part
-from palm_planner.mechanics import LEFT, RIGHT, ConeMechanics, half_span, in_region, palm_elevations
+from palm_planner.mechanics import (LEFT, RIGHT, ConeMechanics, half_span, in_region, palm_elevations,
+                                    palm_normals)
 from palm_planner.tracking import Tracker
 from part_strategies import any_part  # this folder is on sys.path (conftest.py)
 
@@ -170,6 +171,23 @@ def test_com_height_is_u_of_the_pushed_part(part, pose, theta):
     com_world = com[0] @ np.array([[c, s], [-s, c]])
     assert u == pytest.approx(com_world[1], abs=1e-12)
     assert u > 0
+
+
+@PROPERTY
+@given(any_part, st.floats(20.0, 160.0), st.floats(0.0, 2 * math.pi))
+def test_slip_rates_are_how_fast_the_contact_points_move_along_the_palms(part, phi_deg, psi):
+    """Finite differences of the contact points of the pushed part (same contact vertices)."""
+    phi, eps = math.radians(phi_deg), 1e-7
+    mech = ConeMechanics(part, PALM)
+    r, com, jl, jr = mech.push_into_cone(np.array([psi, psi + eps]), phi)
+    assume(jl[0] == jl[1] and jr[0] == jr[1])
+    n_l, n_r = palm_normals(phi)
+    rate = mech.slip_rates(np.array([psi]), phi)[0]
+    for k, (j, n) in enumerate(((jl[0], n_l), (jr[0], n_r))):
+        moved = (com[1] + r[1, j]) - (com[0] + r[0, j])
+        assert moved @ n == pytest.approx(0.0, abs=1e-9 * part.radius_of_gyration)   # stays on the palm
+        assert moved @ np.array([-n[1], n[0]]) / eps == pytest.approx(
+            rate[k], rel=1e-4, abs=1e-6 * part.radius_of_gyration)
 
 
 # ---------------------------------------------------------------- (b) a horizontal palm

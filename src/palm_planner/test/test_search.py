@@ -123,16 +123,6 @@ def _radians(path):
 
 # ---------------------------------------------------------------- replaying plans
 
-NO_PLANS_AT_0_2 = (
-    "model limit, not fixed here: at mu_max 0.2 the pentagon has no plan for any goal (12 beliefs "
-    "searched). The cw half tilt from the start leaves leaning states on the non-horizontal palm "
-    "(e.g. 4:left with the right palm horizontal), and their changes of opening 'may end wedged' "
-    "(a jam while the opening changes is taken as holding to the end, _VaryingOpening.release): "
-    "e.g. 4:left, right palm horizontal, phi 90 -> 145.578 deg: 'may end wedged on two vertices "
-    "after leaving state 4'. The 10 plans found before used exactly such steps, because the "
-    "search treated leaning states as unmoved by opening changes (fixed in search.py).")
-
-
 def _replay(tracker: Tracker, plan, waypoints_of):
     """Track every state of each step's previous belief along the step's waypoints; returns
     the problems found (empty: the plan is what it says)."""
@@ -375,7 +365,7 @@ def test_transition_graph(name):
 
 # ---------------------------------------------------------------- plans replayed (these wait for palm-plan)
 
-@pytest.mark.parametrize("mu_max", [0.0, 0.1, pytest.param(0.2, marks=pytest.mark.xfail(strict=True, reason=NO_PLANS_AT_0_2))])
+@pytest.mark.parametrize("mu_max", [0.0, 0.1, 0.2])
 def test_pentagon_has_a_plan_for_every_goal(mu_max):
     plans = all_plans("pentagon", mu_max)
     assert len(plans) == 10

@@ -10,9 +10,9 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from palm_planner.friction import FrictionRange
+from palm_planner.friction import FrictionRange, feasible_reactions
 from palm_planner.geometry import Part, make_part
-from palm_planner.mechanics import LEFT, RIGHT, ConeMechanics, half_span
+from palm_planner.mechanics import LEFT, RIGHT, ConeMechanics, half_span, palm_normals
 from palm_planner.tracking import Tracker
 from part_strategies import any_part  # this folder is on sys.path (conftest.py)
 
@@ -240,3 +240,21 @@ def test_a_contact_beyond_the_palm_is_a_failure():
     assert not set(far) & set(tracker.restable((phi, h)))
     out = tracker.track(far[0], [(phi, h), (phi, -h)])
     assert out.failure == "a contact would leave the palm" and not out.states
+
+
+@PROPERTY
+@given(any_part, st.floats(20.0, 160.0), st.floats(0.02, 0.5), st.sampled_from([1, -1]))
+def test_a_sliding_fall_stops_only_where_a_static_jam_is_possible(part, phi_deg, mu, direction):
+    """Sliding friction holds on half of each cone, so the tilts at which a falling part can
+    come to rest on two vertices lie inside those at which such a rest can be held at all."""
+    mech = ConeMechanics(part, 10.0)
+    reg = Tracker(mech, FrictionRange(0.0, mu)).regions(math.radians(phi_deg))
+    lo, hi = reg.jams(-1, direction, mech)
+    r, _, jl, jr = mech.push_into_cone(reg.jam_psi.ravel(), reg.cfg.phi)
+    idx = np.arange(reg.jam_psi.size)
+    contacts = np.stack([r[idx, jl], r[idx, jr]], 1)
+    normals = np.broadcast_to(np.array(palm_normals(reg.cfg.phi)), contacts.shape)
+    full_lo, full_hi = (x.reshape(lo.shape) for x in feasible_reactions(contacts, normals, mu))
+    some = ~np.isnan(lo)
+    assert not np.any(some & np.isnan(full_lo))
+    assert np.all(full_lo[some] <= lo[some] + 1e-12) and np.all(hi[some] <= full_hi[some] + 1e-12)
