@@ -42,8 +42,9 @@ class FrictionRange:
         return self.mu_max == 0.0
 
 
-def _cone_generators(contacts: np.ndarray, normals: np.ndarray, mu: float, sense: np.ndarray | None = None):
-    """The two edge forces of every contact's friction cone and their moments. With `sense`
+def _cone_generators(contacts: np.ndarray, normals: np.ndarray, mu, sense: np.ndarray | None = None):
+    """The two edge forces of every contact's friction cone and their moments (mu: a number,
+    or an array that broadcasts against (..., C, 2)). With `sense`
     (..., C) of +1/-1, a contact's cone is only its half whose friction points along
     +-tangent (sliding friction opposes the slip): its generators are then n and n +- mu t."""
     tangents = np.stack([-normals[..., 1], normals[..., 0]], -1)
@@ -57,7 +58,7 @@ def _cone_generators(contacts: np.ndarray, normals: np.ndarray, mu: float, sense
     return forces, torques
 
 
-def feasible_reactions(contacts: np.ndarray, normals: np.ndarray, mu: float,
+def feasible_reactions(contacts: np.ndarray, normals: np.ndarray, mu,
                        sense: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Interval [lo, hi] of the angle (from +y towards +x) of the net reaction that the contacts
     can exert with zero moment about the centre of mass; nan when none, +-inf when every

@@ -70,18 +70,21 @@ class Regions:
         fall, so each friction force lies on the half of its cone that opposes the slip: the
         part stops where those half-cones can balance gravity (a squeeze that needs friction
         along the slip at one contact cannot build up from a slow fall)."""
-        key = (level, direction)
-        if key not in self.jam_tables:
+        if direction not in self.jam_tables:      # every level at once
             psi = self.jam_psi.ravel()
             r, _, jl, jr = mech.push_into_cone(psi, self.cfg.phi)
             idx = np.arange(psi.size)
-            contacts = np.stack([r[idx, jl], r[idx, jr]], 1)
+            levels = len(self.levels)
+            contacts = np.broadcast_to(np.stack([r[idx, jl], r[idx, jr]], 1), (levels, psi.size, 2, 2))
             normals = np.broadcast_to(np.array(palm_normals(self.cfg.phi)), contacts.shape)
             rate = mech.slip_rates(psi, self.cfg.phi) * direction
-            sense = np.where(np.abs(rate) > 1e-12, -np.sign(rate), 0.0)
-            lo, hi = feasible_reactions(contacts, normals, self.levels[level], sense)
-            self.jam_tables[key] = (lo.reshape(self.jam_psi.shape), hi.reshape(self.jam_psi.shape))
-        return self.jam_tables[key]
+            sense = np.broadcast_to(np.where(np.abs(rate) > 1e-12, -np.sign(rate), 0.0), (levels, psi.size, 2))
+            mu = np.array(self.levels)[:, None, None, None]
+            lo, hi = feasible_reactions(contacts, normals, mu, sense)
+            self.jam_tables[direction] = (lo.reshape((levels,) + self.jam_psi.shape),
+                                          hi.reshape((levels,) + self.jam_psi.shape))
+        lo, hi = self.jam_tables[direction]
+        return lo[level], hi[level]
 
     def friction_to_hold(self, q: int, beta: float) -> float:
         """The smallest friction level that holds q at beta (mu_max when none does)."""
