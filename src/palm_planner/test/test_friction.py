@@ -123,9 +123,11 @@ def test_leaning_ladder_is_held_above_its_critical_friction_and_not_below(theta_
 
 @st.composite
 def contact_sets(draw):
-    """2 or 3 contacts within 5 cm of the com, each with a random inward normal."""
+    """2 or 3 contacts within 5 cm of the com (on a micrometre grid: lever arms of 1e-154 m
+    are no contact geometry), each with a random inward normal."""
     k = draw(st.sampled_from([2, 3]))
-    pts = np.array([[draw(st.floats(-0.05, 0.05)), draw(st.floats(-0.05, 0.05))] for _ in range(k)])
+    coordinate = st.integers(-50_000, 50_000).map(lambda i: i * 1e-6)
+    pts = np.array([[draw(coordinate), draw(coordinate)] for _ in range(k)])
     angles = np.array([draw(st.floats(-math.pi, math.pi)) for _ in range(k)])
     normals = np.c_[np.sin(angles), np.cos(angles)]
     return pts, normals
