@@ -92,6 +92,7 @@ class MotionLibrary:
         self.resolution = resolution
         self.grid_step = grid_step
         self._legs: dict[tuple[int, int, float, float], Outcome] = {}
+        self._tails: dict[tuple[int, int, float, float], Outcome] = {}
         start = limits.start
         self.initial_states = tracker.restable(start)
         self.half = [self._half_motion(d) for d in (CW, CCW)]
@@ -165,21 +166,47 @@ class MotionLibrary:
         """Outcome of changing the opening with palm `side` kept horizontal. The change is
         tracked leg by leg between the openings of the tracker's sample grid (where it samples
         anyway; the part rests at the end of each leg in the quasi-static model, so this is
-        the same outcome as one long segment), and every leg is tracked once per state: the
-        search asks for changes between many pairs of openings, which share their legs."""
+        the same outcome as one long segment). Each leg is tracked once per state, and the
+        outcome from every (state, grid opening) on to phi_to is kept: the search asks for
+        changes to each library opening from many others, which share those tails."""
         lo, hi = sorted((phi_from, phi_to))
         inner = [k * SAMPLE_STEP for k in range(math.floor(lo / SAMPLE_STEP) + 1, math.ceil(hi / SAMPLE_STEP))]
         stops = [phi_from, *(inner if phi_to > phi_from else inner[::-1]), phi_to]
-        current = {q}
-        for p0, p1 in zip(stops[:-1], stops[1:]):
-            ends: set[int] = set()
-            for s in current:
-                out = self._opening_leg(s, side, p0, p1)
-                if out.failure:
-                    return out
-                ends |= out.states
-            current = ends
-        return Outcome(frozenset(current))
+        tails = self._tails
+        # forward: the states the part may be in at each stop, until every one's tail is known
+        layers: list[set[int]] = [{q}]
+        for k in range(len(stops) - 1):
+            ahead: set[int] = set()
+            for s in layers[k]:
+                if (s, side, stops[k], phi_to) in tails:
+                    continue
+                leg = self._opening_leg(s, side, stops[k], stops[k + 1])
+                if leg.failure:
+                    tails[(q, side, phi_from, phi_to)] = leg
+                    return leg
+                ahead |= leg.states
+            if not ahead:
+                break
+            layers.append(ahead)
+        # backward: each state's outcome from its stop on
+        for k in range(len(layers) - 1, -1, -1):
+            for s in layers[k]:
+                key = (s, side, stops[k], phi_to)
+                if key in tails:
+                    continue
+                if k == len(stops) - 1:
+                    tails[key] = Outcome(frozenset([s]))
+                    continue
+                ends: set[int] = set()
+                failure = None
+                for t in self._opening_leg(s, side, stops[k], stops[k + 1]).states:
+                    out = tails[(t, side, stops[k + 1], phi_to)]
+                    if out.failure:
+                        failure = out
+                        break
+                    ends |= out.states
+                tails[key] = failure or Outcome(frozenset(ends))
+        return tails[(q, side, phi_from, phi_to)]
 
     def _opening_leg(self, q: int, side: int, phi_from: float, phi_to: float) -> Outcome:
         key = (q, side, phi_from, phi_to)

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import math
+import random
 import subprocess
 import tempfile
 from pathlib import Path
@@ -65,28 +66,8 @@ def planner_for(name: str, mu_max: float, mu_min: float = 0.0) -> Planner:
     if key not in _planners:
         settings = load_planner_settings(CONFIG, mu_min=mu_min, mu_max=mu_max)
         planner = Planner(load_part(PARTS / f"{name}.yaml"), settings)
-        _share_opening_changes(planner)
         _planners[key] = planner
     return _planners[key]
-
-
-def _share_opening_changes(planner: Planner) -> None:
-    _share_opening_changes_of(planner.library)
-
-
-def _share_opening_changes_of(lib: MotionLibrary) -> None:
-    """Memoize the library's opening changes (a pure function of its arguments), so the
-    search and the checks here pay for each one once."""
-    compute = lib.opening_change
-    cache: dict = {}
-
-    def opening_change(q, side, phi_from, phi_to):
-        key = (q, side, phi_from, phi_to)
-        if key not in cache:
-            cache[key] = compute(q, side, phi_from, phi_to)
-        return cache[key]
-
-    lib.opening_change = opening_change
 
 
 _plans: dict = {}
@@ -164,7 +145,6 @@ def test_search_tracks_opening_changes_of_leaning_states():
     settings = load_planner_settings(CONFIG, mu_min=0.0, mu_max=0.1)
     tracker = tracker_for("pentagon", 0.1)
     lib = MotionLibrary(tracker, settings.limits, math.radians(1.0), math.radians(10.0))
-    _share_opening_changes_of(lib)
     search, m = HomingSearch(lib), tracker.mech.m
     phi_from = lib.limits.start[0]
     changed = 0
@@ -179,6 +159,29 @@ def test_search_tracks_opening_changes_of_leaning_states():
             assert search._opening_change(q, RIGHT, phi_from, motion.phi) == 1 << q
             assert lib.opening_change(q, RIGHT, phi_from, motion.phi).states == frozenset([q])
     assert changed, "some opening change moves or wedges a leaning state"
+
+
+@pytest.mark.parametrize("mu_max", [0.1, 0.2])
+def test_an_opening_change_leg_by_leg_is_the_change_tracked_in_one_segment(mu_max):
+    """The library tracks opening changes between grid openings and reuses the outcomes from
+    each grid opening on; that must be what tracking the whole change at once gives."""
+    settings = load_planner_settings(CONFIG, mu_min=0.0, mu_max=mu_max)
+    tracker = tracker_for("pentagon", mu_max)
+    lib = MotionLibrary(tracker, settings.limits, math.radians(1.0), math.radians(10.0))
+    phis = sorted({m.phi for d in (CW, CCW) for m in lib.full[d]})
+    rng = random.Random(11)
+    compared = moved = 0
+    for _ in range(12):
+        a, b = rng.sample(phis, 2)
+        side = rng.choice([LEFT, RIGHT])
+        direction = CW if side == LEFT else CCW          # tilt_start has that palm horizontal
+        start, end = tilt_start(direction, a), tilt_start(direction, b)
+        for q in tracker.restable(start):
+            whole = tracker.track(q, [start, end])
+            assert lib.opening_change(q, side, a, b) == whole, (q, side, math.degrees(a), math.degrees(b))
+            compared += 1
+            moved += whole.failure is not None or whole.states != frozenset([q])
+    assert compared > 50 and moved, (compared, moved)
 
 
 # ---------------------------------------------------------------- shortest plans
