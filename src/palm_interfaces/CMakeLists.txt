@@ -1,0 +1,20 @@
+cmake_minimum_required(VERSION 3.10)
+project(palm_interfaces)
+
+find_package(ament_cmake REQUIRED)
+find_package(rosidl_default_generators REQUIRED)
+find_package(std_msgs REQUIRED)
+find_package(geometry_msgs REQUIRED)
+
+rosidl_generate_interfaces(${PROJECT_NAME}
+  "msg/PalmState.msg"
+  "msg/Belief.msg"
+  "msg/PlanStep.msg"
+  "srv/PlanHoming.srv"
+  "srv/ResetPart.srv"
+  "action/ExecutePlan.action"
+  DEPENDENCIES std_msgs geometry_msgs
+)
+
+ament_export_dependencies(rosidl_default_runtime)
+ament_package()
