@@ -14,20 +14,28 @@ PKGS   := palm_planner palm_sim palm_driver
 # the Python version), so `make setup` reinstalls exactly when one of them changed.
 # After editing the setup recipe itself, run `make clean setup`.
 PY_VERSION   := $(shell $(PYTHON) -c 'import sys; print("%d.%d" % sys.version_info[:2])')
-SETUP_INPUTS := requirements.txt $(foreach p,$(PKGS),src/$(p)/setup.py src/$(p)/setup.cfg)
+SETUP_INPUTS := requirements.txt requirements-ros.txt $(foreach p,$(PKGS),src/$(p)/setup.py src/$(p)/setup.cfg)
 SETUP_HASH   := $(shell { echo $(PY_VERSION); cat $(SETUP_INPUTS); } | sha256sum | cut -c1-16)
 STAMP        := $(VENV)/.stamp-$(SETUP_HASH)
+
+# palm_interfaces (msg/srv/action) is built into $(VENV) by tools/build_interfaces.py when a
+# file under src/palm_interfaces or the script changes (the stamp's name hashes their names and
+# contents), and after the Python packages were (re)installed ($(STAMP) is then newer): a pip
+# reinstall of the ROS wheels undoes the include-path fix that the build makes.
+IFACE_HASH  := $(shell { find src/palm_interfaces -type f -print0 | sort -z | xargs -0 sha256sum; \
+                         sha256sum tools/build_interfaces.py; } | sha256sum | cut -c1-16)
+IFACE_STAMP := $(VENV)/.interfaces-$(IFACE_HASH)
 
 .PHONY: help setup test demo bench clean
 
 help:
 	@echo "make demo    plan the pentagon example and run the plan in the simulator (runs setup first)"
 	@echo "make test    run the whole test suite (runs setup first)"
-	@echo "make setup   create or update $(VENV)/ (Python packages and console scripts)"
+	@echo "make setup   create or update $(VENV)/ (Python packages, ROS 2, palm_interfaces, console scripts)"
 	@echo "make bench   run the planner benchmark"
 	@echo "make clean   remove $(VENV)/"
 
-setup: $(STAMP)
+setup: $(STAMP) $(IFACE_STAMP)
 
 # Editable installs go through PEP 660 (--use-pep517): pip then writes the console
 # scripts into $(VENV)/bin. The legacy `setup.py develop` path would honour the ament
@@ -44,14 +52,22 @@ $(STAMP):
 	  echo "setup: updating $(VENV)/"; \
 	fi; \
 	rm -f $(VENV)/.stamp-*; \
-	$(VPIP) install -q -r requirements.txt; \
+	$(VPIP) install -q -r requirements.txt -r requirements-ros.txt; \
 	$(VPIP) install -q --no-deps --no-build-isolation --use-pep517 \
 	  $(foreach p,$(PKGS),-e src/$(p)); \
 	for s in palm-plan palm-sim; do \
 	  if [ ! -x $(VENV)/bin/$$s ]; then echo "setup: $(VENV)/bin/$$s was not installed" >&2; exit 1; fi; \
 	done; \
 	touch $@; \
-	echo "setup: $(VENV)/ is ready"
+	echo "setup: Python packages and console scripts in $(VENV)/ are installed"
+
+$(IFACE_STAMP): $(STAMP)
+	@set -euo pipefail; exec 9<Makefile; flock 9; \
+	if [ -e $@ ] && [ $@ -nt $(STAMP) ]; then exit 0; fi; \
+	echo "setup: building palm_interfaces into $(VENV)/ (about 30 s)"; \
+	rm -f $(VENV)/.interfaces-*; \
+	$(VPY) tools/build_interfaces.py; \
+	touch $@
 
 # pytest exits 5 when it collected no tests: that is a failure here, CI must run tests.
 test: setup
