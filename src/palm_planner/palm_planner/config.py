@@ -65,10 +65,18 @@ class PlannerSettings:
     search_time_budget: float = 60.0   # seconds one search may take before it gives up
 
 
-def load_planner_settings(config_dir: Path | None = None, mu_min: float | None = None,
-                          mu_max: float | None = None) -> PlannerSettings:
-    """Settings from config/device.yaml and config/planner.yaml (defaults where missing);
-    explicit friction values override the file."""
+# The planner's parameters by name, with the defaults used where the files leave one out:
+# device.yaml's keys (start_pose's two dotted, as a ROS parameter file names nested keys) and
+# planner.yaml's. The planner node declares exactly these as its ROS parameters.
+DEVICE_PARAM_DEFAULTS = {"palm_length": 0.3, "phi_min_deg": 20.0, "phi_max_deg": 160.0,
+                         "start_pose.phi_deg": 90.0, "start_pose.beta_deg": 0.0}
+PLANNER_PARAM_DEFAULTS = {"mu_min": 0.0, "mu_max": 0.2, "phi_resolution_deg": 0.05,
+                          "search_time_budget_s": 60.0}
+
+
+def planner_params(config_dir: Path | None = None) -> dict[str, float]:
+    """The planner's parameters (DEVICE_PARAM_DEFAULTS and PLANNER_PARAM_DEFAULTS keys) as
+    config/device.yaml and config/planner.yaml give them, defaults where missing."""
     d = Path(config_dir) if config_dir is not None else find_config_dir()
     device: dict[str, Any] = {}
     planner: dict[str, Any] = {}
@@ -79,19 +87,41 @@ def load_planner_settings(config_dir: Path | None = None, mu_min: float | None =
     start = device.get("start_pose", {})
     if not isinstance(start, dict):
         raise PalmInputError("device.yaml: start_pose must be a mapping with phi_deg and beta_deg")
+    device = {**device, **{f"start_pose.{k}": v for k, v in start.items()}}
+    values = {k: _number(device, k, v, "device.yaml") for k, v in DEVICE_PARAM_DEFAULTS.items()}
+    values.update({k: _number(planner, k, v, "planner.yaml") for k, v in PLANNER_PARAM_DEFAULTS.items()})
+    return values
+
+
+def settings_from_params(values: dict[str, Any], source: str = "parameter") -> PlannerSettings:
+    """Settings (radians) from parameter values named as in planner_params (degrees), checked."""
+    def get(key: str) -> float:
+        if key not in values:
+            raise PalmInputError(f"{source}: {key} is missing")
+        return _number(values, key, 0.0, source)
+
     limits = DeviceLimits(
-        phi_min=math.radians(_number(device, "phi_min_deg", 20.0, "device.yaml")),
-        phi_max=math.radians(_number(device, "phi_max_deg", 160.0, "device.yaml")),
-        palm_length=_number(device, "palm_length", 0.3, "device.yaml"),
-        start=(math.radians(_number(start, "phi_deg", 90.0, "device.yaml start_pose")),
-               math.radians(_number(start, "beta_deg", 0.0, "device.yaml start_pose"))))
-    friction = FrictionRange(
-        mu_min=_number(planner, "mu_min", 0.0, "planner.yaml") if mu_min is None else mu_min,
-        mu_max=_number(planner, "mu_max", 0.2, "planner.yaml") if mu_max is None else mu_max)
-    resolution = math.radians(_number(planner, "phi_resolution_deg", 0.05, "planner.yaml"))
+        phi_min=math.radians(get("phi_min_deg")),
+        phi_max=math.radians(get("phi_max_deg")),
+        palm_length=get("palm_length"),
+        start=(math.radians(get("start_pose.phi_deg")), math.radians(get("start_pose.beta_deg"))))
+    friction = FrictionRange(mu_min=get("mu_min"), mu_max=get("mu_max"))
+    resolution = math.radians(get("phi_resolution_deg"))
     if not resolution > 0:
-        raise PalmInputError("planner.yaml: phi_resolution_deg must be positive")
-    budget = _number(planner, "search_time_budget_s", 60.0, "planner.yaml")
+        raise PalmInputError(f"{source}: phi_resolution_deg must be positive")
+    budget = get("search_time_budget_s")
     if not budget > 0:
-        raise PalmInputError("planner.yaml: search_time_budget_s must be positive")
+        raise PalmInputError(f"{source}: search_time_budget_s must be positive")
     return PlannerSettings(limits, friction, resolution, budget)
+
+
+def load_planner_settings(config_dir: Path | None = None, mu_min: float | None = None,
+                          mu_max: float | None = None) -> PlannerSettings:
+    """Settings from config/device.yaml and config/planner.yaml (defaults where missing);
+    explicit friction values override the file."""
+    values = planner_params(config_dir)
+    if mu_min is not None:
+        values["mu_min"] = mu_min
+    if mu_max is not None:
+        values["mu_max"] = mu_max
+    return settings_from_params(values, "planner.yaml")
