@@ -1,0 +1,124 @@
+"""What the planner node does, without ROS: a PlanHoming request in, a reply out, with the
+motion library (the expensive part of planning) cached per part and settings.
+
+Thread-safe: the node answers requests on several executor threads at once.
+"""
+from __future__ import annotations
+
+import json
+import threading
+import time
+from collections import OrderedDict
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+from palm_planner.config import PlannerSettings
+from palm_planner.errors import PalmInputError
+from palm_planner.geometry import Part
+from palm_planner.mechanics import State
+from palm_planner.plan_io import plan_document, plan_from_document
+from palm_planner.planning import Planner
+from palm_planner.ros_convert import (MessageTypes, friction_from_request, part_from_request,
+                                      state_from_msg, step_msgs)
+
+# palm_interfaces/srv/PlanHoming.Response STATUS_* constants
+PLANNED, NO_PLAN, BAD_REQUEST, FAILED = 0, 1, 2, 3
+
+
+@dataclass(frozen=True)
+class Reply:
+    """A PlanHoming response's fields."""
+
+    status: int
+    message: str
+    steps: list[Any] = field(default_factory=list)
+    plan_json: str = ""
+
+    @property
+    def success(self) -> bool:
+        return self.status == PLANNED
+
+    def fill(self, response: Any) -> Any:
+        response.success = self.success
+        response.status = self.status
+        response.message = self.message
+        response.steps = list(self.steps)
+        response.plan_json = self.plan_json
+        return response
+
+
+@dataclass
+class _Entry:
+    lock: threading.Lock = field(default_factory=threading.Lock)
+    planner: Planner | None = None
+
+
+class PlannerCache:
+    """The `size` most recently used Planners (each holds its part's motion library) by part and
+    settings. Requests that need a Planner being built wait for it instead of building another."""
+
+    def __init__(self, size: int):
+        if size < 1:
+            raise PalmInputError(f"cache_size must be at least 1, got {size}")
+        self.size = size
+        self._lock = threading.Lock()
+        self._entries: OrderedDict[tuple, _Entry] = OrderedDict()
+
+    @staticmethod
+    def key(part: Part, settings: PlannerSettings) -> tuple:
+        return (part.name, part.units, part.vertices.tobytes(), part.com_given,
+                part.center_of_mass.tobytes(), settings)
+
+    def get(self, part: Part, settings: PlannerSettings) -> tuple[Planner, bool]:
+        """(the Planner, whether it was already built)."""
+        key = self.key(part, settings)
+        with self._lock:
+            entry = self._entries.get(key)
+            if entry is None:
+                entry = self._entries[key] = _Entry()
+                while len(self._entries) > self.size:
+                    self._entries.popitem(last=False)
+            self._entries.move_to_end(key)
+        with entry.lock:
+            cached = entry.planner is not None
+            if not cached:
+                entry.planner = Planner(part, settings)
+            return entry.planner, cached
+
+    def __len__(self) -> int:
+        return len(self._entries)
+
+
+class HomingService:
+    """Answers PlanHoming requests with the node's settings; a request may set the friction."""
+
+    def __init__(self, settings: PlannerSettings, cache_size: int = 8):
+        self.settings = settings
+        self.cache = PlannerCache(cache_size)
+
+    def handle(self, req: Any, types: MessageTypes) -> Reply:
+        """A reply for every request: bad ones get BAD_REQUEST and the reason in one line."""
+        try:
+            part = part_from_request(req)
+            goal = state_from_msg(part, req.goal, "goal")
+            initial = [state_from_msg(part, s, f"initial[{k}]") for k, s in enumerate(req.initial)]
+            friction = friction_from_request(req, self.settings.friction)
+        except PalmInputError as e:
+            return Reply(BAD_REQUEST, str(e))
+        started = time.monotonic()
+        planner, cached = self.cache.get(part, replace(self.settings, friction=friction))
+        built = time.monotonic()
+        try:
+            plan = planner.plan(goal, initial or None)
+        except PalmInputError as e:
+            return Reply(BAD_REQUEST, f"request: {e}")
+        doc = plan_document(plan)
+        library = "cached" if cached else f"built in {built - started:.2f} s"
+        timing = f"motion library {library}, search {time.monotonic() - built:.3f} s"
+        goal_name = State.from_index(goal, part.edge_count)
+        if plan.steps is None:
+            return Reply(NO_PLAN, f"no plan to {goal_name}: {plan.reason} ({timing})", plan_json=json.dumps(doc))
+        # the steps are read back from the document so that they are its rounded, checked poses
+        steps = step_msgs(plan_from_document(doc, "plan"), types)
+        return Reply(PLANNED, f"{len(steps)} steps to {goal_name} for friction "
+                              f"{friction.mu_min:g}-{friction.mu_max:g} ({timing})", steps, json.dumps(doc))
