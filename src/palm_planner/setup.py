@@ -25,6 +25,9 @@ setup(
     entry_points={
         'console_scripts': [
             'palm-plan = palm_planner.cli:main',
+            'palm-planner-node = palm_planner.planner_node:main',
+            # `ros2 run palm_planner planner_node` in a colcon install (lib/palm_planner/)
+            'planner_node = palm_planner.planner_node:main',
         ],
     },
 )

@@ -1,0 +1,133 @@
+"""The planner node `palm_planner`: serves /palm_planner/plan_homing (CONTRACT section 5).
+
+A thin shell: ROS parameters become PlannerSettings (config.settings_from_params), requests go
+to homing_service.HomingService, whose replies fill the responses. Parameter defaults are the
+values of config/device.yaml and config/planner.yaml (directory: parameter `config_dir`, else
+found as palm-plan finds it); `--ros-args --params-file FILE` and `-p NAME:=VALUE` override them.
+
+    palm-planner-node [--ros-args --params-file config/planner.yaml]
+"""
+from __future__ import annotations
+
+import os
+import sys
+import threading
+import traceback
+from pathlib import Path
+from typing import Any
+
+import rclpy
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.node import Node
+
+from palm_interfaces.srv import PlanHoming
+from palm_planner.config import planner_params, settings_from_params
+from palm_planner.errors import PalmInputError
+from palm_planner.homing_service import BAD_REQUEST, FAILED, HomingService, Reply
+from palm_planner.ros_types import message_types
+
+NODE_NAME = "palm_planner"
+
+_DESCRIPTIONS = {
+    "palm_length": "length of each palm from the hinge, m",
+    "phi_min_deg": "smallest opening angle phi the plans use, deg",
+    "phi_max_deg": "largest opening angle phi the plans use, deg",
+    "start_pose.phi_deg": "opening phi of the pose every plan starts from, deg",
+    "start_pose.beta_deg": "tilt beta of the pose every plan starts from, deg",
+    "mu_min": "lowest friction coefficient a plan must work for (requests with use_node_friction)",
+    "mu_max": "highest friction coefficient a plan must work for (requests with use_node_friction)",
+    "phi_resolution_deg": "how finely critical openings are located, deg",
+    "search_time_budget_s": "one search gives up after this long, s",
+}
+
+
+def _read_only(description: str) -> ParameterDescriptor:
+    # read-only: the settings are fixed at start; integers are accepted where floats are meant
+    return ParameterDescriptor(description=description, read_only=True, dynamic_typing=True)
+
+
+class PlannerNode(Node):
+    """Serves ~/plan_homing; requests run on a reentrant callback group, so a multi-threaded
+    executor answers a short request while a long one is still planning."""
+
+    def __init__(self) -> None:
+        super().__init__(NODE_NAME)
+        config_dir = self.declare_parameter(
+            "config_dir", "", _read_only("directory of device.yaml and planner.yaml for the defaults")).value
+        defaults = planner_params(Path(config_dir) if config_dir else None)
+        values = {name: self.declare_parameter(name, default, _read_only(_DESCRIPTIONS[name])).value
+                  for name, default in defaults.items()}
+        cache_size = self.declare_parameter(
+            "cache_size", 8, _read_only("motion libraries kept (one per part and settings)")).value
+        self.executor_threads = self.declare_parameter(
+            "executor_threads", 4, _read_only("requests answered at once")).value
+        if not isinstance(cache_size, int) or not isinstance(self.executor_threads, int) or self.executor_threads < 1:
+            raise PalmInputError("parameters cache_size and executor_threads must be positive integers")
+        self.homing = HomingService(settings_from_params(values), cache_size)
+        self.types = message_types()
+        self._busy = 0
+        self._busy_lock = threading.Lock()
+        self.create_service(PlanHoming, "~/plan_homing", self._plan_homing,
+                            callback_group=ReentrantCallbackGroup())
+        f = self.homing.settings.friction
+        self.get_logger().info(
+            f"serving {self.resolve_service_name('~/plan_homing')}: friction {f.mu_min:g}-{f.mu_max:g} unless a "
+            f"request sets it, openings {values['phi_min_deg']:g}-{values['phi_max_deg']:g} deg")
+
+    @property
+    def busy(self) -> int:
+        """Requests being answered now."""
+        return self._busy
+
+    def _plan_homing(self, request: Any, response: Any) -> Any:
+        with self._busy_lock:
+            self._busy += 1
+        try:
+            reply = self.homing.handle(request, self.types)
+        except Exception as e:  # a planner bug must not stop the node: log it, answer, keep serving
+            self.get_logger().error(f"plan_homing failed:\n{traceback.format_exc()}")
+            reply = Reply(FAILED, f"planner failed: {type(e).__name__}: {e}")
+        finally:
+            with self._busy_lock:
+                self._busy -= 1
+        # rclpy refuses two severities from one line of code, hence two calls
+        if reply.status in (BAD_REQUEST, FAILED):
+            self.get_logger().warning(f"plan_homing: {reply.message}")
+        else:
+            self.get_logger().info(f"plan_homing: {reply.message}")
+        return reply.fill(response)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the node until SIGINT or SIGTERM; exit status 0, or 2 for bad parameters."""
+    rclpy.init(args=sys.argv if argv is None else argv)
+    try:
+        node = PlannerNode()
+    except PalmInputError as e:
+        print(f"palm-planner-node: {e}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    executor = MultiThreadedExecutor(num_threads=node.executor_threads)
+    executor.add_node(node)
+    try:
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    busy = node.busy
+    if busy:
+        node.get_logger().warning(f"stopping with {busy} request(s) unanswered")
+    executor.shutdown(timeout_sec=0)
+    node.destroy_node()
+    rclpy.try_shutdown()
+    if busy:
+        # the executor's worker threads cannot be interrupted, and Python would wait for them
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(0)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
