@@ -10,6 +10,8 @@
   <license>Apache-2.0</license>
 
   <exec_depend>palm_planner</exec_depend>
+  <exec_depend>palm_interfaces</exec_depend>
+  <exec_depend>rclpy</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

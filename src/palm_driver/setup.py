@@ -24,6 +24,7 @@ setup(
     },
     entry_points={
         'console_scripts': [
+            'palm-client = palm_driver.client:main',
         ],
     },
 )

@@ -10,9 +10,11 @@ SRC = Path(__file__).resolve().parents[2]
 
 # package -> console scripts it must declare (CONTRACT.md section 4)
 PACKAGES = {
-    'palm_planner': {'palm-plan': 'palm_planner.cli:main'},
+    'palm_planner': {'palm-plan': 'palm_planner.cli:main',
+                     'palm-planner-node': 'palm_planner.planner_node:main',
+                     'planner_node': 'palm_planner.planner_node:main'},   # ros2 run palm_planner planner_node
     'palm_sim': {'palm-sim': 'palm_sim.cli:main'},
-    'palm_driver': {},
+    'palm_driver': {'palm-client': 'palm_driver.client:main'},
 }
 
 
@@ -85,6 +87,7 @@ def test_exec_depends():
     def deps(package):
         root = ET.parse(SRC / package / 'package.xml').getroot()
         return {e.text for e in root.findall('exec_depend')}
-    assert {'python3-numpy', 'python3-scipy', 'python3-networkx', 'python3-yaml'} <= deps('palm_planner')
+    assert {'python3-numpy', 'python3-scipy', 'python3-networkx', 'python3-yaml',
+            'rclpy', 'rcl_interfaces', 'geometry_msgs', 'palm_interfaces'} <= deps('palm_planner')
     assert {'palm_planner', 'python3-pymunk'} <= deps('palm_sim')
-    assert 'palm_planner' in deps('palm_driver')
+    assert {'palm_planner', 'palm_interfaces', 'rclpy'} <= deps('palm_driver')
