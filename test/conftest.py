@@ -1,0 +1,46 @@
+"""Fixtures of the end-to-end tests, on the helpers of ros_helpers.py (this folder is put on
+sys.path: pytest runs with --import-mode=importlib, which does not do that).
+
+- `ros_domain` (session): a DomainLease, the ROS domain of this test run.
+- `ros` (session): a RosSession in that domain.
+- `start_node` (session): `start_node(cmd, domain, name, base_env=None)` starts a NodeProcess
+  with the domain's environment (on `base_env`, default this process's) and a log in a
+  temporary folder; whatever still runs at the end is killed.
+"""
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from ros_helpers import NodeProcess, RosSession, lease_domain  # noqa: E402
+
+
+@pytest.fixture(scope="session")
+def ros_domain(tmp_path_factory):
+    lease = lease_domain(tmp_path_factory.mktemp("ros-log"))
+    yield lease
+    lease.release()
+
+
+@pytest.fixture(scope="session")
+def ros(ros_domain):
+    session = RosSession(ros_domain)
+    yield session
+    session.close()
+
+
+@pytest.fixture(scope="session")
+def start_node(tmp_path_factory):
+    started: list[NodeProcess] = []
+
+    def start(cmd, domain, name: str, base_env=None) -> NodeProcess:
+        node = NodeProcess(cmd, domain.env(base_env), tmp_path_factory.mktemp(name) / "output.log")
+        started.append(node)
+        return node
+
+    yield start
+    for node in started:
+        if node.alive:
+            node.kill()

@@ -1,0 +1,161 @@
+"""Shared end-to-end helpers: nodes as real processes, in a ROS domain of their own, and an
+rclpy node in the test process to talk to them. The fixtures in conftest.py wrap these.
+
+- `lease_domain()`: a ROS_DOMAIN_ID that no other test run on this machine holds (one flock'ed
+  file per id), with a log directory; `.env()` is the environment for node processes
+  (ROS_DOMAIN_ID, ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, ROS_LOG_DIR).
+- `NodeProcess`: a command started in its own process group, output to a log file, stopped
+  with a signal and, failing that, killed with its whole group.
+- `RosSession`: an rclpy context and node in the test process, spun by a background thread:
+  `wait_for_service`, `call`, `call_async` + `result`.
+"""
+from __future__ import annotations
+
+import fcntl
+import os
+import signal
+import subprocess
+import tempfile
+import threading
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO, Any
+
+ROOT = Path(__file__).resolve().parents[1]
+VENV_BIN = ROOT / ".venv" / "bin"
+DOMAIN_IDS = range(1, 102)          # 0 is the default domain people use by hand; 101 is the last Fast DDS maps
+DISCOVERY_TIMEOUT = 15.0            # s; discovery sometimes takes 3 s on a loaded 2-core machine
+
+
+@dataclass
+class DomainLease:
+    """A ROS domain this process holds until `release()` (or its exit)."""
+
+    domain_id: int
+    log_dir: Path
+    _lock: IO = field(repr=False)
+
+    def env(self, base: dict[str, str] | None = None) -> dict[str, str]:
+        env = dict(os.environ if base is None else base)
+        env.update(ROS_DOMAIN_ID=str(self.domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+                   ROS_LOG_DIR=str(self.log_dir), PYTHONUNBUFFERED="1", RCUTILS_COLORIZED_OUTPUT="0")
+        return env
+
+    def release(self) -> None:
+        self._lock.close()
+
+
+def lease_domain(log_dir: Path | None = None) -> DomainLease:
+    """The first free domain id, starting from one derived from the pid so that concurrent runs
+    rarely even try the same ids."""
+    start = os.getpid() % len(DOMAIN_IDS)
+    for k in range(len(DOMAIN_IDS)):
+        domain = DOMAIN_IDS[(start + k) % len(DOMAIN_IDS)]
+        f = open(Path(tempfile.gettempdir()) / f"palm-ros-domain-{domain}.lock", "w")
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            f.close()
+            continue
+        logs = Path(log_dir or tempfile.mkdtemp(prefix=f"palm-ros-log-{domain}-"))
+        logs.mkdir(parents=True, exist_ok=True)
+        return DomainLease(domain, logs, f)
+    raise RuntimeError(f"every ROS domain id in {DOMAIN_IDS} is held by another test run")
+
+
+class NodeProcess:
+    """A node (any command) in its own process group; stdout and stderr go to `log`."""
+
+    def __init__(self, cmd: list[str], env: dict[str, str], log: Path, cwd: Path = ROOT):
+        self.cmd = [str(c) for c in cmd]
+        self.log = log
+        with log.open("w") as out:
+            self.proc = subprocess.Popen(self.cmd, env=env, cwd=cwd, stdout=out, stderr=subprocess.STDOUT,
+                                         stdin=subprocess.DEVNULL, start_new_session=True)
+
+    @property
+    def alive(self) -> bool:
+        return self.proc.poll() is None
+
+    def output(self) -> str:
+        return self.log.read_text(errors="replace")
+
+    def describe(self, lines: int = 20) -> str:
+        """Whether it runs, and the end of its output: for failure messages."""
+        state = "running" if self.alive else f"exited with status {self.proc.returncode}"
+        tail = "\n".join(self.output().splitlines()[-lines:])
+        return f"\n{self.cmd[0]} {state}; its output ends:\n{tail}"
+
+    def stop(self, sig: int = signal.SIGINT, timeout: float = 10.0) -> int:
+        """Send `sig` and wait for the exit status; kill the whole group if it does not exit."""
+        if self.alive:
+            self.proc.send_signal(sig)
+        try:
+            return self.proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            self.kill()
+            raise AssertionError(f"{self.cmd[0]} did not exit within {timeout:g} s of signal {sig}") from None
+
+    def kill(self) -> None:
+        """SIGKILL to the process group (the node and anything it started)."""
+        try:
+            os.killpg(self.proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        self.proc.wait()
+
+
+class RosSession:
+    """An rclpy context and node in the test process, in one domain, spun by a background thread."""
+
+    def __init__(self, domain: DomainLease, name: str = "palm_test"):
+        import rclpy
+        from rclpy.executors import MultiThreadedExecutor
+        from rclpy.signals import SignalHandlerOptions
+
+        os.environ.update(ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", ROS_LOG_DIR=str(domain.log_dir))
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain.domain_id,
+                   signal_handler_options=SignalHandlerOptions.NO)   # Ctrl-C stays pytest's
+        self.node = rclpy.create_node(name, context=self.context)
+        self.executor = MultiThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self._clients: dict[tuple[Any, str], Any] = {}
+        self._thread = threading.Thread(target=self.executor.spin, daemon=True)
+        self._thread.start()
+
+    def client(self, srv_type: Any, name: str) -> Any:
+        key = (srv_type, name)
+        if key not in self._clients:
+            self._clients[key] = self.node.create_client(srv_type, name)
+        return self._clients[key]
+
+    def wait_for_service(self, srv_type: Any, name: str, timeout: float = DISCOVERY_TIMEOUT,
+                         process: NodeProcess | None = None) -> None:
+        """Wait until `name` is served; when it is not, say so with the end of `process`'s output."""
+        if not self.client(srv_type, name).wait_for_service(timeout_sec=timeout):
+            raise AssertionError(f"service {name} did not appear within {timeout:g} s"
+                                 + (process.describe() if process else ""))
+
+    def call_async(self, srv_type: Any, name: str, request: Any) -> Any:
+        return self.client(srv_type, name).call_async(request)
+
+    @staticmethod
+    def result(future: Any, timeout: float = 60.0) -> Any:
+        done = threading.Event()
+        future.add_done_callback(lambda _: done.set())
+        if not done.wait(timeout):
+            raise AssertionError(f"no response within {timeout:g} s")
+        return future.result()
+
+    def call(self, srv_type: Any, name: str, request: Any, timeout: float = 60.0) -> Any:
+        return self.result(self.call_async(srv_type, name, request), timeout)
+
+    def close(self) -> None:
+        import rclpy
+
+        self.executor.shutdown(timeout_sec=5.0)
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+        self._thread.join(timeout=5.0)
+
