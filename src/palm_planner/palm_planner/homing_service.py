@@ -16,7 +16,7 @@ from palm_planner.config import PlannerSettings
 from palm_planner.errors import PalmInputError
 from palm_planner.geometry import Part
 from palm_planner.mechanics import State
-from palm_planner.plan_io import plan_document, plan_from_document
+from palm_planner.plan_io import plan_document
 from palm_planner.planning import Planner
 from palm_planner.ros_convert import (MessageTypes, friction_from_request, part_from_request,
                                       state_from_msg, step_msgs)
@@ -118,7 +118,6 @@ class HomingService:
         goal_name = State.from_index(goal, part.edge_count)
         if plan.steps is None:
             return Reply(NO_PLAN, f"no plan to {goal_name}: {plan.reason} ({timing})", plan_json=json.dumps(doc))
-        # the steps are read back from the document so that they are its rounded, checked poses
-        steps = step_msgs(plan_from_document(doc, "plan"), types)
+        steps = step_msgs(part, doc["steps"], types)
         return Reply(PLANNED, f"{len(steps)} steps to {goal_name} for friction "
                               f"{friction.mu_min:g}-{friction.mu_max:g} ({timing})", steps, json.dumps(doc))

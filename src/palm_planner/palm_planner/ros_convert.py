@@ -15,7 +15,8 @@ from palm_planner.errors import PalmInputError
 from palm_planner.friction import FrictionRange
 from palm_planner.geometry import Part
 from palm_planner.part_io import part_from_mapping
-from palm_planner.plan_io import DIRECTIONS, NORMAL_TOL_DEG, Plan, PlanStep
+from palm_planner.mechanics import PALM_NAMES
+from palm_planner.plan_io import DIRECTIONS, NORMAL_TOL_DEG
 
 NORMAL_TOL = math.radians(NORMAL_TOL_DEG)
 PLAN_HOMING = "/palm_planner/plan_homing"   # the planner node's service (CONTRACT section 5)
@@ -73,20 +74,19 @@ def state_msg(part: Part, q: int, types: MessageTypes) -> Any:
     return types.state(edge=q % m, palm=q // m, normal=float(part.normals[q % m]))
 
 
-def step_msg(part: Part, step: PlanStep, types: MessageTypes) -> Any:
-    """A plan step in radians, as palm_interfaces/msg/PlanStep."""
-    return types.step(
-        direction=DIRECTIONS.index(step.direction),
-        phi=math.radians(step.phi_deg),
-        waypoints_hinge=[math.radians(p) for p, _ in step.waypoints],
-        waypoints_tilt=[math.radians(b) for _, b in step.waypoints],
-        belief=[state_msg(part, q, types) for q in step.belief],
-        phi_margin=math.radians(step.phi_margin_deg))
+def step_msgs(part: Part, steps: list[dict], types: MessageTypes) -> list[Any]:
+    """The steps of a palm-plan/1 document (its rounded, valid poses) in radians, as
+    palm_interfaces/msg/PlanStep; the beliefs' normals are the hull's."""
+    def state(s: dict) -> Any:
+        return types.state(edge=s["edge"], palm=PALM_NAMES.index(s["palm"]), normal=float(part.normals[s["edge"]]))
 
-
-def step_msgs(plan: Plan, types: MessageTypes) -> list[Any]:
-    """Every step of a plan (none when no plan exists)."""
-    return [step_msg(plan.part, s, types) for s in plan.steps or []]
+    return [types.step(
+        direction=DIRECTIONS.index(st["direction"]),
+        phi=math.radians(st["phi_deg"]),
+        waypoints_hinge=[math.radians(p) for p, _ in st["waypoints"]],
+        waypoints_tilt=[math.radians(b) for _, b in st["waypoints"]],
+        belief=[state(s) for s in st["belief"]],
+        phi_margin=math.radians(st["phi_margin_deg"])) for st in steps]
 
 
 def homing_request(part: Part, goal: int, initial: list[int] | None, friction: tuple[float, float] | None,

@@ -24,7 +24,7 @@ from palm_planner.part_io import load_part
 from palm_planner.plan_io import plan_document
 from palm_planner.planning import Planner
 from palm_planner.ros_convert import (MessageTypes, friction_from_request, homing_request,
-                                      part_from_request, state_from_msg, step_msg)
+                                      part_from_request, state_from_msg, step_msgs)
 
 ROOT = Path(__file__).resolve().parents[3]
 CONFIG = ROOT / "config"
@@ -113,16 +113,19 @@ def test_node_friction_unless_the_request_sets_it():
     assert friction_from_request(request(friction=(0.05, 0.2)), node) == FrictionRange(0.05, 0.2)
 
 
-def test_step_is_in_radians():
-    plan = Planner(PENTAGON, load_planner_settings(CONFIG, 0.0, 0.0)).plan(GOAL)
-    st = plan.steps[1]
-    msg = step_msg(PENTAGON, st, TYPES)
-    assert msg.direction == ("cw", "ccw").index(st.direction)
-    assert msg.phi == pytest.approx(math.radians(st.phi_deg), abs=1e-15)
-    assert msg.waypoints_hinge == [math.radians(p) for p, _ in st.waypoints]
-    assert msg.waypoints_tilt == [math.radians(b) for _, b in st.waypoints]
-    assert [(s.edge, s.palm) for s in msg.belief] == [(q % 5, q // 5) for q in st.belief]
-    assert msg.phi_margin == pytest.approx(math.radians(st.phi_margin_deg))
+def test_steps_are_the_documents_in_radians():
+    doc = plan_document(Planner(PENTAGON, load_planner_settings(CONFIG, 0.0, 0.0)).plan(GOAL))
+    msgs = step_msgs(PENTAGON, doc["steps"], TYPES)
+    assert len(msgs) == len(doc["steps"]) > 1
+    for msg, st in zip(msgs, doc["steps"]):
+        assert msg.direction == ("cw", "ccw").index(st["direction"])
+        assert msg.phi == math.radians(st["phi_deg"])
+        assert msg.waypoints_hinge == [math.radians(p) for p, _ in st["waypoints"]]
+        assert msg.waypoints_tilt == [math.radians(b) for _, b in st["waypoints"]]
+        assert [(s.edge, s.palm) for s in msg.belief] == [(b["edge"], ("left", "right").index(b["palm"]))
+                                                          for b in st["belief"]]
+        assert [s.normal for s in msg.belief] == [float(PENTAGON.normals[b["edge"]]) for b in st["belief"]]
+        assert msg.phi_margin == math.radians(st["phi_margin_deg"])
 
 
 # --- the service ------------------------------------------------------------------------------
