@@ -63,8 +63,9 @@ class PlannerNode(Node):
             "cache_size", 8, _read_only("motion libraries kept (one per part and settings)")).value
         self.executor_threads = self.declare_parameter(
             "executor_threads", 4, _read_only("requests answered at once")).value
-        if not isinstance(cache_size, int) or not isinstance(self.executor_threads, int) or self.executor_threads < 1:
-            raise PalmInputError("parameters cache_size and executor_threads must be positive integers")
+        for name, value in (("cache_size", cache_size), ("executor_threads", self.executor_threads)):
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise PalmInputError(f"parameter: {name} must be a positive integer, got {value!r}")
         self.homing = HomingService(settings_from_params(values), cache_size)
         self.types = message_types()
         self._busy = 0
@@ -102,7 +103,7 @@ class PlannerNode(Node):
 
 def main(argv: list[str] | None = None) -> int:
     """Run the node until SIGINT or SIGTERM; exit status 0, or 2 for bad parameters."""
-    rclpy.init(args=sys.argv if argv is None else argv)
+    rclpy.init(args=argv)
     try:
         node = PlannerNode()
     except PalmInputError as e:
