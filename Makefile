@@ -64,7 +64,7 @@ $(STAMP):
 $(IFACE_STAMP): $(STAMP)
 	@set -euo pipefail; exec 9<Makefile; flock 9; \
 	if [ -e $@ ] && [ $@ -nt $(STAMP) ]; then exit 0; fi; \
-	echo "setup: building palm_interfaces into $(VENV)/ (about 30 s)"; \
+	echo "setup: building palm_interfaces into $(VENV)/ (about 40 s of CPU)"; \
 	rm -f $(VENV)/.interfaces-*; \
 	$(VPY) tools/build_interfaces.py; \
 	touch $@
