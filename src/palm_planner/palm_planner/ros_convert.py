@@ -14,8 +14,8 @@ from typing import Any, Callable
 from palm_planner.errors import PalmInputError
 from palm_planner.friction import FrictionRange
 from palm_planner.geometry import Part
-from palm_planner.part_io import part_from_mapping
 from palm_planner.mechanics import PALM_NAMES
+from palm_planner.part_io import part_from_mapping
 from palm_planner.plan_io import DIRECTIONS, NORMAL_TOL_DEG
 
 NORMAL_TOL = math.radians(NORMAL_TOL_DEG)
