@@ -49,7 +49,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="palm-plan", description="Plan tilts of the two-palm cone that bring a part to a goal "
                 "state from an unknown (or known) initial state, with no sensors.")
     p.add_argument("part", help="part file (YAML, CONTRACT section 2)")
-    goal = p.add_mutually_exclusive_group(required=True)
+    goal = p.add_mutually_exclusive_group()
     goal.add_argument("--goal", metavar="EDGE:PALM", help="the goal state")
     goal.add_argument("--all-goals", action="store_true", help="plan every goal state (needs --out)")
     p.add_argument("--initial", default="unknown", metavar="unknown|EDGE:PALM[,EDGE:PALM...]",
@@ -58,6 +58,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--mu-max", type=_friction, help="highest friction the plan must work for (default: config)")
     p.add_argument("--out", metavar="FILE", help="write the plan JSON here (default: stdout)")
     p.add_argument("--config", metavar="DIR", help="directory of device.yaml and planner.yaml (default: ./config)")
+    p.add_argument("--draw", metavar="PICTURE", help="draw the plan of --goal, one panel per step (.png, .svg, .pdf)")
+    p.add_argument("--draw-graph", metavar="PICTURE", help="draw the single-state transition graph")
+    p.add_argument("--draw-regions", metavar="PICTURE", help="draw every state's equivalence region in (phi, beta)")
     return p
 
 
@@ -84,6 +87,16 @@ def summary(plan: Plan) -> str:
 
 def run(argv: list[str] | None) -> int:
     args = build_parser().parse_args(argv)
+    if args.draw and not args.goal:
+        raise PalmInputError("--draw needs --goal: it draws that goal's plan")
+    if not (args.goal or args.all_goals or args.draw_graph or args.draw_regions):
+        raise PalmInputError("usage: one of --goal, --all-goals, --draw-graph or --draw-regions is required")
+    pictures = [(flag, path) for flag, path in (("--draw", args.draw), ("--draw-graph", args.draw_graph),
+                                                ("--draw-regions", args.draw_regions)) if path]
+    if pictures:
+        from palm_planner.drawing import check_output   # matplotlib only when a picture is asked for
+        for flag, path in pictures:
+            check_output(path, flag)
     if args.all_goals and not args.out:
         raise PalmInputError("--all-goals needs --out FILE")
     if args.out and not Path(args.out).resolve().parent.is_dir():
@@ -102,7 +115,11 @@ def run(argv: list[str] | None) -> int:
         print("\n\n".join(summary(p) for p in plans))
         found = sum(p.steps is not None for p in plans)
         print(f"\n{found} of {len(plans)} goals have a homing plan; written to {args.out}")
+        _draw(args, planner, initial, None, plans)
         return 0 if found == len(plans) else 1
+    if not args.goal:
+        _draw(args, planner, initial, None, None)
+        return 0
     plan = planner.plan(parse_state(args.goal, part.edge_count), initial)
     doc = plan_document(plan)
     if args.out:
@@ -112,7 +129,27 @@ def run(argv: list[str] | None) -> int:
         json.dump(doc, sys.stdout, indent=1)
         sys.stdout.write("\n")
         print(summary(plan), file=sys.stderr)
+    _draw(args, planner, initial, plan, None)
     return 0 if plan.steps is not None else 1
+
+
+def _draw(args: argparse.Namespace, planner: Planner, initial: list[int] | None, plan: Plan | None,
+          plans: list[Plan] | None) -> None:
+    """The pictures asked for (paths checked already); the graph marks the goals that
+    `plans` (or, without them, a search for every goal) reach."""
+    if not (args.draw or args.draw_graph or args.draw_regions):
+        return
+    from palm_planner import drawing
+    if args.draw:
+        drawing.plan_picture(planner, plan, args.draw)
+    if args.draw_graph:
+        plans = plans or planner.plan_goals(planner.goal_states, planner.initial_belief(initial))
+        drawing.graph_picture(planner, plans, args.draw_graph)
+    if args.draw_regions:
+        drawing.regions_picture(planner, args.draw_regions)
+    for path in (args.draw, args.draw_graph, args.draw_regions):
+        if path:
+            print(f"picture written to {path}", file=sys.stderr)
 
 
 def main(argv: list[str] | None = None) -> int:
