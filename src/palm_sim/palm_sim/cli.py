@@ -1,7 +1,7 @@
 """The `palm-sim` command: execute a palm-plan/1 file in the physics simulator.
 
     palm-sim trials PLAN.json [--mu X]... [--drops N] [--seed S] [--jobs J] --out TRIALS.json
-    palm-sim run PLAN.json --initial EDGE:PALM|drop [--mu X] [--seed S]
+    palm-sim run PLAN.json --initial EDGE:PALM|drop [--mu X] [--seed S] [--movie RUN.gif [--movie-fps N]]
 
 `trials` measures a plan (CONTRACT section 4): every state of the plan's `initial` placed at the
 start pose, and N random drops, for each friction value, in parallel processes; it writes a
@@ -77,6 +77,9 @@ Executes the plan once, from the state --initial placed at the plan's start pose
 a random drop with --initial drop and --seed), and prints one row per step: the device
 pose at the end of the step, the observed state, the plan's belief for that step and
 whether the observed state is in it; then whether the final state is the goal.
+--movie writes the run as a movie (.gif; .mp4 where ffmpeg is installed): palms and part
+sampled every 1/N simulated seconds (--movie-fps, default 10), the predicted belief and
+the observed state of each step, the predicted states drawn dashed at each step's end.
 --mu defaults to the plan's model.mu_min. Exit status: 0 done (whatever the outcome),
 1 no plan in the file, 2 bad input or usage."""
 
@@ -163,6 +166,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="numpy seed of the drop for --initial drop (default 0)")
     r.add_argument("--config", metavar="DIR", default=None,
                    help="directory with device.yaml and sim.yaml (default: the repository's config/)")
+    r.add_argument("--movie", metavar="MOVIE", default=None,
+                   help="write a movie of the run: .gif, or .mp4 where ffmpeg is installed")
+    r.add_argument("--movie-fps", type=_int_at_least(1), default=None, metavar="N",
+                   help="movie frames per simulated second (default 10, at most 60)")
     return parser
 
 
@@ -355,6 +362,14 @@ def cmd_trials(args: argparse.Namespace) -> int:
 # --- run ---------------------------------------------------------------------------------------
 
 def cmd_run(args: argparse.Namespace) -> int:
+    if args.movie_fps is not None and not args.movie:
+        raise PalmInputError("--movie-fps needs --movie")
+    if args.movie:
+        from palm_sim import movie   # matplotlib only for a movie
+        movie.check_movie_output(args.movie)
+        fps = movie.MOVIE_FPS if args.movie_fps is None else args.movie_fps
+        if fps > movie.MAX_FPS:
+            raise PalmInputError(f"--movie-fps {fps}: at most {movie.MAX_FPS}")
     plan = read_plan(args.plan)
     source = str(args.plan)
     part = plan.part
@@ -369,7 +384,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     if mu is None:
         raise PalmInputError(f"{source}: the plan's model has no mu_min; give --mu")
     device, sim = _params(plan, source, args.config)
-    world = PalmWorld(part, mu, device, sim)
+    world = movie.RecordingWorld(part, mu, device, sim, fps=fps) if args.movie else PalmWorld(part, mu, device, sim)
     phi0, beta0 = plan.start_pose
     if args.initial is None:
         drop(world, np.random.default_rng(args.seed), phi0, beta0)
@@ -388,12 +403,14 @@ def cmd_run(args: argparse.Namespace) -> int:
     header = f"{'step':>5}  {'dir':>4}  {'pose (phi, beta)':>18}  {'observed':>10}  {'in belief':>9}  belief"
     print(header)
     obs = observe(world)
+    story = [(world.time, None, obs)]
     q = _index(part, obs)
     print(f"{'start':>5}  {'':>4}  {f'({phi0:.1f}, {beta0:.1f})':>18}  {str(obs):>10}  "
           f"{'yes' if q in plan.initial else 'no':>9}  {names(plan.initial)}", flush=True)
     for k, step in enumerate(plan.steps, 1):
         outcome = run_step(world, step.waypoints)
         obs = outcome.observed
+        story.append((outcome.time_s, step, obs))
         q = _index(part, obs)
         phi, beta = world.pose
         print(f"{k:>5}  {step.direction:>4}  {f'({phi:.1f}, {beta:.1f})':>18}  {str(obs):>10}  "
@@ -404,6 +421,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     q = _index(part, obs)
     print(f"final: {obs} - {'goal reached' if q in goal else 'goal NOT reached'} "
           f"(simulated {world.time:.2f} s)")
+    if args.movie:
+        title = f"{part.name}: plan to {names(sorted(goal))}, mu {mu:g}, start {start}"
+        n = movie.write_movie(args.movie, plan, device.palm_length, world.frames, story, fps, title)
+        print(f"movie of {n} frames ({fps} per simulated second) written to {args.movie}")
     return 0
 
 
