@@ -224,8 +224,9 @@ def graph_figure(nodes: list[GraphNode], arcs: list[GraphArc], title: str, note:
                             linewidth=3.0 if planned else 1.0, zorder=3))
         draw_palms(ax, n.palms, width=2.0, zorder=4)
         draw_state(ax, n.drawing, colours[n.state], scale=0.75, zorder=5)
-        names.append(ax.text(n.centre[0], n.centre[1] - 1.06 * NODE_RADIUS,
-                             n.name + (f" \u2605{n.plan_steps}" if planned else ""), ha="center", va="top",
+        names.append(ax.text(n.centre[0], n.centre[1] - 1.04 * NODE_RADIUS,
+                             n.name + (" leaning" if n.drawing.leaning else "")
+                             + (f" \u2605{n.plan_steps}" if planned else ""), ha="center", va="top",
                              fontsize=8.5, fontweight="bold", color=GOAL_COLOUR if planned else "black", zorder=6,
                              bbox={"boxstyle": "square,pad=0.1", "facecolor": "white", "edgecolor": "none"}))
     for a in arcs:
@@ -375,12 +376,12 @@ def graph_picture(planner, plans, path: str | os.PathLike) -> None:
     part = planner.part
     steps = {p.goal: len(p.steps) for p in plans if p.steps is not None}
     phi = planner.settings.limits.start[0]
-    nodes, arcs = graph_layout(transition_graph(planner.library), planner.mechanics, phi, steps)
+    nodes, arcs = graph_layout(transition_graph(planner.library), planner.mechanics, planner.settings.limits, steps)
     model = planner.model
     title = (f"{part.name}: transition graph of full tilts at openings {model['phi_min_deg']:g}\u2013"
              f"{model['phi_max_deg']:g}\u00b0 ({_friction_text(planner)})")
-    note = (f"node: the state with its palm horizontal at phi {_deg(phi)}\u00b0; arc: a tilt that may take the part "
-            f"from state to state, with the openings phi (deg) at which it does")
+    note = (f"node: the state at rest, with its palm horizontal at phi {_deg(phi)}\u00b0 where it can; arc: a tilt "
+            f"that may take the part from state to state, with the openings phi (deg) at which it does")
     save_figure(graph_figure(nodes, arcs, title, note)[0], path)
 
 

@@ -16,13 +16,13 @@ vertex. Angles are radians here; degrees appear only in the text the renderer wr
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from palm_planner.friction import held_regions
 from palm_planner.mechanics import LEFT, PALM_NAMES, ConeMechanics, half_span, palm_elevations
-from palm_planner.motions import CCW, CW, MotionLibrary, tilt_end, tilt_start
+from palm_planner.motions import CCW, CW, DeviceLimits, MotionLibrary, tilt_end, tilt_start
 from palm_planner.plan_io import Plan
 
 FLAT_TOL = 1e-9   # radians: a palm this close to horizontal is horizontal
@@ -153,7 +153,7 @@ class GraphNode:
     state: int
     name: str
     centre: np.ndarray                 # (2,) in graph coordinates
-    drawing: StateLayout               # the state with its palm horizontal, in graph coordinates
+    drawing: StateLayout               # the state at rest with a palm horizontal, in graph coordinates
     palms: np.ndarray                  # (2, 2, 2) the palms of that drawing, in graph coordinates
     plan_steps: int | None             # steps of the homing plan to this state, None if none
 
@@ -164,12 +164,24 @@ class GraphArc:
     target: int
     direction: str                     # "cw" | "ccw"
     intervals: tuple[tuple[float, float], ...]   # opening intervals, degrees (graph attribute)
-    path: np.ndarray                   # (k, 2) polyline from the source's rim to the target's rim
+    path: np.ndarray                   # (k, 2) polyline from the source's footprint to the target's
 
 
 NODE_RADIUS = 1.0                       # graph units
 NODE_SPACING = 4.6 * NODE_RADIUS        # between neighbours on the ring: room for the labels of their arcs
-ARC_BEND = {"cw": 0.22, "ccw": 0.42}    # sideways bulge of an arc, fraction of its chord
+ARC_BEND = {CW: 0.18, CCW: 0.36}        # bulge to the right of the travel, fraction of the chord
+LOOP_SIZE = {CW: 0.45 * NODE_RADIUS, CCW: 0.68 * NODE_RADIUS}   # self-loops: one inside the other
+ARC_CLEARANCE = 0.15 * NODE_RADIUS      # an arc keeps this far from every other node's footprint
+NAME_BOX = (1.25 * NODE_RADIUS, 0.5 * NODE_RADIUS)   # half-width and height of the room for a node's name, under it
+
+
+def in_footprint(points: np.ndarray, centre: np.ndarray, grow: float = 0.0) -> np.ndarray:
+    """Which points fall on a node: its disc or the room for its name just under it."""
+    rel = points - centre
+    disc = np.linalg.norm(rel, axis=1) < NODE_RADIUS + grow
+    name = ((np.abs(rel[:, 0]) < NAME_BOX[0] + grow) & (rel[:, 1] < -NODE_RADIUS + grow)
+            & (rel[:, 1] > -NODE_RADIUS - NAME_BOX[1] - grow))
+    return disc | name
 
 
 def _scaled(layout: StateLayout, palms: np.ndarray, centre: np.ndarray, radius: float):
@@ -181,33 +193,67 @@ def _scaled(layout: StateLayout, palms: np.ndarray, centre: np.ndarray, radius: 
     def f(p: np.ndarray) -> np.ndarray:
         return (p - mid) * scale + centre
 
-    drawn = StateLayout(layout.state, layout.edge, layout.palm, f(layout.outline), f(layout.hull),
-                        f(layout.com), f(layout.resting_edge), layout.support,
-                        layout.orientation, layout.leaning)
+    drawn = replace(layout, outline=f(layout.outline), hull=f(layout.hull), com=f(layout.com),
+                    resting_edge=f(layout.resting_edge))
     return drawn, f(palms)
 
 
-def _arc_path(a: np.ndarray, b: np.ndarray, bend: float, radius: float) -> np.ndarray:
-    """A quadratic Bezier from circle a to circle b bulging to the right of the travel, so
-    the arcs q->r and r->q do not overlap, cut where it leaves and enters the circles."""
+def _arc_path(a: np.ndarray, b: np.ndarray, bend: float) -> np.ndarray:
+    """A quadratic Bezier from node a to node b bulging by `bend` times the chord to the
+    right of the travel (so q->r and r->q part), cut where it leaves and reaches the nodes'
+    footprints."""
     chord = b - a
-    normal = np.array([chord[1], -chord[0]])
-    ctrl = 0.5 * (a + b) + bend * normal
+    ctrl = 0.5 * (a + b) + bend * np.array([chord[1], -chord[0]])
     t = np.linspace(0.0, 1.0, 241)[:, None]
     pts = (1 - t) ** 2 * a + 2 * (1 - t) * t * ctrl + t ** 2 * b
-    keep = (np.linalg.norm(pts - a, axis=1) >= radius) & (np.linalg.norm(pts - b, axis=1) >= radius)
-    return pts[keep]
+    return pts[~in_footprint(pts, a) & ~in_footprint(pts, b)]
 
 
-def _loop_path(centre: np.ndarray, outward: np.ndarray, radius: float, sense: int) -> np.ndarray:
-    """A self-loop: a circle just outside the node on the ring's outer side, from the rim
-    back to the rim; ccw loops sit further out than cw ones."""
-    size = 0.45 * radius * (1.0 if sense > 0 else 1.5)
-    c = centre + outward * (radius + 0.6 * size)
-    start = math.atan2(*(-outward)[::-1])
+def _clear_arc(a: np.ndarray, b: np.ndarray, bend: float, others: list[np.ndarray]) -> np.ndarray:
+    """The arc from a to b with the least change of bulge from `bend` (more to its side
+    first, then to the other side) that passes over no other node, so an arc is never
+    mistaken for one that starts or ends there."""
+    steps = np.arange(0.0, 0.81, 0.08)
+    for extra in [*steps, *(-bend - steps)]:
+        path = _arc_path(a, b, bend + extra)
+        if not any(in_footprint(path, c, ARC_CLEARANCE).any() for c in others):
+            return path
+    return _arc_path(a, b, bend)
+
+
+def _loop_path(centre: np.ndarray, size: float) -> np.ndarray:
+    """A self-loop of radius `size` outside the ring (sideways for the nodes low on it,
+    whose names hang under them), from the node's footprint back to it."""
+    outward = centre / np.linalg.norm(centre)
+    if outward[1] < -0.3:
+        outward = np.array([math.copysign(1.0, outward[0]) if abs(outward[0]) > 1e-9 else 1.0, -0.3])
+        outward /= np.linalg.norm(outward)
+    c = centre + outward * (NODE_RADIUS + 0.6 * size)
+    start = math.atan2(-outward[1], -outward[0])
     t = np.linspace(0.0, 2.0 * math.pi, 241) + start
     pts = c + size * np.stack([np.cos(t), np.sin(t)], -1)
-    return pts[np.linalg.norm(pts - centre, axis=1) >= radius]
+    return pts[~in_footprint(pts, centre)]
+
+
+def rest_pose(mech: ConeMechanics, q: int, phi: float, phi_range: tuple[float, float]) -> tuple[float, float]:
+    """A pose at which state q rests (frictionless), to draw it by: its palm horizontal at
+    opening phi, else the other palm horizontal (it leans on its palm), else the middle of
+    its region at phi, else where its region is widest over `phi_range`; its palm
+    horizontal at phi if it rests nowhere."""
+    h = half_span(phi)
+    own, other = (h, -h) if q // mech.m == LEFT else (-h, h)
+    for beta in (own, other):
+        if mech.is_stable(q, phi, beta):
+            return phi, beta
+    best, width = (phi, own), 0.0
+    for p in [phi, *np.linspace(*phi_range, 57)]:
+        cfg = mech.configure(float(p))
+        lo, hi = np.clip([cfg.lo[q], cfg.hi[q]], -half_span(p), half_span(p))
+        if hi - lo > width + 1e-9:        # nan (empty) compares false
+            best, width = (float(p), float(0.5 * (lo + hi))), float(hi - lo)
+            if p == phi:
+                break
+    return best
 
 
 def ring_order(graph, m: int) -> list[int]:
@@ -225,22 +271,23 @@ def ring_order(graph, m: int) -> list[int]:
     return order(min(range(m), key=cost))
 
 
-def graph_layout(graph, mech: ConeMechanics, phi: float, plan_steps: dict[int, int]) -> tuple[list[GraphNode], list[GraphArc]]:
-    """The states on a ring (`ring_order`), each drawn with its palm horizontal at opening
-    phi; one arc per (source, target, direction) of the transition graph, self-loops
-    outside the ring. `plan_steps`: goal state -> steps of its plan."""
+def graph_layout(graph, mech: ConeMechanics, limits: DeviceLimits,
+                 plan_steps: dict[int, int]) -> tuple[list[GraphNode], list[GraphArc]]:
+    """The states on a ring (`ring_order`), each drawn at rest (`rest_pose`, mostly with its
+    palm horizontal at the start opening); one arc per (source, target, direction) of the
+    transition graph, self-loops outside the ring. `plan_steps`: goal state -> steps of
+    its plan."""
     m = mech.m
     order = ring_order(graph, m)
     ring_radius = max(3.0, NODE_SPACING * len(order) / (2.0 * math.pi))
     nodes: dict[int, GraphNode] = {}
-    h = half_span(phi)
     for i, q in enumerate(order):
         angle = 0.5 * math.pi - 2.0 * math.pi * i / len(order)
         centre = ring_radius * np.array([math.cos(angle), math.sin(angle)])
-        beta = h if q // m == LEFT else -h
-        layout = state_layout(mech, q, phi, beta)
+        pose = rest_pose(mech, q, limits.start[0], (limits.phi_min, limits.phi_max))
+        layout = state_layout(mech, q, *pose)
         reach = 1.25 * float(np.max(np.linalg.norm(layout.hull, axis=1)))
-        drawing, palms = _scaled(layout, palm_segments(phi, beta, reach), centre, 0.92 * NODE_RADIUS)
+        drawing, palms = _scaled(layout, palm_segments(*pose, reach), centre, 0.92 * NODE_RADIUS)
         nodes[q] = GraphNode(q, layout.name, centre, drawing, palms, plan_steps.get(q))
     arcs = []
     for q, r, data in graph.edges(data=True):
@@ -250,18 +297,20 @@ def graph_layout(graph, mech: ConeMechanics, phi: float, plan_steps: dict[int, i
                 continue
             a, b = nodes[q].centre, nodes[r].centre
             if q == r:
-                path = _loop_path(a, a / np.linalg.norm(a), NODE_RADIUS, 1 if direction == "cw" else -1)
+                path = _loop_path(a, LOOP_SIZE[direction])
             else:
-                path = _arc_path(a, b, ARC_BEND[direction], NODE_RADIUS)
+                others = [n.centre for t, n in nodes.items() if t not in (q, r)]
+                path = _clear_arc(a, b, ARC_BEND[direction], others)
             arcs.append(GraphArc(q, r, direction, spans, path))
     return [nodes[q] for q in order], arcs
 
 
 def interval_text(intervals, per_line: int = 2) -> list[str]:
-    """'20-72.5, 80-95' lines of opening intervals (degrees), `per_line` to a line."""
+    """'20-72.5, 80-95' lines of opening intervals (degrees), `per_line` to a line; an
+    interval narrower than the 0.1 degree shown is one opening."""
     def deg(v: float) -> str:
         return f"{v:.1f}".rstrip("0").rstrip(".")
-    parts = [f"{deg(a)}\u2013{deg(b)}" for a, b in intervals]
+    parts = [deg(a) if deg(a) == deg(b) else f"{deg(a)}\u2013{deg(b)}" for a, b in intervals]
     return [", ".join(parts[i:i + per_line]) for i in range(0, len(parts), per_line)]
 
 

@@ -196,7 +196,7 @@ def test_tilt_segments_sweep_the_valid_range(frictionless):
 def test_graph_layout_has_every_state_and_arc_in_place(frictionless):
     g = transition_graph(frictionless.library)
     mech = frictionless.mechanics
-    nodes, arcs = layout.graph_layout(g, mech, math.radians(90.0), {9: 6})
+    nodes, arcs = layout.graph_layout(g, mech, frictionless.settings.limits, {9: 6})
     assert sorted(n.state for n in nodes) == list(range(mech.n_states))
     expected = {(q, r, d) for q, r, data in g.edges(data=True) for d in ("cw", "ccw") if data[d]}
     assert {(a.source, a.target, a.direction) for a in arcs} == expected
@@ -204,17 +204,44 @@ def test_graph_layout_has_every_state_and_arc_in_place(frictionless):
     gaps = [np.linalg.norm(a.centre - b.centre) for a in nodes for b in nodes if a.state < b.state]
     assert min(gaps) > 2 * layout.NODE_RADIUS, "nodes overlap"
     for a in arcs:
-        assert np.linalg.norm(a.path[0] - centres[a.source]) == pytest.approx(layout.NODE_RADIUS, abs=0.05)
-        assert np.linalg.norm(a.path[-1] - centres[a.target]) == pytest.approx(layout.NODE_RADIUS, abs=0.05)
+        # from the edge of the source (its disc or its name under it) to the edge of the target,
+        # over no other node
+        for end, q in ((a.path[:1], a.source), (a.path[-1:], a.target)):
+            assert layout.in_footprint(end, centres[q], 0.05)[0] and not layout.in_footprint(end, centres[q])[0]
+        for q, c in centres.items():
+            if q not in (a.source, a.target):
+                assert not layout.in_footprint(a.path, c).any(), (a.source, a.target, q)
         assert tuple(map(tuple, g.edges[a.source, a.target][a.direction])) == a.intervals
     for n in nodes:
         assert n.plan_steps == (6 if n.state == 9 else None)
         pts = np.vstack([n.drawing.outline, n.palms.reshape(-1, 2)])
         assert np.all(np.linalg.norm(pts - n.centre, axis=1) <= layout.NODE_RADIUS + 1e-9)
-        # drawn with its palm horizontal, the edge on that palm
+        # drawn at rest with its palm horizontal, the edge on that palm
         palm = n.palms[n.state // mech.m]
+        assert not n.drawing.leaning
         assert palm[0, 1] == pytest.approx(palm[1, 1])
         assert np.allclose(n.drawing.resting_edge[:, 1], palm[0, 1])
+
+
+def test_graph_nodes_show_each_state_at_rest():
+    """The L bracket's edges 1 and 3 cannot rest on a horizontal palm at 90 degrees, nor lean
+    on a palm with the other one horizontal: they are drawn inside their regions instead."""
+    planner = Planner(load_part(PARTS / "l_bracket.yaml"), load_planner_settings(ROOT / "config", 0.0, 0.0))
+    mech, limits = planner.mechanics, planner.settings.limits
+    phi = limits.start[0]
+    for q in range(mech.n_states):
+        pose = layout.rest_pose(mech, q, phi, (limits.phi_min, limits.phi_max))
+        assert mech.is_stable(q, *pose)
+        assert limits.phi_min <= pose[0] <= limits.phi_max
+        if planner.part.is_statically_stable(q % mech.m):
+            assert pose == (phi, half_span(phi) if q < mech.m else -half_span(phi))
+    nodes, _ = layout.graph_layout(transition_graph(planner.library), mech, limits, {})
+    for n in nodes:
+        own = n.palms[n.state // mech.m]
+        d = (own[1] - own[0]) / np.linalg.norm(own[1] - own[0])
+        for p in n.drawing.resting_edge:                               # the edge on its own palm
+            rel = p - own[0]
+            assert abs(d[0] * rel[1] - d[1] * rel[0]) < 1e-9
 
 
 def test_ring_order_puts_tilt_neighbours_side_by_side(frictionless):
@@ -229,6 +256,7 @@ def test_ring_order_puts_tilt_neighbours_side_by_side(frictionless):
 def test_interval_text():
     assert layout.interval_text([(20.0, 72.546875)]) == ["20\u201372.5"]
     assert layout.interval_text([(1, 2), (3, 4), (5, 6)]) == ["1\u20132, 3\u20134", "5\u20136"]
+    assert layout.interval_text([(45.0, 45.0), (135.0, 135.01)]) == ["45, 135"]
 
 
 # --- pictures -----------------------------------------------------------------------------
@@ -293,7 +321,7 @@ def test_regions_picture_has_a_panel_per_state(frictionless):
 @pytest.mark.parametrize("mu_max", [0.0, 0.1])
 def test_graph_labels_overlap_no_label_and_no_node(mu_max):
     planner = Planner(load_part(PENTAGON), load_planner_settings(ROOT / "config", 0.0, mu_max))
-    nodes, arcs = layout.graph_layout(transition_graph(planner.library), planner.mechanics, math.radians(90.0), {})
+    nodes, arcs = layout.graph_layout(transition_graph(planner.library), planner.mechanics, planner.settings.limits, {})
     fig, texts = drawing.graph_figure(nodes, arcs, "t", "n")
     assert len(texts) == len(arcs)
     renderer = fig.canvas.get_renderer()
