@@ -33,6 +33,7 @@ DPI = 100
 DIRECTION_COLOURS = {"cw": "#1f5fa8", "ccw": "#d9660b"}
 PALM_COLOUR = "0.25"
 GOAL_COLOUR = "#1a9641"
+FILL_ALPHA = 0.15          # a part's fill: light, so the states of a belief show through each other
 
 
 def check_output(path: str, flag: str, suffixes: tuple[str, ...] = PICTURE_SUFFIXES) -> Path:
@@ -90,7 +91,7 @@ def draw_state(ax, s: StateLayout, colour, scale: float = 1.0, zorder: float = 2
                label: str | None = None) -> None:
     """The part's outline (filled lightly), its resting edge thick on the palm, and its
     centre of mass; `scale` thins the lines for small drawings."""
-    ax.add_patch(Polygon(s.outline, closed=True, facecolor=(*colour[:3], 0.15), edgecolor=colour,
+    ax.add_patch(Polygon(s.outline, closed=True, facecolor=(*colour[:3], FILL_ALPHA), edgecolor=colour,
                          linewidth=1.3 * scale, label=label, zorder=zorder))
     ax.plot(*s.resting_edge.T, color=colour, linewidth=4.0 * scale, solid_capstyle="butt", zorder=zorder)
     ax.plot(*s.com, marker="o", markersize=3.5 * scale, color=colour, markeredgecolor="black",
@@ -188,6 +189,7 @@ def _scale_bar(ax, part: Part, x0: float, x1: float, y0: float, y1: float) -> No
 
 LABEL_SPOTS = sorted(np.arange(0.12, 0.881, 0.04), key=lambda t: abs(t - 0.5))   # along an arc, middle first
 UNITS_PER_INCH = 1.85                   # graph units per inch of the figure: fixes the labels' size relative to the nodes
+GRAPH_MIN_WIDTH = 10.8                  # inches
 
 
 def _overlap(a: Bbox, b: Bbox) -> float:
@@ -204,6 +206,8 @@ def graph_figure(nodes: list[GraphNode], arcs: list[GraphArc], title: str, note:
     pts = np.vstack([n.centre for n in nodes] + [a.path for a in arcs])
     lo = pts.min(axis=0) - np.array([3.0, 1.8]) * NODE_RADIUS   # room for the loops' labels
     hi = pts.max(axis=0) + np.array([3.0, 1.6]) * NODE_RADIUS
+    widen = max(0.0, GRAPH_MIN_WIDTH * UNITS_PER_INCH - (hi[0] - lo[0]))   # room for the title, note, legend
+    lo[0], hi[0] = lo[0] - 0.5 * widen, hi[0] + 0.5 * widen
     width, graph_h = (hi - lo) / UNITS_PER_INCH
     top, bottom = 0.75, 0.55                    # inches for the title and note, and the legend
     fig = Figure(figsize=(width, graph_h + top + bottom), dpi=DPI)
@@ -338,7 +342,7 @@ def regions_figure(bands: list[RegionBand], part: Part, tilts: list[tuple[str, f
                Line2D([], [], marker="x", color="black", linestyle="none", label="start pose")]
     if mu > 0:
         handles.insert(1, Patch(color="0.5", alpha=0.3, label=f"held with friction up to {mu:g}"))
-    fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=8, frameon=False)
+    fig.legend(handles=handles, loc="lower center", ncol=len(handles) if m >= 5 else 3, fontsize=8, frameon=False)
     return fig
 
 
