@@ -13,6 +13,7 @@ import textwrap
 from pathlib import Path
 
 import numpy as np
+from matplotlib import colormaps
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
@@ -71,7 +72,6 @@ def save_figure(fig: Figure, path: str | os.PathLike) -> None:
 
 def state_colours(n_states: int) -> list:
     """One colour per state, the same in every panel of a picture."""
-    from matplotlib import colormaps
     cmap = colormaps["tab10" if n_states <= 10 else "tab20"]
     return [cmap(q % cmap.N) for q in range(n_states)]
 
