@@ -3,6 +3,7 @@ frictionless model and a friction range (the README's pentagon table comes from 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import time
 
 from palm_planner.config import load_planner_settings
@@ -15,6 +16,9 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("part", nargs="?", default="config/parts/pentagon.yaml")
     ap.add_argument("--mu-max", type=float, nargs="+", default=[0.0, 0.2])
+    ap.add_argument("--budget-s", type=float, default=600.0,
+                    help="search time budget per friction range (large, so that the table does not "
+                         "depend on how loaded the machine is while the exhaustive search runs)")
     args = ap.parse_args()
     part = load_part(args.part)
     m = part.edge_count
@@ -22,7 +26,8 @@ def main() -> None:
     timing = []
     for mu in args.mu_max:
         t0 = time.perf_counter()
-        planner = Planner(part, load_planner_settings(mu_min=0.0, mu_max=mu))
+        settings = dataclasses.replace(load_planner_settings(mu_min=0.0, mu_max=mu), search_time_budget=args.budget_s)
+        planner = Planner(part, settings)
         plans = planner.plan_goals(planner.goal_states)
         timing.append(f"mu_max {mu:g}: {time.perf_counter() - t0:.2f} s")
         for p in plans:

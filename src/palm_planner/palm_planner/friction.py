@@ -14,7 +14,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import linprog
 
 from palm_planner.errors import PalmInputError
 from palm_planner.mechanics import LEFT, Configuration, ConeMechanics, clip_to_limits
@@ -116,6 +115,7 @@ def held_by_lp(contacts: np.ndarray, normals: np.ndarray, reaction: np.ndarray, 
     """Reference definition: is there a set of contact forces, each inside its friction cone
     (or the half-cone given by `sense`), whose sum is `reaction` and whose moment about the
     centre of mass (the origin) is zero?"""
+    from scipy.optimize import linprog   # the reference only: importing scipy costs every command ~1 s
     forces, torques = _cone_generators(np.asarray(contacts, float), np.asarray(normals, float), mu, sense)
     a_eq = np.vstack([forces[:, 0], forces[:, 1], torques])
     b_eq = np.array([reaction[0], reaction[1], 0.0])
