@@ -126,9 +126,9 @@ def test_bad_requests_answer_false_and_the_node_keeps_serving(ros, planner, Plan
 
 
 def test_short_requests_are_answered_while_a_long_one_plans(ros, planner, PlanHoming, types):
-    """The node's own friction (0-0.2, planner.yaml) takes seconds and has no plan (README);
-    frictionless requests sent after it are answered before it."""
-    long = ros.call_async(PlanHoming, PLAN_HOMING, homing_request(PENTAGON, 9, None, None, types))
+    """Friction 0.6-0.65 takes seconds (a new motion library, then an exhaustive search) and has
+    no plan for the pentagon; frictionless requests sent after it are answered before it."""
+    long = ros.call_async(PlanHoming, PLAN_HOMING, homing_request(PENTAGON, 9, None, (0.6, 0.65), types))
     time.sleep(0.5)
     shorts = [ros.call_async(PlanHoming, PLAN_HOMING, homing_request(PENTAGON, g, None, (0.0, 0.0), types))
               for g in PENTAGON.stable_edges + [5 + e for e in PENTAGON.stable_edges]]
@@ -141,7 +141,7 @@ def test_short_requests_are_answered_while_a_long_one_plans(ros, planner, PlanHo
     assert response.status == PlanHoming.Response.STATUS_NO_PLAN and not response.success
     doc = json.loads(response.plan_json)
     assert doc["steps"] is None and doc["reason"] in response.message
-    assert (doc["model"]["mu_min"], doc["model"]["mu_max"]) == (0.0, 0.2)
+    assert (doc["model"]["mu_min"], doc["model"]["mu_max"]) == (0.6, 0.65)
 
 
 def _client(domain, *args: str) -> subprocess.CompletedProcess:
@@ -161,7 +161,7 @@ def test_client_writes_what_palm_plan_writes(ros_domain, planner, tmp_path):
 
 def test_client_exit_statuses(ros_domain, planner, tmp_path):
     out = tmp_path / "plan.json"
-    no_plan = _client(ros_domain, "--goal", "4:right", "--mu-min", "0", "--mu-max", "0.2", "--out", str(out))
+    no_plan = _client(ros_domain, "--goal", "4:right", "--mu-min", "0.6", "--mu-max", "0.65", "--out", str(out))
     assert no_plan.returncode == 1, no_plan.stderr
     assert json.loads(out.read_text())["steps"] is None
     bad = _client(ros_domain, "--goal", "4:right", "--mu-min", "0.3", "--mu-max", "0.1", "--out", str(tmp_path / "x"))
