@@ -102,6 +102,27 @@ def clip_to_limits(lo: np.ndarray, hi: np.ndarray, phi: float) -> tuple[np.ndarr
     return np.where(empty, np.nan, lo), np.where(empty, np.nan, hi)
 
 
+def _clip_to_half_span(lo: np.ndarray, hi: np.ndarray, h) -> tuple[np.ndarray, np.ndarray]:
+    """clip_to_limits with the half span given (an array of them, one per opening)."""
+    lo = np.where(lo <= -h + BOUNDARY_TOL, -np.inf, lo)
+    hi = np.where(hi >= h - BOUNDARY_TOL, np.inf, hi)
+    empty = (lo >= hi) | (lo >= h) | (hi <= -h)
+    return np.where(empty, np.nan, lo), np.where(empty, np.nan, hi)
+
+
+@dataclass(frozen=True)
+class Configurations:
+    """`Configuration`s at K openings, stacked: arrays (K, 2m, ...) indexed [opening, state]."""
+
+    phi: np.ndarray            # (K,)
+    psi: np.ndarray            # (K, 2m)
+    contacts: np.ndarray       # (K, 2m, 3, 2)
+    reach: np.ndarray          # (K, 2m)
+    margin_coef: np.ndarray    # (K, 2m, 2, 2)
+    lo: np.ndarray             # (K, 2m)
+    hi: np.ndarray
+
+
 class ConeMechanics:
     """Frictionless statics of one part in the cone; configurations are cached per opening."""
 
@@ -177,6 +198,63 @@ class ConeMechanics:
         lo, hi = self._region_from_margins(coef, phi)
         return Configuration(phi=phi, psi=psi, contacts=contacts, contact_normals=normals,
                              reach=reach, margin_coef=coef, lo=lo, hi=hi)
+
+    def configure_many(self, phis, chunk_elements: int = 1 << 17) -> "Configurations":
+        """`configure` at many openings in one vectorised step: the same numbers as
+        `configure(phi)` at each opening, bit for bit (the same operations in the same order;
+        test_mechanics checks it), so maps computed from these agree with the tracker's.
+        Openings go in chunks of about `chunk_elements` (opening, state, vertex) triples, so
+        the arrays stay in cache."""
+        phis = np.asarray(phis, dtype=float).reshape(-1)
+        per = max(1, chunk_elements // (self.n_states * self.m))
+        if len(phis) > per:
+            parts = [self._configure_many(phis[i:i + per]) for i in range(0, len(phis), per)]
+            return Configurations(phis, *(np.concatenate([getattr(p, f) for p in parts])
+                                          for f in ("psi", "contacts", "reach", "margin_coef", "lo", "hi")))
+        return self._configure_many(phis)
+
+    def _configure_many(self, phis: np.ndarray) -> "Configurations":
+        k_n, m, s_n = len(phis), self.m, self.n_states
+        h = 0.5 * (math.pi - phis)                                  # half_span, elementwise
+        nu = np.tile(self.part.normals, 2)
+        left = self.palms == LEFT
+        psi = np.where(left, (-0.5 * math.pi - h[:, None]) - nu, (-0.5 * math.pi + h[:, None]) - nu)
+        sh = np.fromiter(map(math.sin, h.tolist()), float, k_n)     # palm_normals uses math.sin
+        ch = np.fromiter(map(math.cos, h.tolist()), float, k_n)
+        n_l = np.stack([sh, ch], -1)                                 # (K, 2)
+        n_r = np.stack([-sh, ch], -1)
+        # push_into_cone, for every opening at once
+        c, s = np.cos(psi)[:, :, None], np.sin(psi)[:, :, None]       # _rot, then the einsum
+        vx, vy = self.vertices[:, 0], self.vertices[:, 1]            # of push_into_cone written out
+        r = np.stack([c * vx + (-s) * vy, s * vx + c * vy], -1)      # (K, S, m, 2)
+        dl = np.matmul(r, n_l[:, None, :, None])[..., 0]             # (K, S, m)
+        dr = np.matmul(r, n_r[:, None, :, None])[..., 0]
+        jl, jr = np.argmin(dl, axis=2), np.argmin(dr, axis=2)
+        kk, ss = np.arange(k_n)[:, None], np.arange(s_n)[None, :]
+        rhs = np.stack([-dl[kk, ss, jl], -dr[kk, ss, jr]], -1)       # (K, S, 2)
+        mat = np.stack([n_l, n_r], 1)                                # (K, 2, 2)
+        com = np.swapaxes(np.linalg.solve(mat, np.swapaxes(rhs, 1, 2)), 1, 2)   # (K, S, 2)
+        # _configure
+        n_p = np.where(left[None, :, None], n_l[:, None, :], n_r[:, None, :])  # (K, S, 2)
+        n_q = np.where(left[None, :, None], n_r[:, None, :], n_l[:, None, :])
+        i0 = self.edges[np.arange(s_n) % m]
+        i1 = (i0 + 1) % m
+        j = np.where(left, jr, jl)
+        r0, r1, rj = r[kk, ss, i0[None, :]], r[kk, ss, i1[None, :]], r[kk, ss, j]
+        contacts = np.stack([r0, r1, rj], 2)                         # (K, S, 3, 2)
+        reach = np.linalg.norm(contacts + com[:, :, None, :], axis=3).max(axis=2)
+        k0, k1, kj = _cross(r0, n_p), _cross(r1, n_p), _cross(rj, n_q)
+        d = _cross(n_p, n_q)
+        fp = np.stack([n_q[..., 1], -n_q[..., 0]], -1) / d[..., None]
+        fq = np.stack([-n_p[..., 1], n_p[..., 0]], -1) / d[..., None]
+        m0 = -(fp * k0[..., None] + fq * kj[..., None])
+        m1 = fp * k1[..., None] + fq * kj[..., None]
+        coef = np.stack([m0, m1], 2)                                 # (K, S, 2, 2)
+        c = np.arctan2(coef[..., 0], coef[..., 1])
+        lo = np.max(c - 0.5 * math.pi, axis=2)
+        hi = np.min(c + 0.5 * math.pi, axis=2)
+        lo, hi = _clip_to_half_span(lo, hi, h[:, None])
+        return Configurations(phis, psi, contacts, reach, coef, lo, hi)
 
     @staticmethod
     def _region_from_margins(coef: np.ndarray, phi: float) -> tuple[np.ndarray, np.ndarray]:

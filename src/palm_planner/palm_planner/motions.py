@@ -8,12 +8,22 @@ horizontal. Before it the device changes its opening with the horizontal palm ke
 horizontal. Transition maps are piecewise constant in phi; the library samples them on a grid
 and bisects every change down to `resolution`, then keeps the middle of each interval and
 its half-width as the margin.
+
+Frictionless, the maps of every opening are array operations (tiltmaps), so the library
+samples them far more densely instead: at every `resolution` (or `grid_step` if finer) over
+the whole range, which finds every map that holds over an interval at least that wide (a 1
+degree grid misses maps that come and go between two of its points), each change located to
+within half a step. Each motion's map is then computed again at its opening with the
+tracker's exact numbers, and an interval whose map there differs from its samples is split.
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
+from palm_planner import tiltmaps
 from palm_planner.errors import PalmInputError
 from palm_planner.mechanics import LEFT, RIGHT, half_span
 from palm_planner.tracking import Outcome, Pose, Tracker
@@ -82,6 +92,17 @@ class Motion:
         return [pose, end] if pose == start else [pose, start, end]
 
 
+FINE_DIVISIONS = 4   # frictionless: changes are bisected down to the sample step / this
+
+
+def _merge_samples(phis: np.ndarray, codes: np.ndarray, new_phis: np.ndarray, new_codes: np.ndarray):
+    """Samples (openings, map codes) with more of them, in order of opening."""
+    phis = np.concatenate([phis, new_phis])
+    codes = np.concatenate([codes, new_codes])
+    order = np.argsort(phis, kind="stable")
+    return phis[order], codes[order]
+
+
 class MotionLibrary:
     """Every motion the search may use, for one part, device and friction range."""
 
@@ -93,8 +114,17 @@ class MotionLibrary:
         self.grid_step = grid_step
         start = limits.start
         self.initial_states = tracker.restable(start)
-        self.half = [self._half_motion(d) for d in (CW, CCW)]
-        self.full = {d: self._critical_motions(d) for d in (CW, CCW)}
+        self._outcomes: dict[int, Outcome] = {}     # shared Outcome values of frictionless maps
+        if tracker.friction.frictionless:
+            # frictionless: also the maps as arrays (tiltmaps codes, one row per motion, in the
+            # order of `half` and `full[d]`) and the reach of every state at the motions' openings
+            self.motion_reach: dict[float, np.ndarray] = {}
+            self.codes: dict = {}
+            self.half = self._frictionless_half_motions()
+            self.full = self._frictionless_full_motions()
+        else:
+            self.half = [self._half_motion(d) for d in (CW, CCW)]
+            self.full = {d: self._critical_motions(d) for d in (CW, CCW)}
 
     def half_map(self, direction: str, phi: float) -> dict[int, Outcome]:
         """Outcome of the half tilt from the start tilt at opening phi (the start opening, or
@@ -159,6 +189,130 @@ class MotionLibrary:
         mid = 0.5 * (p0 + p1)
         mm = self.tilt_map(direction, mid)
         return self._changes(direction, p0, m0, mid, mm) + self._changes(direction, mid, mm, p1, m1)
+
+    # --- frictionless: maps as arrays over many openings (tiltmaps) ---------------------
+    def _sample_step(self) -> float:
+        return min(self.grid_step, self.resolution)
+
+    def _codes(self, direction: str, phis: np.ndarray, beta_start: np.ndarray | None = None,
+               exact: bool = False) -> np.ndarray:
+        """(K, states) frictionless map codes (tiltmaps) of tilts in `direction` at openings
+        phis, from beta_start (default: the tilt's start, one palm horizontal) to the end.
+        Exact ones (configure's numbers) also keep each opening's reach (`motion_reach`)."""
+        mech = self.tracker.mech
+        cfg = mech.configure_many(phis) if exact else tiltmaps.fast_configurations(mech, phis)
+        if exact:
+            self.motion_reach.update(zip(cfg.phi.tolist(), cfg.reach))
+        up = direction == CCW
+        if beta_start is None:
+            h = 0.5 * (math.pi - np.asarray(phis, dtype=float))
+            beta_start = -h if up else h
+        return tiltmaps.tilt_codes(mech, cfg, up, beta_start)
+
+    def _transitions(self, codes: np.ndarray) -> dict[int, Outcome]:
+        out: dict[int, Outcome] = {}
+        for q, c in enumerate(codes.tolist()):
+            if c == tiltmaps.ABSENT:
+                continue
+            out[q] = self._outcomes.get(c) or self._outcomes.setdefault(
+                c, Outcome(frozenset(), tiltmaps.FAIL_REASON) if c == tiltmaps.FAIL else Outcome(frozenset([c])))
+        return out
+
+    def _frictionless_full_motions(self) -> dict[str, list[Motion]]:
+        lo, hi = self.limits.phi_min, self.limits.phi_max
+        if hi - lo <= self.resolution:
+            mid = 0.5 * (lo + hi)
+            self.codes.update({d: self._codes(d, np.array([mid]), exact=True) for d in (CW, CCW)})
+            return {d: [Motion("full", d, mid, lo, hi, self._transitions(self.codes[d][0]))] for d in (CW, CCW)}
+        n = max(1, math.ceil((hi - lo) / self._sample_step() - 1e-9))
+        grid = lo + (hi - lo) * np.arange(n + 1) / n
+        cw, ccw = tiltmaps.both_tilt_codes(self.tracker.mech, tiltmaps.fast_configurations(self.tracker.mech, grid))
+        return {CW: self._frictionless_intervals(CW, grid, cw), CCW: self._frictionless_intervals(CCW, grid, ccw)}
+
+    def _frictionless_intervals(self, direction: str, phis: np.ndarray, codes: np.ndarray,
+                                rounds: int = 4) -> list[Motion]:
+        """Motions for the maximal runs of equal sampled maps. Between two neighbouring samples
+        whose maps differ, the bracket is bisected (every bracket at once, level by level) down
+        to a quarter of the sample step, so maps holding over part of a bracket are found too
+        (as the grid-and-bisection library found them); a change is cut in the middle of its
+        last bracket. Each motion's map is the exact one at its interval's middle; where that
+        differs from the run's samples the middle becomes a sample too and the cuts are redone."""
+        lo, hi = self.limits.phi_min, self.limits.phi_max
+        fine = self._sample_step() / FINE_DIVISIONS
+        for r in range(rounds):
+            for _ in range(64):
+                change = np.flatnonzero((codes[1:] != codes[:-1]).any(axis=1))
+                wide = change[phis[change + 1] - phis[change] > fine * (1.0 + 1e-9)]
+                if not len(wide):
+                    break
+                mids = 0.5 * (phis[wide] + phis[wide + 1])
+                phis, codes = _merge_samples(phis, codes, mids, self._codes(direction, mids))
+            cuts = np.concatenate([[lo], 0.5 * (phis[change] + phis[change + 1]), [hi]])
+            a, b = cuts[:-1], cuts[1:]
+            mids = 0.5 * (a + b)
+            exact = self._codes(direction, mids, exact=True)
+            runs = np.concatenate([[0], change + 1])
+            wrong = np.flatnonzero((exact != codes[runs]).any(axis=1))
+            if not len(wrong) or r == rounds - 1:
+                break
+            phis, codes = _merge_samples(phis, codes, mids[wrong], exact[wrong])
+        self.codes[direction] = exact
+        return [Motion("full", direction, float(m), float(x), float(y), self._transitions(c))
+                for m, x, y, c in zip(mids, a, b, exact)]
+
+    def _frictionless_half_motions(self) -> list[Motion]:
+        """The two half tilts, each with `_extent`'s interval found on sampled maps: towards
+        each limit, the last probe (every sample step) whose map is the start opening's before
+        the first one whose map is not, or where the start tilt is no longer a valid pose.
+        Probes go in growing windows, both sides and both directions in one batch."""
+        phi, beta = self.limits.start
+        mech = self.tracker.mech
+        cfg = mech.configure_many([phi])
+        self.motion_reach[float(phi)] = cfg.reach[0]
+        here = dict(zip((CW, CCW), (c[0] for c in tiltmaps.both_tilt_codes(mech, cfg, [beta], [beta]))))
+        self.codes["half"] = np.array([here[CW], here[CCW]])
+        sides = {s_: math.copysign(self._sample_step(), lim - phi)
+                 for s_, lim in (("lo", self.limits.phi_min), ("hi", self.limits.phi_max))}
+        limit = {"lo": self.limits.phi_min, "hi": self.limits.phi_max}
+        last = {"lo": phi, "hi": phi}                       # last probe generated per side
+        inside = {(d, s_): phi for d in (CW, CCW) for s_ in sides}
+        open_ = {k: last[k[1]] != limit[k[1]] for k in inside}
+        window = 64
+        while any(open_.values()):
+            probes, owner = [], []
+            for s_, step in sides.items():
+                if not any(open_[(d, s_)] for d in (CW, CCW)):
+                    continue
+                p = last[s_]
+                for _ in range(window):
+                    if p == limit[s_]:
+                        break
+                    p = limit[s_] if abs(limit[s_] - p) <= abs(step) else p + step
+                    if abs(beta) > half_span(p):          # no longer a valid start pose: stop here
+                        owner.append((s_, None))
+                        break
+                    probes.append(p)
+                    owner.append((s_, len(probes) - 1))
+                last[s_] = p
+            codes = {}
+            if probes:
+                starts = np.full(len(probes), beta)
+                codes = dict(zip((CW, CCW), tiltmaps.both_tilt_codes(
+                    mech, tiltmaps.fast_configurations(mech, probes), starts, starts)))
+            for d in (CW, CCW):
+                for s_, k in owner:
+                    if not open_[(d, s_)]:
+                        continue
+                    if k is None or not np.array_equal(codes[d][k], here[d]):
+                        open_[(d, s_)] = False
+                    else:
+                        inside[(d, s_)] = probes[k]
+            for key in open_:
+                if last[key[1]] == limit[key[1]] and open_[key]:
+                    open_[key] = False
+            window *= 4
+        return [Motion("half", d, phi, inside[(d, "lo")], inside[(d, "hi")], self._transitions(here[d]))
+                for d in (CW, CCW)]
 
     def opening_change(self, q: int, side: int, phi_from: float, phi_to: float) -> Outcome:
         """Outcome of changing the opening with palm `side` kept horizontal."""

@@ -1,0 +1,217 @@
+"""Frictionless transition maps of pure tilts at many openings at once (numpy).
+
+A frictionless pure tilt at opening phi is the chain of `Tracker.frictionless_tilt`: the part
+leaves its state at the end of the state's region (beta falls during a cw tilt, so it leaves
+at `lo`; during a ccw tilt at `hi`), a state with the same orientation (flush on both palms)
+takes over without moving when its region goes on, otherwise the part falls in its pivot's
+sense to the first state of the ring whose region holds that tilt, and so on until a region
+reaches the end of the tilt. Every region a chain passes through is entered at a point inside
+it, so where a state is left does not depend on where it was entered: the step from a state
+is a function of the state alone (`step_table`), and a tilt's map is that function iterated.
+
+The tables use the numbers of `ConeMechanics.configure_many` (bit for bit those of
+`configure`) and the same comparisons as `frictionless_tilt`, in the same order, so the maps
+are the tracker's (test_tiltmaps checks it on random parts).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from palm_planner.mechanics import COINCIDENT_TOL, ConeMechanics, Configurations, _clip_to_half_span
+
+FAIL = -1      # the tilt must not be used from this state: a contact would leave the palm
+ABSENT = -2    # the state cannot rest at the tilt's start (not in the transition map)
+_END = -3      # step table: the chain ends in this state
+FAIL_REASON = "a contact would leave the palm"
+
+
+def fast_configurations(mech: ConeMechanics, phis) -> Configurations:
+    """What the maps need of `configure_many` (psi, reach, margins, regions; no contacts) in
+    O(openings x states) instead of O(openings x states x vertices): the vertex on the other
+    palm is found from the edge normals (the support vertex of a convex hull in a direction)
+    instead of a minimum over every vertex, and the centre of mass from the 2x2 system in
+    closed form. Equal to `configure_many` up to rounding; at an opening where an edge is flush
+    on the other palm (a tie between two support vertices) it may pick the other one. The
+    library samples maps with these and takes every motion's map from `configure_many`."""
+    phis = np.asarray(phis, dtype=float).reshape(-1)
+    m = mech.m
+    h = 0.5 * (math.pi - phis)[:, None]                              # (K, 1)
+    left = (mech.palms == 0)[None, :]                                # (1, S)
+    nu = np.tile(mech.part.normals, 2)[None, :]
+    edge = np.tile(np.arange(m), 2)
+    psi = np.where(left, (-0.5 * math.pi - h) - nu, (-0.5 * math.pi + h) - nu)
+    sh, ch = np.sin(h), np.cos(h)
+    # support vertex on the other palm: the vertex whose normal cone holds theta
+    normals = mech.part.normals
+    unwrapped = normals[0] + np.concatenate([[0.0], np.cumsum(np.mod(np.diff(normals), 2.0 * math.pi))])
+    theta = np.where(left, nu + 2.0 * h, nu - 2.0 * h) - normals[0]
+    j = np.searchsorted(unwrapped - normals[0], np.mod(theta, 2.0 * math.pi), side="left")
+    j[j == m] = 0
+    c, s = np.cos(psi), np.sin(psi)
+    vx, vy = mech.vertices[:, 0], mech.vertices[:, 1]
+    ax, ay = vx[edge][None, :], vy[edge][None, :]                  # the edge's vertices
+    bx, by = vx[(edge + 1) % m][None, :], vy[(edge + 1) % m][None, :]
+    jx, jy = vx[j], vy[j]
+    x0, y0 = c * ax - s * ay, s * ax + c * ay
+    x1, y1 = c * bx - s * by, s * bx + c * by
+    xj, yj = c * jx - s * jy, s * jx + c * jy
+    # palm normals: left (sin h, cos h), right (-sin h, cos h); P the resting palm, Q the other
+    npx = np.where(left, sh, -sh)                                    # (K, S); n_q.x = -n_p.x
+    d_p = x0 * npx + y0 * ch               # edge vertex on its palm
+    d_q = yj * ch - xj * npx               # support vertex on the other palm
+    dl, dr = np.where(left, d_p, d_q), np.where(left, d_q, d_p)
+    cx = (dr - dl) / (2.0 * sh)            # solve [n_l; n_r] com = [-dl, -dr]
+    cy = -(dl + dr) / (2.0 * ch)
+    reach = np.sqrt(np.maximum(np.maximum((x0 + cx) ** 2 + (y0 + cy) ** 2, (x1 + cx) ** 2 + (y1 + cy) ** 2),
+                               (xj + cx) ** 2 + (yj + cy) ** 2))
+    k0 = x0 * ch - y0 * npx                # r x n_p
+    k1 = x1 * ch - y1 * npx
+    kj = xj * ch + yj * npx                # r x n_q
+    d = 2.0 * npx * ch                     # n_p x n_q
+    fpx, fpy = ch / d, npx / d             # (n_q.y, -n_q.x) / d
+    fqx, fqy = -ch / d, npx / d            # (-n_p.y, n_p.x) / d
+    a0, b0 = -(fpx * k0 + fqx * kj), -(fpy * k0 + fqy * kj)
+    a1, b1 = fpx * k1 + fqx * kj, fpy * k1 + fqy * kj
+    c0, c1 = np.arctan2(a0, b0), np.arctan2(a1, b1)
+    lo = np.maximum(c0, c1) - 0.5 * math.pi
+    hi = np.minimum(c0, c1) + 0.5 * math.pi
+    lo, hi = _clip_to_half_span(lo, hi, h)
+    coef = np.stack([a0, b0, a1, b1], -1).reshape(lo.shape + (2, 2))
+    return Configurations(phis, psi, None, reach, coef, lo, hi)
+
+
+class _Ring:
+    """What both tilt directions share at a set of openings: the states in order of
+    orientation (`Regions.ring`) and, at the few openings where two orientations coincide, the
+    twins (`ConeMechanics.twins`, the same formula)."""
+
+    def __init__(self, psi: np.ndarray):
+        k_n, s_n = psi.shape
+        mod = np.mod(psi, 2.0 * math.pi)
+        self.ring = np.argsort(mod, axis=1, kind="stable")
+        self.pos = np.empty_like(self.ring)
+        np.put_along_axis(self.pos, self.ring, np.broadcast_to(np.arange(s_n), (k_n, s_n)), axis=1)
+        srt = np.take_along_axis(mod, self.ring, axis=1)
+        gaps = np.diff(np.concatenate([srt, srt[:, :1] + 2.0 * math.pi], axis=1), axis=1)
+        near = np.flatnonzero(gaps.min(axis=1) <= 1e3 * COINCIDENT_TOL)
+        self.near = np.full(k_n, -1)
+        self.near[near] = np.arange(len(near))
+        p = psi[near]
+        d = np.abs(np.mod(p[:, :, None] - p[:, None, :] + math.pi, 2.0 * math.pi) - math.pi)
+        self.close = (d <= COINCIDENT_TOL) & ~np.eye(s_n, dtype=bool)     # (openings near, S, S)
+
+    def twin(self, k: np.ndarray, q: np.ndarray, t: np.ndarray) -> np.ndarray:
+        """Is t a twin of q at opening k (arrays)?"""
+        out = np.zeros(len(k), dtype=bool)
+        sel = np.flatnonzero(self.near[k] >= 0)
+        if len(sel):
+            out[sel] = self.close[self.near[k[sel]], q[sel], t[sel]]
+        return out
+
+
+def step_table(mech: ConeMechanics, cfg: Configurations, up: bool, ring: _Ring | None = None) -> np.ndarray:
+    """(K, S) int: what one pass of `frictionless_tilt`'s loop does from each state during a
+    tilt whose beta rises (`up`, ccw) or falls (cw) to the end of the valid range: FAIL, _END
+    (the state holds to the end) or the next state."""
+    k_n, s_n = cfg.lo.shape
+    ring = ring or _Ring(cfg.psi)
+    lo, hi = cfg.lo.ravel(), cfg.hi.ravel()
+    h = 0.5 * (math.pi - cfg.phi)
+    beta_b = (h if up else -h)[:, None]
+    exit_2d = cfg.hi if up else cfg.lo                 # every chain state is inside its region
+    with np.errstate(invalid="ignore"):
+        term = exit_2d >= beta_b if up else exit_2d <= beta_b
+    bad2d = cfg.reach > mech.palm_length
+    out = np.where(bad2d, FAIL, np.where(term, _END, -9)).ravel()
+    todo = np.flatnonzero(out == -9)                   # flat index k*S + q
+    if not len(todo):
+        return out.reshape(k_n, s_n)
+    bad = bad2d.ravel()
+    kk, qq = np.divmod(todo, s_n)
+    e = exit_2d.ravel()[todo]
+    nxt = np.full(len(todo), -1)
+    walk = np.arange(len(todo))
+    # a twin whose region goes on takes over (first in state order, as `reg.twins[q]` lists them)
+    sel = np.flatnonzero(ring.near[kk] >= 0)
+    if len(sel):
+        rows = ring.close[ring.near[kk[sel]], qq[sel]]                  # (n, S)
+        lt, ht = cfg.lo[kk[sel]], cfg.hi[kk[sel]]
+        tol = COINCIDENT_TOL
+        top = ht - tol if up else ht + tol
+        bottom = lt - tol if up else lt + tol
+        ee = e[sel][:, None]
+        with np.errstate(invalid="ignore"):
+            ok = rows & (lt <= ht) & (bottom <= ee) & (ee <= top)
+        has = ok.any(axis=1)
+        nxt[sel[has]] = np.argmax(ok[has], axis=1)
+        walk = np.flatnonzero(nxt < 0)
+    # pivot sense at the exit (pivot_direction: start vertex when m0 < m1), then the first
+    # state of the ring whose region holds the exit; a contact off the palm on the way fails
+    coef = cfg.margin_coef.reshape(-1, 4)[todo[walk]]
+    sw, cw = np.sin(e[walk]), np.cos(e[walk])
+    with np.errstate(invalid="ignore"):
+        sense = np.where(coef[:, 0] * sw + coef[:, 1] * cw < coef[:, 2] * sw + coef[:, 3] * cw, 1, -1)
+    ring_flat = ring.ring.ravel()
+    base = kk[walk] * s_n
+    pos = ring.pos.ravel()[todo[walk]]
+    for k in range(1, s_n + 1):
+        if not len(walk):
+            break
+        t = ring_flat[base + (pos + sense * k) % s_n]
+        ft = base + t
+        ew = e[walk]
+        skip = ring.twin(kk[walk], qq[walk], t)
+        bt = bad[ft]
+        done = ~skip & (bt | ((lo[ft] <= ew) & (ew <= hi[ft])))
+        if k == s_n:                                   # loop ran out: `t` is the state itself
+            done[:] = True
+        nxt[walk[done]] = np.where(bt[done] & ~skip[done], FAIL, t[done])
+        keep = ~done
+        walk, pos, sense, base = walk[keep], pos[keep], sense[keep], base[keep]
+    out[todo] = nxt
+    return out.reshape(k_n, s_n)
+
+
+def chain_maps(steps: np.ndarray, starts: np.ndarray) -> np.ndarray:
+    """(K, S) int: end state of the chain from every state (FAIL where it fails), or ABSENT
+    where `starts` (K, S bool: may rest at the tilt's start) is False."""
+    k_n, s_n = steps.shape
+    res = np.full((k_n, s_n), ABSENT)
+    kk, q0 = np.nonzero(starts)
+    cur = q0.copy()
+    idx = np.arange(len(kk))
+    for _ in range(4 * s_n):
+        if not len(idx):
+            break
+        a = steps[kk[idx], cur[idx]]
+        end, fail = a == _END, a == FAIL
+        res[kk[idx[end]], q0[idx[end]]] = cur[idx[end]]
+        res[kk[idx[fail]], q0[idx[fail]]] = FAIL
+        move = ~(end | fail)
+        cur[idx[move]] = a[move]
+        idx = idx[move]
+    if len(idx):
+        raise RuntimeError("frictionless tracking did not settle")
+    return res
+
+
+def tilt_codes(mech: ConeMechanics, cfg: Configurations, up: bool, beta_start: np.ndarray,
+               ring: _Ring | None = None) -> np.ndarray:
+    """(K, S) int: frictionless map of the tilt at each opening from beta_start (K,) to the
+    end of the valid range (up: +h, ccw; else -h, cw): the end state of every state that can
+    rest at the start (`Tracker.restable`), FAIL or ABSENT."""
+    b = np.asarray(beta_start, dtype=float)[:, None]
+    with np.errstate(invalid="ignore"):
+        starts = (cfg.lo <= b) & (b <= cfg.hi) & (cfg.reach <= mech.palm_length)
+    return chain_maps(step_table(mech, cfg, up, ring), starts)
+
+
+def both_tilt_codes(mech: ConeMechanics, cfg: Configurations, beta_cw=None, beta_ccw=None):
+    """`tilt_codes` of cw and ccw tilts at the same openings (default starts: one palm
+    horizontal), sharing the ring."""
+    ring = _Ring(cfg.psi)
+    h = 0.5 * (math.pi - cfg.phi)
+    return (tilt_codes(mech, cfg, False, h if beta_cw is None else beta_cw, ring),
+            tilt_codes(mech, cfg, True, -h if beta_ccw is None else beta_ccw, ring))

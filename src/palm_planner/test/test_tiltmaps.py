@@ -1,0 +1,166 @@
+"""Frictionless maps as array operations (tiltmaps.py, ConeMechanics.configure_many) and the
+frictionless motion library built from them (motions.py): the batched configuration is the
+per-opening one bit for bit, the array maps are the tracker's, the fast sampling
+configuration agrees up to rounding, and the library holds every map a fine scan finds and
+every map the grid-and-bisection library (the general path) finds."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from palm_planner.config import load_planner_settings
+from palm_planner.friction import FrictionRange
+from palm_planner.mechanics import ConeMechanics, half_span
+from palm_planner.motions import CCW, CW, MotionLibrary
+from palm_planner.part_io import load_part
+from palm_planner.tiltmaps import ABSENT, FAIL, fast_configurations, tilt_codes
+from palm_planner.tracking import Tracker
+from part_strategies import any_part  # this folder is on sys.path (conftest.py)
+from pathlib import Path
+
+CONFIG = Path(__file__).resolve().parents[3] / "config"
+PROPERTY = settings(max_examples=50, deadline=None, derandomize=True,
+                    suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+# palm lengths: one that never matters and short ones (contacts leave the palm at small openings)
+PALMS = st.sampled_from([10.0, 0.0713, 0.0471])
+openings = st.lists(st.floats(20.0, 160.0), min_size=1, max_size=12).map(
+    lambda xs: np.radians(np.array(xs + [90.0])))
+
+
+class _GeneralZeroFriction(FrictionRange):
+    """Zero friction through the general code paths (the grid-and-bisection library)."""
+
+    @property
+    def frictionless(self) -> bool:
+        return False
+
+
+@PROPERTY
+@given(any_part, openings)
+def test_configure_many_is_configure_bit_for_bit(part, phis):
+    mech = ConeMechanics(part, 10.0)
+    many = mech.configure_many(phis, chunk_elements=64)       # several chunks
+    for k, phi in enumerate(phis):
+        one = mech.configure(float(phi))
+        for name in ("psi", "contacts", "reach", "margin_coef", "lo", "hi"):
+            assert np.array_equal(getattr(one, name), getattr(many, name)[k], equal_nan=True), name
+
+
+def _tracker_map(tracker: Tracker, phi: float, beta_a: float, beta_b: float) -> dict:
+    a, b = (phi, beta_a), (phi, beta_b)
+    out = {}
+    for q in tracker.restable(a):
+        o = tracker.track(q, [a, b])
+        out[q] = FAIL if o.failure else next(iter(o.states))
+    return out
+
+
+@PROPERTY
+@given(any_part, openings, PALMS)
+def test_array_maps_are_the_trackers_maps(part, phis, palm):
+    """Full tilts both ways, and tilts from beta = 0 (the half tilts' start)."""
+    mech = ConeMechanics(part, palm)
+    tracker = Tracker(mech, FrictionRange(0.0, 0.0))
+    cfg = mech.configure_many(phis)
+    h = 0.5 * (math.pi - phis)
+    for up, start in ((False, h), (True, -h), (False, 0 * h), (True, 0 * h)):
+        codes = tilt_codes(mech, cfg, up, start)
+        for k, phi in enumerate(phis):
+            want = _tracker_map(tracker, float(phi), float(start[k]), half_span(phi) if up else -half_span(phi))
+            got = {q: int(c) for q, c in enumerate(codes[k]) if c != ABSENT}
+            assert got == want, (math.degrees(phi), up)
+
+
+@PROPERTY
+@given(any_part, st.lists(st.floats(20.0, 160.0), min_size=1, max_size=12), PALMS)
+def test_fast_configurations_agree_up_to_rounding(part, phis_deg, palm):
+    """At random openings (no edge flush on a palm, where the two may pick different support
+    vertices of the same flush rest), the same regions up to rounding and the same maps."""
+    phis = np.radians(np.array(phis_deg))
+    mech = ConeMechanics(part, palm)
+    exact, fast = mech.configure_many(phis), fast_configurations(mech, phis)
+    for name in ("psi", "reach", "margin_coef", "lo", "hi"):
+        a, b = getattr(exact, name), getattr(fast, name)
+        assert np.array_equal(np.isnan(a), np.isnan(b)) and np.array_equal(np.isinf(a), np.isinf(b)), name
+        ok = np.isfinite(a)
+        assert np.allclose(a[ok], b[ok], rtol=0, atol=1e-9), name
+    h = 0.5 * (math.pi - phis)
+    for up, start in ((False, h), (True, -h)):
+        assert np.array_equal(tilt_codes(mech, exact, up, start), tilt_codes(mech, fast, up, start))
+
+
+# ---------------------------------------------------------------- the library
+
+def _library(name: str, general: bool = False, palm: float | None = None) -> MotionLibrary:
+    settings_ = load_planner_settings(CONFIG, mu_max=0.0)
+    friction = _GeneralZeroFriction(0.0, 0.0) if general else FrictionRange(0.0, 0.0)
+    mech = ConeMechanics(load_part(CONFIG / "parts" / f"{name}.yaml"), palm or settings_.limits.palm_length)
+    return MotionLibrary(Tracker(mech, friction), settings_.limits, settings_.resolution)
+
+
+PART_NAMES = ["pentagon", "trapezoid", "l_bracket", "rectangle", "square", "right_triangle"]
+
+
+@pytest.mark.parametrize("name", PART_NAMES)
+def test_library_motions_are_the_trackers_maps_and_tile_the_range(name):
+    lib = _library(name)
+    for d in (CW, CCW):
+        motions = lib.full[d]
+        assert motions[0].phi_lo == lib.limits.phi_min and motions[-1].phi_hi == lib.limits.phi_max
+        for a, b in zip(motions, motions[1:]):
+            assert a.phi_hi == b.phi_lo and a.transitions != b.transitions
+        for mo in motions:
+            assert mo.phi_lo <= mo.phi <= mo.phi_hi
+            assert mo.transitions == lib.tilt_map(d, mo.phi), (d, math.degrees(mo.phi))
+    for mo in lib.half:
+        assert mo.transitions == lib.half_map(mo.direction, mo.phi)
+
+
+@pytest.mark.parametrize("name", ["pentagon", "trapezoid", "right_triangle", "l_bracket"])
+def test_library_has_every_map_of_a_fine_scan(name):
+    """Maps on a 0.01 degree scan (exact numbers): each one that holds at two neighbouring
+    scan points (over at least 0.01 degrees) is in the library, and each scan point's map is
+    that of the motion covering it, except within the location tolerance of a cut."""
+    lib = _library(name)
+    lo, hi = lib.limits.phi_min, lib.limits.phi_max
+    scan = np.linspace(lo, hi, int(round(math.degrees(hi - lo) / 0.01)) + 1)
+    tol = math.radians(0.05) / 2
+    for d in (CW, CCW):
+        codes = lib._codes(d, scan, exact=True)
+        maps = {tuple(m_.transitions.items()): m_ for m_ in lib.full[d]}
+        motion_codes = [lib._codes(d, np.array([m_.phi]), exact=True)[0] for m_ in lib.full[d]]
+        for k in range(len(scan) - 1):
+            if np.array_equal(codes[k], codes[k + 1]):
+                assert any(np.array_equal(codes[k], c) for c in motion_codes), (d, math.degrees(scan[k]))
+        for k, phi in enumerate(scan):
+            covering = [i for i, m_ in enumerate(lib.full[d]) if m_.phi_lo - tol <= phi <= m_.phi_hi + tol]
+            assert any(np.array_equal(codes[k], motion_codes[i]) for i in covering), (d, math.degrees(phi))
+        assert maps
+
+
+@pytest.mark.parametrize("name", ["pentagon", "trapezoid", "rectangle"])
+def test_library_has_every_map_of_the_grid_and_bisection_library(name):
+    new, old = _library(name), _library(name, general=True)
+    for d in (CW, CCW):
+        have = [m_.transitions for m_ in new.full[d]]
+        for m_ in old.full[d]:
+            assert m_.transitions in have, (d, math.degrees(m_.phi))
+    for a, b in zip(new.half, old.half):
+        assert a.transitions == b.transitions
+        assert abs(a.phi_lo - b.phi_lo) <= new.resolution and abs(a.phi_hi - b.phi_hi) <= new.resolution
+
+
+def test_library_with_contacts_leaving_short_palms():
+    """Short palms: some tilts are not allowed from some states (FAIL), and the library says so
+    exactly as the tracker does."""
+    lib = _library("pentagon", palm=0.0713)
+    fails = 0
+    for d in (CW, CCW):
+        for mo in lib.full[d]:
+            assert mo.transitions == lib.tilt_map(d, mo.phi)
+            fails += sum(o.failure is not None for o in mo.transitions.values())
+    assert fails
