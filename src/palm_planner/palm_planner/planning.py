@@ -69,7 +69,7 @@ class Planner:
         result = self.search.search(belief, classes, 0.5 * self.settings.search_time_budget)
         found = dict(result.plans)
         missing = {g: classes[g] for g in goals if found[g] is None}
-        if missing and not result.exhausted:
+        if missing and not result.exhausted and not result.fallback:
             left = max(1.0, self.settings.search_time_budget - (time.monotonic() - started))
             found.update({g: p for g, p in self.search.greedy(belief, missing, left).items() if p})
         plans = []
@@ -78,6 +78,7 @@ class Planner:
             cls = classes[g] if self.part.symmetry_order > 1 else None
             if steps is None:
                 why = ("no homing sequence reaches this goal" if result.exhausted
+                       else f"search stopped: {result.note}" if result.note
                        else f"search stopped at its limit ({self.settings.search_time_budget:g} s or "
                             f"{MAX_NODES} beliefs) before reaching this goal")
                 reason = (f"{why} from the initial belief with tilts at openings "

@@ -15,9 +15,12 @@ import time
 from dataclasses import dataclass
 
 import networkx as nx
+import numpy as np
 
+from palm_planner import frictionless_search as fs
 from palm_planner.mechanics import LEFT, PALM_NAMES
 from palm_planner.motions import CCW, CW, Motion, MotionLibrary, landing_palm
+from palm_planner.tiltmaps import fast_configurations
 
 MAX_NODES = 500_000
 
@@ -35,6 +38,9 @@ class SearchResult:
     plans: dict[int, list[PlannedStep] | None]
     nodes: int
     exhausted: bool      # the whole reachable belief space was searched
+    shortest: frozenset[int] | None = None   # goals whose plan is a shortest one (None: every plan)
+    fallback: bool = False                   # the search already tried its own method for goals left
+    note: str | None = None                  # how the search stopped, when it did not exhaust
 
 
 def _bits(mask: int) -> list[int]:
@@ -64,6 +70,8 @@ class HomingSearch:
         self._fail = 1 << tracker.mech.n_states
         self._changes: dict[tuple[int, int, float, float], int | None] = {}
         self.opening_invariant = self._opening_invariant()
+        # frictionless, every tilt a function on the states the search meets: the fast search
+        self.automaton = fs.Automaton.build(library, self.opening_invariant)
 
     def _opening_invariant(self) -> tuple[int, int]:
         """Per horizontal palm (left, right): the states on it that no change of opening can
@@ -72,11 +80,22 @@ class HomingSearch:
         tracker, lib = self.library.tracker, self.library
         phis = [m.phi for d in (CW, CCW) for m in lib.full[d]]
         phis += [m.phi_lo for d in (CW, CCW) for m in lib.full[d]] + [lib.limits.phi_max, lib.limits.start[0]]
+        # reach at every one of them in one step (configure_many: configure's numbers); a
+        # frictionless library has them at its motions' openings already, and elsewhere (the
+        # ends of the intervals, only samples of "every opening" here) the fast numbers do
+        known = getattr(lib, "motion_reach", None)
+        if known is None:
+            reach = tracker.mech.configure_many(sorted(set(phis))).reach
+        else:
+            rest = sorted(set(phis) - set(known))
+            reach = np.concatenate([np.array(list(known.values())).reshape(-1, tracker.mech.n_states),
+                                    fast_configurations(tracker.mech, rest).reach if rest else
+                                    np.zeros((0, tracker.mech.n_states))])
+        reach_ok = (reach <= tracker.mech.palm_length).all(axis=0)
         masks = [0, 0]
         part = tracker.mech.part
         for q in range(tracker.mech.n_states):
-            if part.is_statically_stable(q % self.m) and all(
-                    tracker.regions(p).cfg.reach[q] <= tracker.mech.palm_length for p in phis):
+            if part.is_statically_stable(q % self.m) and reach_ok[q]:
                 masks[q // self.m] |= 1 << q
         return masks[0], masks[1]
 
@@ -191,6 +210,8 @@ class HomingSearch:
                time_budget: float = math.inf) -> SearchResult:
         """Shortest homing plans from `initial` to every goal (each with its symmetry class);
         stops (not exhausted) past MAX_NODES beliefs or `time_budget` seconds."""
+        if self.automaton is not None and all(len({q // self.m for q in c}) == 1 for c in goal_classes.values()):
+            return self._search_frictionless(initial, goal_classes, time_budget)
         deadline = time.monotonic() + time_budget
         class_masks = {g: _mask(c) for g, c in goal_classes.items()}
         start = (_mask(initial), None, None)
@@ -227,6 +248,98 @@ class HomingSearch:
         plans = {g: (self._steps(best[g], seen) if g in best else None) for g in class_masks}
         return SearchResult(plans, len(seen), exhausted)
 
+    def _search_frictionless(self, initial: list[int], goal_classes: dict[int, list[int]],
+                             time_budget: float) -> SearchResult:
+        """search() when every tilt is a function on states (frictionless_search): the same
+        shortest plans where the breadth-first search runs to the end (its size decides),
+        greedy pair merging for goals it leaves."""
+        deadline = time.monotonic() + time_budget
+        auto, m = self.automaton, self.m
+        engine = fs.FrictionlessSearch(auto)
+        plans: dict[int, list[PlannedStep] | None] = {g: None for g in goal_classes}
+        init = _mask(initial)
+        todo: dict[int, tuple[int, int]] = {}
+        for g, cls in goal_classes.items():
+            if init and not init & ~_mask(cls):
+                plans[g] = []
+            else:
+                todo[g] = (cls[0] // m, sum(1 << (q % m) for q in cls))
+        start, layer1 = engine.first_layers(initial)
+        exact = auto.belief_bound() <= fs.EXACT_BELIEFS
+        if exact:
+            res = engine.bfs(layer1, todo, MAX_NODES, deadline, layers=[start])
+        else:
+            res = engine.bfs(layer1, todo, fs.PREFIX_BELIEFS, deadline, layers=[start], max_candidates=fs.PREFIX_IMAGES)
+        for g, (depth, idx) in res.found.items():
+            plans[g] = self._checked(initial, g, goal_classes[g], [
+                PlannedStep(mo, frozenset(p * m + e for e in _bits(mask))) for mo, p, mask in engine.path(res.layers, depth, idx)])
+        shortest = frozenset(g for g, p in plans.items() if p is not None)
+        if res.exhausted:
+            return SearchResult(plans, res.nodes, True, shortest)
+        left = {g: todo[g] for g in todo if plans[g] is None}
+        merged = self._merge_plans(engine, initial, left, goal_classes, deadline)
+        for g, steps in merged.items():
+            plans[g] = self._checked(initial, g, goal_classes[g], steps)
+        why = "out of time" if time.monotonic() > deadline else "no merging sequence found"
+        note = (f"the breadth-first search stopped at {res.nodes} beliefs and greedy pair merging did "
+                f"not reach this goal ({why}); a plan may still exist")
+        return SearchResult(plans, res.nodes, False, shortest, fallback=True, note=note)
+
+    def _merge_plans(self, engine, initial: list[int], left: dict[int, tuple[int, int]],
+                     goal_classes: dict[int, list[int]], deadline: float) -> dict[int, list[PlannedStep]]:
+        """Greedy pair merging after each half tilt, then a breadth-first search from the
+        small belief left to the goals; per goal the shorter plan (then the larger margin)."""
+        auto, m = self.automaton, self.m
+        shift = self.library.tracker.mech.part.edge_shift
+        classes = np.arange(m) % shift
+        best: dict[int, list[PlannedStep]] = {}
+        for mo in auto.half:
+            edges = engine._half_image(mo, initial)
+            if edges is None or not left:
+                continue
+            palm0 = landing_palm(mo.direction)
+            edges0 = np.array(edges, dtype=np.int64)
+            # Eppstein's greedy (always ends), then a beam search for a shorter sequence
+            found = [engine.merge(palm0, edges0, classes, deadline)]
+            if found[0] is not None and len(found[0][0]) > 1:
+                found.append(engine.beam_merge(palm0, edges0, classes, deadline, max_depth=len(found[0][0]) - 1))
+            for merged in found:
+                if merged is None:
+                    continue
+                word, palm, edges = merged
+                mask = sum(1 << int(e) for e in edges)
+                head = [PlannedStep(mo, frozenset(palm0 * m + int(e) for e in edges0))]
+                head += [PlannedStep(w, frozenset(p * m + int(e) for e in es)) for w, p, es in word]
+                first = fs._Layer(np.array([palm], dtype=np.int8), np.array([mask], dtype=np.uint64),
+                                  np.array([math.inf]), np.array([-1]), np.array([-1]))
+                res = engine.bfs(first, left, fs.PREFIX_BELIEFS, deadline, max_candidates=fs.PREFIX_IMAGES)
+                for g, (depth, idx) in res.found.items():
+                    steps = head + [PlannedStep(w, frozenset(p * m + e for e in _bits(k)))
+                                    for w, p, k in engine.path(res.layers, depth, idx)]
+                    if g not in best or (len(steps), -_bottleneck(steps)) < (len(best[g]), -_bottleneck(best[g])):
+                        best[g] = steps
+        return best
+
+    def _checked(self, initial: list[int], goal: int, cls: list[int], steps: list[PlannedStep]) -> list[PlannedStep]:
+        """The plan's beliefs recomputed from the motions' maps (every state of a belief
+        before a full tilt unmoved by the change of opening): a guard on the fast search."""
+        belief, side = set(initial), None
+        for st in steps:
+            if side is not None and _mask(belief) & ~self.opening_invariant[side]:
+                raise RuntimeError(f"frictionless search: plan for goal {goal} moves a state by an opening change")
+            img: set[int] = set()
+            for q in belief:
+                out = st.motion.transitions.get(q)
+                if out is None or out.failure:
+                    raise RuntimeError(f"frictionless search: plan for goal {goal} uses a tilt not allowed from {q}")
+                img |= out.states
+            if img != st.belief:
+                raise RuntimeError(f"frictionless search: inconsistent plan for goal {goal}")
+            belief, side = img, landing_palm(st.motion.direction)
+        if not belief <= set(cls):
+            raise RuntimeError(f"frictionless search: plan for goal {goal} does not end in its class")
+        return steps
+
     @staticmethod
     def _steps(node: tuple, seen: dict) -> list[PlannedStep]:
         steps = []
@@ -236,6 +349,11 @@ class HomingSearch:
                 return steps[::-1]
             steps.append(PlannedStep(motion, frozenset(_bits(node[0]))))
             node = parent
+
+
+def _bottleneck(steps: list[PlannedStep]) -> float:
+    return min((min(st.motion.phi - st.motion.phi_lo, st.motion.phi_hi - st.motion.phi) for st in steps),
+               default=math.inf)
 
 
 def transition_graph(library: MotionLibrary) -> nx.DiGraph:

@@ -1,0 +1,170 @@
+"""The frictionless search (frictionless_search.py, HomingSearch._search_frictionless): the
+vectorised breadth-first search gives exactly the general search's plans; the pair-merging
+fallback gives valid plans (replayed by the tracker from every initial state along their
+waypoints) that are never shorter than the shortest; a fallback that finds nothing says the
+search stopped, never that no plan exists."""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+
+from palm_planner import frictionless_search as fs
+from palm_planner.config import load_planner_settings
+from palm_planner.geometry import make_part
+from palm_planner.part_io import load_part
+from palm_planner.planning import Planner
+from part_strategies import convex_parts  # this folder is on sys.path (conftest.py)
+
+CONFIG = Path(__file__).resolve().parents[3] / "config"
+SETTINGS = load_planner_settings(CONFIG, mu_max=0.0)
+
+
+def _planner(part) -> Planner:
+    return Planner(part, SETTINGS)
+
+
+def _steps_key(steps):
+    return None if steps is None else [(s.motion.direction, s.motion.phi, s.motion.kind, s.belief) for s in steps]
+
+
+def _both(planner: Planner, initial=None):
+    """(fast search result, general search result) for every goal."""
+    classes = {g: planner.goal_class(g) for g in planner.goal_states}
+    init = planner.initial_belief(initial)
+    fast = planner.search.search(init, classes)
+    auto, planner.search.automaton = planner.search.automaton, None
+    try:
+        slow = planner.search.search(init, classes)
+    finally:
+        planner.search.automaton = auto
+    return fast, slow
+
+
+def _replay(planner: Planner, initial: list[int], goal: int, steps) -> None:
+    """Every initial state, tracked alone along the plan's waypoints, ends in the goal class
+    and stays inside every step's belief."""
+    tracker = planner.tracker
+    cls = set(planner.goal_class(goal))
+    for q in initial:
+        pose, cur = planner.settings.limits.start, {q}
+        for st in steps:
+            path = st.motion.path_from(pose)
+            pose = path[-1]
+            nxt = set()
+            for r in cur:
+                out = tracker.track(r, path)
+                assert out.failure is None, (goal, q, out.failure)
+                nxt |= out.states
+            assert nxt <= set(st.belief), (goal, q)
+            cur = nxt
+        assert cur <= cls, (goal, q, cur)
+
+
+NAMES = ["pentagon", "trapezoid", "l_bracket", "rectangle", "right_triangle"]
+
+
+def test_the_square_uses_the_general_search():
+    """At phi 90 deg the square ends a half tilt flush on both palms, under a label on the
+    palm that is not horizontal: not a function into one palm, so the general search runs."""
+    planner = _planner(load_part(CONFIG / "parts" / "square.yaml"))
+    assert planner.search.automaton is None
+    assert all(p.steps is not None for p in planner.plan_goals(planner.goal_states))
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_fast_search_gives_the_general_searchs_plans(name):
+    planner = _planner(load_part(CONFIG / "parts" / f"{name}.yaml"))
+    assert planner.search.automaton is not None
+    fast, slow = _both(planner)
+    assert fast.exhausted and slow.exhausted and fast.nodes == slow.nodes
+    for g in fast.plans:
+        assert _steps_key(fast.plans[g]) == _steps_key(slow.plans[g]), g
+    # known initial states too
+    for q in planner.library.initial_states[:3]:
+        fast, slow = _both(planner, [q])
+        assert {g: _steps_key(p) for g, p in fast.plans.items()} == {g: _steps_key(p) for g, p in slow.plans.items()}
+
+
+@settings(max_examples=12, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+@given(convex_parts())
+def test_fast_search_gives_the_general_searchs_plans_on_random_parts(part):
+    planner = _planner(part)
+    if planner.search.automaton is None:      # (a state the search meets is moved by opening changes)
+        return
+    fast, slow = _both(planner)
+    assert fast.exhausted == slow.exhausted
+    for g in fast.plans:
+        assert _steps_key(fast.plans[g]) == _steps_key(slow.plans[g]), g
+
+
+def _polygon(n: int, seed: int) -> object:
+    """A random convex n-gon close to a regular one (as bench/plan_bench.py makes them)."""
+    rng = np.random.default_rng(seed)
+    sector = 2 * math.pi / n
+    ang = np.sort(np.arange(n) * sector + rng.uniform(-0.3, 0.3, n) * sector)
+    rad = 40.0 + rng.uniform(-0.3, 0.3, n) * 40.0 * (1 - math.cos(sector / 2))
+    return make_part(np.c_[rad * np.cos(ang), rad * np.sin(ang)], units="mm")
+
+
+@pytest.mark.parametrize("name", ["pentagon", "trapezoid"])
+def test_pair_merging_plans_are_valid_and_never_shorter(name, monkeypatch):
+    """Force the fallback (no breadth-first search beyond the first layer): its plans replay
+    into the goal from every initial state and are at least as long as the shortest."""
+    planner = _planner(load_part(CONFIG / "parts" / f"{name}.yaml"))
+    shortest = {g: len(p) for g, p in planner.search.search(
+        planner.initial_belief(None), {g: planner.goal_class(g) for g in planner.goal_states}).plans.items() if p}
+    monkeypatch.setattr(fs, "EXACT_BELIEFS", 0)
+    monkeypatch.setattr(fs, "PREFIX_BELIEFS", 2)
+    monkeypatch.setattr(fs, "PREFIX_IMAGES", 0)
+    init = planner.initial_belief(None)
+    res = planner.search.search(init, {g: planner.goal_class(g) for g in planner.goal_states})
+    assert not res.exhausted and res.fallback
+    planned = {g: p for g, p in res.plans.items() if p is not None}
+    assert planned
+    for g, steps in planned.items():
+        assert len(steps) >= shortest[g]
+        _replay(planner, init, g, steps)
+
+
+def test_a_24_gon_gets_a_valid_plan_for_every_goal():
+    """Too big for the whole breadth-first search; pair merging plans every goal."""
+    planner = _planner(_polygon(24, 7))
+    plans = planner.plan_goals(planner.goal_states)
+    assert all(p.steps is not None for p in plans)
+    init = planner.initial_belief(None)
+    result = planner.search.search(init, {g: planner.goal_class(g) for g in planner.goal_states})
+    for g in planner.goal_states[:: max(1, len(planner.goal_states) // 3)]:
+        _replay(planner, init, g, result.plans[g])
+
+
+def test_a_fallback_that_finds_nothing_says_the_search_stopped(monkeypatch):
+    planner = _planner(load_part(CONFIG / "parts" / "pentagon.yaml"))
+    monkeypatch.setattr(fs, "EXACT_BELIEFS", 0)
+    monkeypatch.setattr(fs, "PREFIX_BELIEFS", 2)
+    monkeypatch.setattr(fs, "PREFIX_IMAGES", 0)
+    monkeypatch.setattr(fs.FrictionlessSearch, "merge", lambda *a, **k: None)
+    monkeypatch.setattr(fs.FrictionlessSearch, "beam_merge", lambda *a, **k: None)
+    plans = planner.plan_goals(planner.goal_states)
+    missing = [p for p in plans if p.steps is None]
+    assert missing
+    for p in missing:
+        assert p.reason.startswith("search stopped") and "no homing sequence" not in p.reason
+
+
+def test_symmetric_part_merges_into_its_class():
+    """A square: its states merge only up to symmetry; the fallback plans the goal classes."""
+    planner = _planner(load_part(CONFIG / "parts" / "rectangle.yaml"))
+    engine = fs.FrictionlessSearch(planner.search.automaton)
+    m = planner.part.edge_count
+    classes = np.arange(m) % planner.part.edge_shift
+    palm, edges = 1, np.array(sorted({r % m for q in planner.library.initial_states
+                                      for r in planner.library.half[0].transitions[q].states}))
+    merged = engine.merge(palm, edges, classes, math.inf)
+    assert merged is not None
+    _, _, end = merged
+    assert len(set(classes[end])) == 1
