@@ -218,47 +218,74 @@ class MotionLibrary:
                 c, Outcome(frozenset(), tiltmaps.FAIL_REASON) if c == tiltmaps.FAIL else Outcome(frozenset([c])))
         return out
 
+    def _both_codes(self, phis: np.ndarray, exact: bool = False) -> dict[str, np.ndarray]:
+        """Map codes of full tilts both ways at openings phis (one batch; `_codes` for both)."""
+        mech = self.tracker.mech
+        cfg = mech.configure_many(phis) if exact else tiltmaps.fast_configurations(mech, phis)
+        if exact:
+            self.motion_reach.update(zip(cfg.phi.tolist(), cfg.reach))
+        return dict(zip((CW, CCW), tiltmaps.both_tilt_codes(mech, cfg)))
+
     def _frictionless_full_motions(self) -> dict[str, list[Motion]]:
+        """Motions for the maximal runs of equal sampled maps, both directions at once. Between
+        two neighbouring samples whose maps differ, the bracket is bisected (every bracket at
+        once, level by level) down to a quarter of the sample step, so maps holding over part of
+        a bracket are found too (as the grid-and-bisection library found them); a change is cut
+        in the middle of its last bracket. Each motion's map is the exact one at its interval's
+        middle; where that differs from the run's samples the middle becomes a sample too and
+        the cuts are redone."""
         lo, hi = self.limits.phi_min, self.limits.phi_max
         if hi - lo <= self.resolution:
             mid = 0.5 * (lo + hi)
-            self.codes.update({d: self._codes(d, np.array([mid]), exact=True) for d in (CW, CCW)})
+            self.codes.update(self._both_codes(np.array([mid]), exact=True))
             return {d: [Motion("full", d, mid, lo, hi, self._transitions(self.codes[d][0]))] for d in (CW, CCW)}
         n = max(1, math.ceil((hi - lo) / self._sample_step() - 1e-9))
         grid = lo + (hi - lo) * np.arange(n + 1) / n
-        cw, ccw = tiltmaps.both_tilt_codes(self.tracker.mech, tiltmaps.fast_configurations(self.tracker.mech, grid))
-        return {CW: self._frictionless_intervals(CW, grid, cw), CCW: self._frictionless_intervals(CCW, grid, ccw)}
-
-    def _frictionless_intervals(self, direction: str, phis: np.ndarray, codes: np.ndarray,
-                                rounds: int = 4) -> list[Motion]:
-        """Motions for the maximal runs of equal sampled maps. Between two neighbouring samples
-        whose maps differ, the bracket is bisected (every bracket at once, level by level) down
-        to a quarter of the sample step, so maps holding over part of a bracket are found too
-        (as the grid-and-bisection library found them); a change is cut in the middle of its
-        last bracket. Each motion's map is the exact one at its interval's middle; where that
-        differs from the run's samples the middle becomes a sample too and the cuts are redone."""
-        lo, hi = self.limits.phi_min, self.limits.phi_max
+        first = self._both_codes(grid)
+        samples = {d: (grid, first[d]) for d in (CW, CCW)}
         fine = self._sample_step() / FINE_DIVISIONS
+        rounds = 4
         for r in range(rounds):
             for _ in range(64):
-                change = np.flatnonzero((codes[1:] != codes[:-1]).any(axis=1))
-                wide = change[phis[change + 1] - phis[change] > fine * (1.0 + 1e-9)]
-                if not len(wide):
+                mids = {}
+                for d, (phis, codes) in samples.items():
+                    change = np.flatnonzero((codes[1:] != codes[:-1]).any(axis=1))
+                    wide = change[phis[change + 1] - phis[change] > fine * (1.0 + 1e-9)]
+                    mids[d] = 0.5 * (phis[wide] + phis[wide + 1])
+                if not any(len(v) for v in mids.values()):
                     break
-                mids = 0.5 * (phis[wide] + phis[wide + 1])
-                phis, codes = _merge_samples(phis, codes, mids, self._codes(direction, mids))
-            cuts = np.concatenate([[lo], 0.5 * (phis[change] + phis[change + 1]), [hi]])
-            a, b = cuts[:-1], cuts[1:]
-            mids = 0.5 * (a + b)
-            exact = self._codes(direction, mids, exact=True)
-            runs = np.concatenate([[0], change + 1])
-            wrong = np.flatnonzero((exact != codes[runs]).any(axis=1))
-            if not len(wrong) or r == rounds - 1:
+                self._sample_more(samples, mids, exact=False)
+            intervals, middles = {}, {}
+            for d, (phis, codes) in samples.items():
+                change = np.flatnonzero((codes[1:] != codes[:-1]).any(axis=1))
+                cuts = np.concatenate([[lo], 0.5 * (phis[change] + phis[change + 1]), [hi]])
+                intervals[d] = (cuts[:-1], cuts[1:], np.concatenate([[0], change + 1]))
+                middles[d] = 0.5 * (cuts[:-1] + cuts[1:])
+            exact = self._codes_at(middles, exact=True)
+            wrong = {d: np.flatnonzero((exact[d] != samples[d][1][intervals[d][2]]).any(axis=1)) for d in samples}
+            if not any(len(w) for w in wrong.values()) or r == rounds - 1:
                 break
-            phis, codes = _merge_samples(phis, codes, mids[wrong], exact[wrong])
-        self.codes[direction] = exact
-        return [Motion("full", direction, float(m), float(x), float(y), self._transitions(c))
-                for m, x, y, c in zip(mids, a, b, exact)]
+            for d in samples:
+                samples[d] = _merge_samples(*samples[d], middles[d][wrong[d]], exact[d][wrong[d]])
+        out = {}
+        for d in (CW, CCW):
+            a, b, _ = intervals[d]
+            self.codes[d] = exact[d]
+            out[d] = [Motion("full", d, float(m_), float(x), float(y), self._transitions(c))
+                      for m_, x, y, c in zip(middles[d], a, b, exact[d])]
+        return out
+
+    def _codes_at(self, phis: dict[str, np.ndarray], exact: bool) -> dict[str, np.ndarray]:
+        """Map codes of each direction at its own openings, from one batch of all of them."""
+        union = np.unique(np.concatenate(list(phis.values())))
+        both = self._both_codes(union, exact=exact)
+        return {d: both[d][np.searchsorted(union, p)] for d, p in phis.items()}
+
+    def _sample_more(self, samples: dict, phis: dict[str, np.ndarray], exact: bool) -> None:
+        codes = self._codes_at(phis, exact)
+        for d in samples:
+            if len(phis[d]):
+                samples[d] = _merge_samples(*samples[d], phis[d], codes[d])
 
     def _frictionless_half_motions(self) -> list[Motion]:
         """The two half tilts, each with `_extent`'s interval found on sampled maps: towards
