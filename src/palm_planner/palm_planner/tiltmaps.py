@@ -41,15 +41,20 @@ def fast_configurations(mech: ConeMechanics, phis) -> Configurations:
     left = (mech.palms == 0)[None, :]                                # (1, S)
     nu = np.tile(mech.part.normals, 2)[None, :]
     edge = np.tile(np.arange(m), 2)
-    psi = np.where(left, (-0.5 * math.pi - h) - nu, (-0.5 * math.pi + h) - nu)
+    sign = np.where(left, -1.0, 1.0)                                 # psi = base + sign * h
+    base = -0.5 * math.pi - nu
+    psi = base + sign * h
     sh, ch = np.sin(h), np.cos(h)
     # support vertex on the other palm: the vertex whose normal cone holds theta
     normals = mech.part.normals
     unwrapped = normals[0] + np.concatenate([[0.0], np.cumsum(np.mod(np.diff(normals), 2.0 * math.pi))])
-    theta = np.where(left, nu + 2.0 * h, nu - 2.0 * h) - normals[0]
-    j = np.searchsorted(unwrapped - normals[0], np.mod(theta, 2.0 * math.pi), side="left")
+    theta = (nu - normals[0]) - sign * (2.0 * h)
+    theta -= (2.0 * math.pi) * np.floor(theta / (2.0 * math.pi))
+    j = np.searchsorted(unwrapped - normals[0], theta, side="left")
     j[j == m] = 0
-    c, s = np.cos(psi), np.sin(psi)
+    cb, sb = np.cos(base), np.sin(base)                               # cos, sin of psi by angle addition
+    ssh = sign * sh
+    c, s = cb * ch - sb * ssh, sb * ch + cb * ssh
     vx, vy = mech.vertices[:, 0], mech.vertices[:, 1]
     ax, ay = vx[edge][None, :], vy[edge][None, :]                  # the edge's vertices
     bx, by = vx[(edge + 1) % m][None, :], vy[(edge + 1) % m][None, :]
@@ -92,7 +97,7 @@ class _Ring:
         mod = np.mod(psi, 2.0 * math.pi)
         self.ring = np.argsort(mod, axis=1, kind="stable")
         self.pos = np.empty_like(self.ring)
-        np.put_along_axis(self.pos, self.ring, np.broadcast_to(np.arange(s_n), (k_n, s_n)), axis=1)
+        self.pos[np.arange(k_n)[:, None], self.ring] = np.arange(s_n)[None, :]
         srt = np.take_along_axis(mod, self.ring, axis=1)
         gaps = np.diff(np.concatenate([srt, srt[:, :1] + 2.0 * math.pi], axis=1), axis=1)
         near = np.flatnonzero(gaps.min(axis=1) <= 1e3 * COINCIDENT_TOL)
