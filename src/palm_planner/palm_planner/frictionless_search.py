@@ -36,6 +36,9 @@ from palm_planner.motions import CCW, CW, Motion, landing_palm
 EXACT_BELIEFS = 1 << 17       # belief-space bound up to which the breadth-first search runs to the end
 PREFIX_BELIEFS = 1 << 13      # beyond it, the breadth-first search searches this many beliefs first
 PREFIX_IMAGES = 1 << 20       # ... and expands no layer with more images than this
+BEAM_WIDTHS = (8,)            # beam searches after Eppstein's greedy (widths, in turn) ...
+BEAM_WIDTHS_SMALL = (8, 16)   # ... and for parts with at most SMALL_PART edges
+SMALL_PART = 32
 MAX_BITS = 63                 # edges per palm a uint64 bitset holds (bit 63 marks a failed image)
 _FAIL = np.uint64(1 << 63)
 _CHUNK = 1 << 21              # images computed at once (beliefs x tilts)

@@ -299,10 +299,15 @@ class HomingSearch:
                 continue
             palm0 = landing_palm(mo.direction)
             edges0 = np.array(edges, dtype=np.int64)
-            # Eppstein's greedy (always ends), then a beam search for a shorter sequence
+            # Eppstein's greedy (always ends), then beam searches for a shorter sequence, each
+            # stopped where it could no longer beat the best so far (wider beams for smaller
+            # parts, where they are cheap)
             found = [engine.merge(palm0, edges0, classes, deadline)]
-            if found[0] is not None and len(found[0][0]) > 1:
-                found.append(engine.beam_merge(palm0, edges0, classes, deadline, max_depth=len(found[0][0]) - 1))
+            for width in fs.BEAM_WIDTHS_SMALL if m <= fs.SMALL_PART else fs.BEAM_WIDTHS:
+                best_len = min((len(f[0]) for f in found if f is not None), default=None)
+                if best_len is None or best_len <= 1:
+                    break
+                found.append(engine.beam_merge(palm0, edges0, classes, deadline, width=width, max_depth=best_len - 1))
             for merged in found:
                 if merged is None:
                     continue
