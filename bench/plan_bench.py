@@ -136,10 +136,16 @@ def one_run(part, settings, stage: list) -> dict:
     planner.search.search = recording
     plans = planner.plan_goals(planner.goal_states)
     t2 = time.perf_counter()
+    lengths = sorted(len(p.steps) for p in plans if p.steps is not None)
+    shortest = getattr(results[0], "shortest", None) if results else None
     return {**stage[1], "search_s": t2 - t1, "total_s": t2 - t0,
             "planned": sum(p.steps is not None for p in plans),
             "nodes": results[0].nodes if results else None,
-            "exhausted": results[0].exhausted if results else None}
+            "exhausted": results[0].exhausted if results else None,
+            "fallback": bool(getattr(results[0], "fallback", False)) if results else False,
+            "lengths": lengths,
+            "shortest": (len(lengths) if shortest is None else
+                         sum(1 for p in plans if p.steps is not None and p.goal in shortest))}
 
 
 def _fn_label(key) -> str:
@@ -163,8 +169,8 @@ def profile_summary(prof: cProfile.Profile, total: float) -> dict:
 
 
 PHASES = ("setup", "half tilts", "full tilts: grid maps", "full tilts: bisection",
-          "full tilts: interval middles", "search setup", "search")
-KINDS = ("held regions", "jam tables", "tracking", "other")   # other: the planner's own code
+          "full tilts: interval middles", "search setup", "search", "search: pair merging")
+KINDS = ("held regions", "jam tables", "tracking", "array maps", "other")   # other: the planner's own code
 
 
 class SectionTimer:
@@ -179,6 +185,7 @@ class SectionTimer:
         self.kind = ["other"]
         self.changes_depth = 0
         self.grid_left = 0
+        self.openings = {"fast": 0, "exact": 0}     # openings of array maps (frictionless library)
         self.t = time.perf_counter()
 
     def flush(self) -> None:
@@ -196,14 +203,14 @@ class SectionTimer:
         timer, undo = self, []
 
         def wrap(cls, name, phase=None, kind=None, choose=None, before=None):
-            orig = cls.__dict__.get(name)
+            orig = vars(cls).get(name)
             if orig is None or not callable(orig):
                 return
 
             def wrapper(*args, **kwargs):
                 if before:
                     before(args)
-                ph = choose(args) if choose else phase
+                ph = choose(args, kwargs) if choose else phase
                 timer.flush()
                 if ph:
                     timer.phase.append(ph)
@@ -227,7 +234,7 @@ class SectionTimer:
             lo, hi = lib.limits.phi_min, lib.limits.phi_max
             timer.grid_left = (max(1, math.ceil((hi - lo) / lib.grid_step)) + 1) if hi - lo > lib.resolution else 0
 
-        def tilt_phase(args):
+        def tilt_phase(args, kwargs):
             if timer.changes_depth:
                 return "full tilts: bisection"
             if timer.grid_left > 0:
@@ -255,13 +262,34 @@ class SectionTimer:
         wrap(tracking.Tracker, "track", kind="tracking")
         if hasattr(tracking, "Regions"):
             wrap(tracking.Regions, "jams", kind="jam tables")
+        # the frictionless library (array maps over many openings) and search (pair merging)
+        wrap(MotionLibrary, "_frictionless_half_motions", phase="half tilts")
+        wrap(MotionLibrary, "_frictionless_full_motions", phase="full tilts: grid maps")
+        wrap(MotionLibrary, "_sample_more", phase="full tilts: bisection")
+        wrap(MotionLibrary, "_codes_at", choose=lambda a, kw: "full tilts: interval middles" if kw.get("exact") else None)
+        wrap(MotionLibrary, "_codes", choose=lambda a, kw: "full tilts: interval middles" if kw.get("exact") else None)
+        wrap(HomingSearch, "_merge_plans", phase="search: pair merging")
+        try:
+            from palm_planner import tiltmaps
+            from palm_planner.mechanics import ConeMechanics
+
+            def count(which):
+                def before(args):
+                    timer.openings[which] += len(args[1])
+                return before
+            wrap(tiltmaps, "fast_configurations", kind="array maps", before=count("fast"))
+            wrap(ConeMechanics, "configure_many", kind="array maps", before=count("exact"))
+            wrap(tiltmaps, "tilt_codes", kind="array maps")
+        except ImportError:
+            pass
         return undo
 
 
 def sections_summary(timer: SectionTimer, total: float) -> dict:
     return {"total_s": total,
             "acc": [[ph, k, t] for (ph, k), t in timer.acc.items()],
-            "calls": [[name, ph, n] for (name, ph), n in timer.calls.items()]}
+            "calls": [[name, ph, n] for (name, ph), n in timer.calls.items()],
+            "openings": timer.openings}
 
 
 def run_case(spec: dict) -> dict:
@@ -372,20 +400,24 @@ def row_md(spec: dict, res: dict, budget: float) -> str:
     name = spec["name"]
     mu = f"{spec['mu']:g}"
     if "error" in res:
-        return f"| {name} | {spec.get('n', 5)} | | | {mu} | | error: {res['error']} | | | | |"
+        return f"| {name} | {spec.get('n', 5)} | | | {mu} | | error: {res['error']} | | | | | | |"
     head = f"| {name} | {res['vertices']} | {res['stable']} |"
     if "over_budget" in res:
         ob = res["over_budget"]
         if "library_s" in ob:       # the library was built; the search ran out of budget
             return (f"{head} {ob['restable']} | {mu} | {ob['motions_cw']}+{ob['motions_ccw']} | "
                     f"{fmt_t(ob['library_s'])} | > {fmt_t(budget - ob['library_s'])} | "
-                    f"**over budget** (> {budget:g} s) | - | -/{ob['goals']} |")
+                    f"**over budget** (> {budget:g} s) | - | -/{ob['goals']} | | |")
         return (f"{head} - | {mu} | - | > {budget:g} s | - | **over budget** (> {budget:g} s, "
-                f"stopped in the {ob['stage']}) | - | - |")
-    nodes = f"{res['nodes']}" + ("" if res["exhausted"] else " (stopped)")
+                f"stopped in the {ob['stage']}) | - | - | | |")
+    nodes = f"{res['nodes']}" + ("" if res["exhausted"] else " (BFS stopped; pair merging)" if res.get("fallback")
+                                 else " (stopped)")
+    lengths = res.get("lengths")
+    steps = (f"{lengths[0]}/{lengths[len(lengths) // 2]}/{lengths[-1]}" if lengths else "-") if lengths is not None else ""
+    shortest = f"{res['shortest']}/{res['planned']}" if res.get("shortest") is not None else ""
     return (f"{head} {res['restable']} | {mu} | {res['motions_cw']}+{res['motions_ccw']} | "
             f"{fmt_t(res['library_s'])} | {fmt_t(res['search_s'])} | **{fmt_t(res['total_s'])}** | "
-            f"{nodes} | {res['planned']}/{res['goals']} |")
+            f"{nodes} | {res['planned']}/{res['goals']} | {steps} | {shortest} |")
 
 
 def median_or_none(values: list[float | None]) -> float | None:
@@ -422,8 +454,9 @@ def breakdown_md(title: str, sec: dict, prof: dict) -> tuple[list[str], str]:
         note = (f"; stopped at the budget in the {sec['stage']}, so these are the first {fmt_t(tot)}"
                 if sec["partial"] else "")
         out += [f"Sections of one instrumented run ({fmt_t(tot)}{note}; rows: what the planner is "
-                "doing, columns: innermost kind of work, *other* being the planner's own code outside "
-                "the held-region, jam-table and tracking functions):", "",
+                "doing, columns: innermost kind of work, *array maps* being the frictionless library's "
+                "numpy maps over many openings, *other* the planner's own code outside "
+                "the held-region, jam-table, tracking and array-map functions):", "",
                 "| phase | " + " | ".join(KINDS) + " | total | share | tilt maps | trackings |",
                 "|---|" + "---:|" * (len(KINDS) + 4)]
         phase_tot = {}
@@ -440,7 +473,10 @@ def breakdown_md(title: str, sec: dict, prof: dict) -> tuple[list[str], str]:
                    + f" | {fmt_t(tot)} | 100 % | {sum(n for (nm, _), n in calls.items() if nm == 'tilt_map')} "
                    f"| {sum(n for (nm, _), n in calls.items() if nm == 'track')} |")
         regions = sum(n for (nm, _), n in calls.items() if nm == "_regions")
-        out += ["", f"Held regions were computed at {regions} distinct openings"
+        op = S.get("openings") or {}
+        arrays = (f"; array maps at {op.get('fast', 0)} openings with the sampling numbers and "
+                  f"{op.get('exact', 0)} with configure's" if sum(op.values()) else "")
+        out += ["", f"Held regions were computed at {regions} distinct openings{arrays}"
                 + (f"; the search visited {sec['nodes']} beliefs" if sec.get("nodes") is not None else "")
                 + ".", ""]
         top_ph = sorted(phase_tot.items(), key=lambda kv: kv[1], reverse=True)[:2]
@@ -543,6 +579,10 @@ def main() -> int:
     ap.add_argument("--quick", action="store_true", help="pentagon and 6/12 vertices only, 1 repeat")
     ap.add_argument("--repeats", type=int, default=3, help="best of this many cold runs (default 3)")
     ap.add_argument("--budget-s", type=float, default=120.0, help="time budget per case, s (default 120)")
+    ap.add_argument("--mu", type=float, action="append", choices=MUS,
+                    help="measure only this mu_max (repeatable; default: all of %s). The figures of a "
+                         "mu_max not measured are carried over from the markdown file, marked as the "
+                         "previous run's" % ", ".join(f"{m:g}" for m in MUS))
     ap.add_argument("--no-profile", action="store_true", help="skip the cProfile breakdown runs")
     ap.add_argument("--no-write", action="store_true", help="print the section, do not write docs/benchmarks.md")
     ap.add_argument("--out", type=Path, default=DOC, help="markdown file to update (default docs/benchmarks.md)")
@@ -575,11 +615,12 @@ def bench(args, version: str) -> int:
     parts = [{"kind": "pentagon", "name": "pentagon", "n": 5}]
     for n in sizes:
         parts += random_parts(n, PARTS_PER_SIZE)
-    log(f"{len(parts)} parts x {len(MUS)} friction ranges, best of {repeats}, budget {budget:g} s per case")
+    mus = tuple(m for m in MUS if m in set(args.mu)) if args.mu else MUS
+    log(f"{len(parts)} parts x {len(mus)} friction ranges, best of {repeats}, budget {budget:g} s per case")
 
     results: list[tuple[dict, dict]] = []
     over_sizes: dict[float, int] = {}       # mu -> smallest size where every part was over budget
-    for mu in MUS:
+    for mu in mus:
         for part in parts:
             n = part["n"]
             spec = {**part, "mu": mu, "repeats": repeats, "budget_s": budget}
@@ -607,7 +648,7 @@ def bench(args, version: str) -> int:
     if not args.no_profile:
         big = [p for p in parts if p["n"] == max(sizes)][0] if not args.quick else None
         for part in [parts[0]] + ([big] if big else []):
-            for mu in MUS:
+            for mu in mus:
                 base = {**part, "mu": mu, "repeats": 1, "budget_s": budget}
                 log(f"breakdown of {part['name']} mu_max={mu:g}: sections ...")
                 sec = spawn({**base, "sections": True}, budget)
@@ -617,7 +658,8 @@ def bench(args, version: str) -> int:
 
     run = {"meta": {"date": datetime.date.today().isoformat(), "machine": machine_line(), "version": version,
                     "elapsed_s": time.time() - started, "load": [load_start, os.getloadavg()[0]],
-                    "repeats": repeats, "budget_s": budget, "quick": args.quick, "sizes": list(sizes)},
+                    "repeats": repeats, "budget_s": budget, "quick": args.quick, "sizes": list(sizes),
+                    "mus": list(mus)},
            "results": results, "profiles": profiles}
     if args.results_json:
         args.results_json.write_text(json.dumps(run, indent=1))
@@ -625,8 +667,69 @@ def bench(args, version: str) -> int:
     return publish(run, args)
 
 
+CARRIED = "### mu_max {mu:g}: figures of an earlier run (not measured in the run above)"
+
+
+def carried_block(old: str, mu: float) -> list[str]:
+    """The figures for one mu_max in an earlier version of the section (its header line, table
+    rows, target, medians, growth sentences and breakdowns), verbatim, for a run that does not
+    measure that mu_max; from that earlier version's own carried subsection if it has one."""
+    lines = old.splitlines()
+    head = CARRIED.format(mu=mu)
+    if head in lines:
+        i = lines.index(head) + 1
+        j = next((k for k in range(i, len(lines)) if lines[k].startswith("### ")), len(lines))
+        return [ln for ln in lines[i:j]]
+    tag = f"{mu:g}"
+    out = []
+    run = next((ln for ln in lines if ln.startswith("Run ")), None)
+    if run:
+        out += ["From this earlier run: " + run[4:], ""]
+    table = [ln for ln in lines if ln.startswith("| part |") or (ln.startswith("|---|") and ln.count("|") > 8)][:2]
+    rows = [ln for ln in lines if ln.startswith("| ") and not ln.startswith("| part |")
+            and len(ln.split("|")) > 6 and ln.split("|")[5].strip() == tag and ln.count("|") > 8]
+    if rows:
+        out += table + rows + [""]
+    targets = [ln for ln in lines if ln.startswith("- ") and f"mu_max {tag}," in ln]
+    if targets:
+        out += ["Targets then:", ""] + targets + [""]
+    med = [ln for ln in lines if ln.startswith(f"| {tag} | ")]
+    if med:
+        mh = [ln for ln in lines if ln.startswith("| mu_max | time |")][:1]
+        out += mh + ["|---|---|" + "---:|" * (mh[0].count("|") - 3 if mh else 5)] + med + [""]
+    grow = next((ln for ln in lines if ln.startswith("How cost grows")), "")
+    k = grow.find(f"With mu_max {tag},")
+    if k >= 0:
+        nxt = grow.find("With mu_max", k + 5)
+        out += [grow[k:nxt if nxt > 0 else len(grow)].strip(), ""]
+    i = 0
+    while i < len(lines):
+        if lines[i].startswith("**") and lines[i].endswith(f", mu_max {tag}**"):
+            j = i + 1
+            while j < len(lines) and not lines[j].startswith("**") and not lines[j].startswith("Where the time goes, in short") \
+                    and not lines[j].startswith("#"):
+                j += 1
+            out += lines[i:j]
+            i = j
+        else:
+            i += 1
+    return out
+
+
 def publish(run: dict, args) -> int:
     text = report(run)
+    measured = run["meta"].get("mus", list(MUS))
+    missing = [m for m in MUS if m not in measured]
+    if missing and not args.no_write and args.out.exists():
+        doc = args.out.read_text()
+        start = doc.find(SECTION)
+        if start >= 0:
+            nxt = doc.find("\n## ", start + len(SECTION))
+            old = doc[start:len(doc) if nxt < 0 else nxt + 1]
+            for mu in missing:
+                block = carried_block(old, mu)
+                if block:
+                    text = text.rstrip("\n") + "\n\n" + CARRIED.format(mu=mu) + "\n\n" + "\n".join(block).rstrip("\n") + "\n"
     print(text)
     if not args.no_write:
         write_section(text, args.out)
@@ -669,14 +772,20 @@ def report(run: dict) -> str:
            "n*1000+k kept when the hull has all n vertices. "
            "*beliefs searched* is the search's node count; *(stopped)*: the search gave up at its own "
            f"limit ({search_limits_text(results)}) before answering every goal, so its time there is "
-           "that limit (plus the layer it was in), not the cost of an answer.", "",
+           "that limit (plus the layer it was in), not the cost of an answer; *(BFS stopped; pair "
+           "merging)*: frictionless, the belief space was too big for the whole breadth-first search, "
+           "which searched a first part of it, and greedy pair merging planned the goals it left (the "
+           "time is then the cost of those answers).", "",
+           "*plan steps*: shortest/median/longest plan of the goals planned; *shortest plans*: how many "
+           "of them are shortest plans (found by a breadth-first search that ran to its answer; the "
+           "others come from greedy pair merging: valid, not always shortest).", "",
            "| part | vertices | stable edges | restable at start | mu_max | library motions (cw+ccw) "
-           "| library | search | total | beliefs searched | goals with a plan |",
-           "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+           "| library | search | total | beliefs searched | goals with a plan | plan steps | shortest plans |",
+           "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for spec, res in results:
         if "skipped" in res:
             out.append(f"| {spec['name']} | {spec['n']} | | | {spec['mu']:g} | skipped: every "
-                       f"{res['skipped']}-gon was over budget | | | | | |")
+                       f"{res['skipped']}-gon was over budget | | | | | | | |")
         else:
             out.append(row_md(spec, res, budget))
     out.append("")
@@ -687,6 +796,10 @@ def report(run: dict) -> str:
 
     lines = ["Targets:", ""]
     for (who, mu), limit in TARGETS.items():
+        if mu not in meta.get("mus", list(MUS)):
+            lines.append(f"- {'pentagon' if who == 'pentagon' else f'{who}-gon'}, mu_max {mu:g}: not measured in "
+                         "this run (see the earlier run's figures below)")
+            continue
         sel = [(s, r) for s, r in results if s["mu"] == mu and
                ((who == "pentagon" and s["kind"] == "pentagon") or (s["kind"] == "random" and s["n"] == who))]
         label = "pentagon" if who == "pentagon" else f"{who}-gon"
@@ -724,7 +837,8 @@ def report(run: dict) -> str:
             "| mu_max | time | " + " | ".join(f"n={n}" for n in sizes) + " | k |",
             "|---|---|" + "---:|" * len(sizes) + "---:|"]
     fits: dict = {}
-    for mu in MUS:
+    mus = meta.get("mus", list(MUS))
+    for mu in mus:
         for key, what in (("total_s", "total"), ("library_s", "library"), ("search_s", "search")):
             med = {n: median_or_none([value(r, key) for r in cases(n, mu)]) for n in sizes}
             f = power_fit([(n, t) for n, t in med.items() if t is not None])
@@ -734,7 +848,7 @@ def report(run: dict) -> str:
     out.append("")
 
     para = []
-    for mu in MUS:
+    for mu in mus:
         bits = []
         for key, what in (("total_s", "total"), ("library_s", "library")):
             f, med = fits[(mu, key)]
@@ -761,12 +875,19 @@ def report(run: dict) -> str:
         for n in sizes:
             done = [r for r in cases(n, mu) if "total_s" in r]
             if done:
-                lim = sum(1 for r in done if r.get("exhausted") is False)
+                lim = sum(1 for r in done if r.get("exhausted") is False and not r.get("fallback"))
+                merged = sum(1 for r in done if r.get("exhausted") is False and r.get("fallback"))
                 planned.append(f"n = {n} {sum(r['planned'] for r in done)}/{sum(r['goals'] for r in done)}"
-                               + (f" ({lim} of {len(done)} searches stopped at their limit)" if lim else ""))
-        # sizes where every part finished and every search ran to its end (not stopped at its limit)
-        complete = [n for n in sizes if cases(n, mu) and all("total_s" in r and r.get("exhausted") for r in cases(n, mu))]
-        stopped = [n for n in sizes if any("total_s" in r and r.get("exhausted") is False for r in cases(n, mu))]
+                               + (f" ({lim} of {len(done)} searches stopped at their limit)" if lim else "")
+                               + (f" ({merged} of {len(done)} by pair merging after a partial breadth-first "
+                                  "search)" if merged else ""))
+        # sizes where every part finished and every search answered (ran to its end, or pair
+        # merging answered what a partial breadth-first search left: then the time is an answer's)
+        answered = [n for n in sizes if cases(n, mu) and all("total_s" in r and (r.get("exhausted") or r.get("fallback"))
+                                                             for r in cases(n, mu))]
+        complete = answered
+        stopped = [n for n in sizes if any("total_s" in r and r.get("exhausted") is False and not r.get("fallback")
+                                           for r in cases(n, mu))]
         notes = []
         if stopped:
             notes.append(f"at n = {', '.join(map(str, stopped))} some searches stopped at their limit, so the "
@@ -775,7 +896,7 @@ def report(run: dict) -> str:
         if len(complete) >= 2:
             f_c = power_fit([(n, fits[(mu, "total_s")][1][n]) for n in complete])
             cheap = all(r["search_s"] < 0.01 * r["total_s"] for n in complete for r in cases(n, mu))
-            notes.append(f"over the sizes where every search ran to its end (n = {', '.join(map(str, complete))}) "
+            notes.append(f"over the sizes where every search answered (n = {', '.join(map(str, complete))}) "
                          f"the total grows as n^{f_c[0]:.1f}"
                          + (", and there the search is under 1 % of it: the total is the library" if cheap else ""))
         para.append(f"With mu_max {mu:g}, " + "; ".join(bits) + "."
