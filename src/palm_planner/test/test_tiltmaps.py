@@ -164,3 +164,21 @@ def test_library_with_contacts_leaving_short_palms():
             assert mo.transitions == lib.tilt_map(d, mo.phi)
             fails += sum(o.failure is not None for o in mo.transitions.values())
     assert fails
+
+
+@settings(max_examples=6, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+@given(any_part)
+def test_library_has_every_map_of_the_grid_and_bisection_library_on_random_parts(part):
+    settings_ = load_planner_settings(CONFIG, mu_max=0.0)
+    libs = [MotionLibrary(Tracker(ConeMechanics(part, settings_.limits.palm_length), friction),
+                          settings_.limits, settings_.resolution)
+            for friction in (FrictionRange(0.0, 0.0), _GeneralZeroFriction(0.0, 0.0))]
+    new, old = libs
+    for d in (CW, CCW):
+        have = [m_.transitions for m_ in new.full[d]]
+        for m_ in old.full[d]:
+            # (an old interval narrower than the new bisection's last bracket may be missed)
+            assert m_.transitions in have or m_.phi_hi - m_.phi_lo < new._sample_step() / 4, (d, math.degrees(m_.phi))
+        for m_ in new.full[d]:
+            assert m_.transitions == new.tilt_map(d, m_.phi)
