@@ -87,9 +87,8 @@ class Automaton:
             c = codes.get(direction)
             if c is not None and len(c) == len(motions):
                 # the library's maps as arrays (tiltmaps codes): the same test, vectorised
+                # (states on the other palm never are in a belief before this tilt: ignored)
                 mine = c[:, palm * m:(palm + 1) * m]
-                if (c[:, (1 - palm) * m:(2 - palm) * m] >= 0).any():
-                    return None                     # a state on the other palm that can rest
                 ends = mine[mine >= 0]
                 inv = np.array([(invariant[1 - palm] >> r) & 1 for r in range(2 * m)], dtype=bool)
                 if ((ends // m) != 1 - palm).any() or not inv[ends].all():
