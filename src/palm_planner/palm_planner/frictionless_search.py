@@ -285,7 +285,6 @@ class FrictionlessSearch:
     # --- the start -------------------------------------------------------------------------
     def first_layers(self, initial: list[int]) -> tuple[_Layer, _Layer]:
         """Layer 0 (the initial belief, palm -1: both) and layer 1 (after each half tilt)."""
-        m = self.auto.m
         start = _Layer(np.array([-1], dtype=np.int8), np.array([0], dtype=np.uint64),
                        np.array([math.inf]), np.array([-1]), np.array([-1]))
         rows = []
