@@ -164,6 +164,7 @@ def cone_contact_sets(draw):
        st.floats(-0.5, 1.5))
 def test_closed_form_agrees_with_the_linear_program(contacts, mu, gamma, frac):
     pts, normals = contacts
+    assume(min(np.linalg.norm(pts[i] - pts[j]) for i in range(len(pts)) for j in range(i)) > 1e-4)
     lo, hi = (float(x) for x in feasible_reactions(pts, normals, mu))
     if math.isfinite(lo) and math.isfinite(hi) and hi - lo > 1e-6:
         gamma = lo + frac * (hi - lo)            # probe inside and outside, near the ends too
@@ -182,6 +183,9 @@ def test_closed_form_agrees_with_the_linear_program(contacts, mu, gamma, frac):
 def test_half_cones_agree_with_the_linear_program(contacts, mu, gamma, frac, senses):
     """Sliding friction (a half of each cone) in the closed form and in the LP."""
     pts, normals = contacts
+    # coincident contacts (every moment about the com is the same multiple of one force
+    # component) give a line of reactions, which no interval of directions describes
+    assume(min(np.linalg.norm(pts[i] - pts[j]) for i in range(len(pts)) for j in range(i)) > 1e-4)
     assume(len(senses) >= len(pts))
     sense = np.array(senses[:len(pts)], float)
     lo, hi = (float(x) for x in feasible_reactions(pts, normals, mu, sense))

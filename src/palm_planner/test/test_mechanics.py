@@ -208,7 +208,11 @@ def test_on_a_horizontal_palm_only_statically_stable_edges_on_it_rest(part, phi_
     assert palm_elevations(phi, beta)[palm] == pytest.approx(0.0, abs=1e-12)
     mech = ConeMechanics(part, PALM)
     expected = [palm * part.edge_count + e for e in part.stable_edges]
-    assert mech.stable_states(phi, beta) == expected
+    got = mech.stable_states(phi, beta)
+    # an edge flush on both palms at once (a regular 9-gon at phi = 40 deg) is one rest with
+    # two labels, and rounding decides whether the other label counts as well: allow it
+    twins = {t for q in expected for t in mech.twins(phi)[q]}
+    assert set(expected) <= set(got) and set(got) - set(expected) <= twins, (got, expected)
     # a little short of horizontal the same states are still stable
     inner = beta - math.copysign(math.radians(0.01), beta)
     assert set(expected) <= set(mech.stable_states(phi, inner))
