@@ -109,3 +109,17 @@ def homing_request(part: Part, goal: int, initial: list[int] | None, friction: t
         use_node_friction=friction is None,
         part_name=part.name)
 
+
+
+JOINT_NAMES = ("hinge", "tilt")   # CONTRACT section 1: hinge = phi, tilt = beta, radians (REP 103)
+
+
+def joints_from_pose(phi_deg: float, beta_deg: float) -> tuple[float, float]:
+    """(hinge, tilt) in radians for device pose (phi, beta) in degrees: the one place where the
+    joint convention lives, used by the driver (setpoints) and the simulator node (joint states)."""
+    return math.radians(phi_deg), math.radians(beta_deg)
+
+
+def pose_from_joints(hinge: float, tilt: float) -> tuple[float, float]:
+    """(phi, beta) in degrees for joint positions (hinge, tilt) in radians."""
+    return math.degrees(hinge), math.degrees(tilt)

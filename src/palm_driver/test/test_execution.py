@@ -1,0 +1,66 @@
+"""The driver's state machine, ticked with a simulated clock and an ideal device (joints at the
+setpoint), a lagging one, and none: steps complete after the dwell, the outcome says why a goal
+ended, and nothing is sent once it has."""
+from palm_driver.execution import ABORTED, CANCELED, SUCCEEDED, PlanExecution
+from palm_driver.limits import DriverSettings
+
+SETTINGS = DriverSettings(settle_dwell_s=0.5, arrive_timeout_s=2.0)
+PLAN = [[(90.0, 0.0), (90.0, 45.0)], [(90.0, 45.0), (60.0, 45.0), (60.0, -60.0)]]
+DT = 0.01
+
+
+def run(ex, device=lambda sp, t: sp, limit_s=60.0):
+    """Tick until the outcome; returns (setpoints, steps done, outcome)."""
+    joints, setpoints, done, t = PLAN[0][0], [], [], 0.0
+    while t < limit_s:
+        tick = ex.tick(t, joints)
+        if tick.setpoint is not None:
+            setpoints.append(tick.setpoint)
+            joints = device(tick.setpoint, t)
+        if tick.step_done is not None:
+            done.append(tick.step_done)
+        if tick.outcome is not None:
+            return setpoints, done, tick.outcome
+        t += DT
+    raise AssertionError("no outcome")
+
+
+def test_an_ideal_device_executes_every_step():
+    setpoints, done, outcome = run(PlanExecution(PLAN, SETTINGS))
+    assert outcome.status == SUCCEEDED and outcome.steps_done == 2 and done == [0, 1]
+    assert setpoints[-1] == PLAN[-1][-1]
+    assert (90.0, 45.0) in setpoints and (60.0, 45.0) in setpoints
+
+
+def test_a_device_that_does_not_arrive_aborts_after_the_timeout():
+    stuck = lambda sp, t: (sp[0], min(sp[1], 44.0))   # noqa: E731  never reaches beta 45
+    _, done, outcome = run(PlanExecution(PLAN, SETTINGS), stuck)
+    assert outcome.status == ABORTED and "did not reach" in outcome.message and done == []
+
+
+def test_a_device_that_does_not_follow_aborts_on_the_tracking_error():
+    _, _, outcome = run(PlanExecution(PLAN, SETTINGS), lambda sp, t: PLAN[0][0])
+    assert outcome.status == ABORTED and "tracking error" in outcome.message
+
+
+def test_nothing_is_sent_after_cancel_or_abort():
+    for end in (PlanExecution.cancel, lambda e: e.abort("e-stop")):
+        ex = PlanExecution(PLAN, SETTINGS)
+        assert ex.tick(0.0, PLAN[0][0]).setpoint is not None
+        outcome = end(ex)
+        assert outcome.status in (CANCELED, ABORTED)
+        after = ex.tick(0.5, PLAN[0][0])
+        assert after.setpoint is None and after.outcome == outcome
+
+
+def test_the_dwell_is_waited_at_the_end_of_each_step():
+    ex = PlanExecution([PLAN[0]], SETTINGS)
+    t, joints = 0.0, PLAN[0][0]
+    while True:
+        tick = ex.tick(t, joints)
+        assert tick.outcome is None or tick.step_done is not None
+        if tick.step_done is not None:
+            break
+        joints = tick.setpoint
+        t += DT
+    assert t >= 1.75 + 0.5 - 1e-9   # 1.75 s of motion (see test_trajectory), then the dwell
