@@ -55,7 +55,7 @@ $(STAMP):
 	$(VPIP) install -q -r requirements.txt -r requirements-ros.txt; \
 	$(VPIP) install -q --no-deps --no-build-isolation --use-pep517 \
 	  $(foreach p,$(PKGS),-e src/$(p)); \
-	for s in palm-plan palm-sim palm-planner-node palm-client; do \
+	for s in palm-plan palm-sim palm-planner-node palm-client palm-sim-node palm-driver palm-bringup palm-demo; do \
 	  if [ ! -x $(VENV)/bin/$$s ]; then echo "setup: $(VENV)/bin/$$s was not installed" >&2; exit 1; fi; \
 	done; \
 	touch $@; \

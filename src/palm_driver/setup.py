@@ -25,6 +25,11 @@ setup(
     entry_points={
         'console_scripts': [
             'palm-client = palm_driver.client:main',
+            'palm-driver = palm_driver.driver_node:main',
+            'palm-bringup = palm_driver.bringup:main',
+            'palm-demo = palm_driver.demo:main',
+            # `ros2 run palm_driver driver_node` in a colcon install (lib/palm_driver/)
+            'driver_node = palm_driver.driver_node:main',
         ],
     },
 )

@@ -13,6 +13,13 @@
   <!-- pymunk has no Debian package: it comes from pip (PyPI "pymunk", see requirements.txt). -->
   <exec_depend>python3-pymunk</exec_depend>
 
+  <exec_depend>palm_interfaces</exec_depend>
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
+
   <test_depend>python3-pytest</test_depend>
 
   <export>

@@ -25,6 +25,9 @@ setup(
     entry_points={
         'console_scripts': [
             'palm-sim = palm_sim.cli:main',
+            'palm-sim-node = palm_sim.sim_node:main',
+            # `ros2 run palm_sim sim_node` in a colcon install (lib/palm_sim/)
+            'sim_node = palm_sim.sim_node:main',
         ],
     },
 )

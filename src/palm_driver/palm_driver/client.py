@@ -1,11 +1,14 @@
-"""`palm-client`: the node suite's service (and later action) from the command line, as
-`ros2 service call` would be used (the ros2 command line is not available from PyPI).
+"""`palm-client`: the node suite's service and action from the command line, as
+`ros2 service call` and `ros2 action send_goal` would be used (the ros2 command line is not
+available from PyPI).
 
     palm-client plan PART.yaml --goal EDGE:PALM [--initial unknown|EDGE:PALM[,...]]
                 [--mu-min X --mu-max X] [--out PLAN.json] [--wait S] [--timeout S] [--ros-args ...]
+    palm-client execute PLAN.json [--wait S] [--timeout S] [--ros-args ...]
 
-Exit status (CONTRACT section 4): 0 done, 1 no plan exists (the plan file is still written),
-2 bad input or usage, or no answer from the service (one line on stderr, nothing written).
+Exit status (CONTRACT section 4): plan: 0 done, 1 no plan exists (the plan file is still
+written); execute: 0 the plan was executed, 1 the driver aborted it (or it was canceled); both:
+2 bad input or usage, or no answer from the node (one line on stderr, nothing written).
 Each subcommand is a parser (`add_*`) and a `run_*(args, ros_args)` function.
 """
 from __future__ import annotations
@@ -22,12 +25,15 @@ from typing import Any
 import numpy as np
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.action import ActionClient
+
+from palm_interfaces.action import ExecutePlan
 from palm_interfaces.srv import PlanHoming
 from palm_planner.cli import parse_state, summary
 from palm_planner.errors import PalmInputError
 from palm_planner.part_io import load_part
-from palm_planner.plan_io import plan_document, plan_from_document, write_json_atomic
-from palm_planner.ros_convert import PLAN_HOMING, homing_request
+from palm_planner.plan_io import plan_document, plan_from_document, read_plan, write_json_atomic
+from palm_planner.ros_convert import PLAN_HOMING, homing_request, pose_from_joints, step_msgs
 from palm_planner.ros_types import message_types
 
 
@@ -88,6 +94,71 @@ def call_service(node: Any, srv_type: Any, name: str, request: Any, wait: float,
     return future.result()
 
 
+EXECUTE_PLAN = "/palm_driver/execute_plan"   # the driver node's action (CONTRACT section 5)
+
+
+def execute_steps(node: Any, steps: list[Any], on_feedback: Any, wait: float, timeout: float) -> Any:
+    """Send the PlanStep messages to the driver's action and wait for the result (an
+    ExecutePlan.Result; its `success` says whether the plan ran to the end). `on_feedback` gets
+    each ExecutePlan.Feedback. ServiceError when the driver is not there, rejects the goal or
+    does not finish within `timeout` (then the goal is canceled)."""
+    client = ActionClient(node, ExecutePlan, EXECUTE_PLAN)
+    executor = SingleThreadedExecutor(context=node.context)
+    executor.add_node(node)
+    try:
+        if not client.wait_for_server(timeout_sec=wait):
+            raise ServiceError(f"no action server {EXECUTE_PLAN} after {wait:g} s (is the driver running, "
+                               "with the same ROS_DOMAIN_ID?)")
+        sent = client.send_goal_async(ExecutePlan.Goal(steps=steps),
+                                      feedback_callback=lambda msg: on_feedback(msg.feedback))
+        executor.spin_until_future_complete(sent, timeout_sec=wait)
+        if not sent.done():
+            raise ServiceError(f"{EXECUTE_PLAN} did not answer the goal within {wait:g} s")
+        handle = sent.result()
+        if not handle.accepted:
+            raise ServiceError(f"{EXECUTE_PLAN} rejected the goal (is another plan executing?)")
+        done = handle.get_result_async()
+        executor.spin_until_future_complete(done, timeout_sec=timeout)
+        if not done.done():
+            cancel = handle.cancel_goal_async()
+            executor.spin_until_future_complete(cancel, timeout_sec=wait)
+            raise ServiceError(f"{EXECUTE_PLAN} did not finish within {timeout:g} s: goal canceled")
+        return done.result().result
+    finally:
+        executor.shutdown()
+        client.destroy()
+
+
+def add_execute(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("execute", help="execute a plan file through the driver node's action")
+    p.add_argument("plan", help="plan file (palm-plan/1 JSON, CONTRACT section 3)")
+    p.add_argument("--wait", type=_seconds, default=10.0, help="how long to wait for the driver, s (default 10)")
+    p.add_argument("--timeout", type=_seconds, default=600.0, help="how long the execution may take, s (default 600)")
+    p.set_defaults(run=run_execute)
+
+
+def state_text(state: Any) -> str:
+    return f"{state.edge}:{'left' if state.palm == 0 else 'right'}"
+
+
+def run_execute(args: argparse.Namespace, ros_args: list[str]) -> int:
+    plan = read_plan(args.plan)
+    if plan.steps is None:
+        raise PalmInputError(f"{args.plan}: the file holds no plan (steps: null)")
+    steps = step_msgs(plan.part, plan_document(plan)["steps"], message_types())
+
+    def feedback(fb: Any) -> None:
+        phi, beta = pose_from_joints(fb.hinge, fb.tilt)
+        print(f"step {fb.step + 1}/{len(steps)} done at phi {phi:.1f} beta {beta:.1f} deg: predicted "
+              f"{{{', '.join(state_text(s) for s in fb.belief)}}}", flush=True)
+
+    with ros_node(ros_args) as node:
+        result = execute_steps(node, steps, feedback, args.wait, args.timeout)
+    final = ", ".join(state_text(s) for s in result.final_belief)
+    print(f"{'done' if result.success else 'failed'}: {result.message}; final belief {{{final}}}")
+    return 0 if result.success else 1
+
+
 def add_plan(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("plan", help="request a homing plan from the planner node")
     p.add_argument("part", help="part file (YAML, CONTRACT section 2)")
@@ -141,6 +212,7 @@ def build_parser() -> argparse.ArgumentParser:
                 "command line. Arguments after --ros-args go to ROS (remapping, ...).")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
     add_plan(sub)
+    add_execute(sub)
     return p
 
 

@@ -13,8 +13,14 @@ PACKAGES = {
     'palm_planner': {'palm-plan': 'palm_planner.cli:main',
                      'palm-planner-node': 'palm_planner.planner_node:main',
                      'planner_node': 'palm_planner.planner_node:main'},   # ros2 run palm_planner planner_node
-    'palm_sim': {'palm-sim': 'palm_sim.cli:main'},
-    'palm_driver': {'palm-client': 'palm_driver.client:main'},
+    'palm_sim': {'palm-sim': 'palm_sim.cli:main',
+                 'palm-sim-node': 'palm_sim.sim_node:main',
+                 'sim_node': 'palm_sim.sim_node:main'},   # ros2 run palm_sim sim_node
+    'palm_driver': {'palm-client': 'palm_driver.client:main',
+                    'palm-driver': 'palm_driver.driver_node:main',
+                    'driver_node': 'palm_driver.driver_node:main',   # ros2 run palm_driver driver_node
+                    'palm-bringup': 'palm_driver.bringup:main',
+                    'palm-demo': 'palm_driver.demo:main'},
 }
 
 
