@@ -9,4 +9,5 @@ tilt_speed_deg_s: 30.0       # tilt (beta) joint speed limit, deg/s
 hinge_accel_deg_s2: 120.0    # hinge (phi) joint acceleration limit, deg/s^2
 tilt_accel_deg_s2: 120.0     # tilt (beta) joint acceleration limit, deg/s^2
 horizontal_margin_deg: 0.0   # palms may not go below horizontal by more than this
-settle_dwell_s: 0.5          # dwell at the end of each step so the part can settle, s
+settle_dwell_s: 1.5          # dwell at the end of each step so the part can settle, s (falls of the example
+                             # parts took up to 1.0 s after the motion in the simulator; 0.5 was too short)

@@ -49,7 +49,7 @@ ESTOP = "/palm/estop"
 
 _DRIVER_DEFAULTS = {
     "rate_hz": 100.0, "tolerance_deg": 0.5, "arrive_timeout_s": 5.0, "joint_state_timeout_s": 1.0,
-    "start_tolerance_deg": 1.0, "tracking_tolerance_deg": 5.0, "tracking_window_s": 0.5,
+    "start_tolerance_deg": 1.0, "speed_scale": 0.8, "tracking_tolerance_deg": 5.0, "tracking_window_s": 0.5,
 }
 
 
@@ -199,7 +199,7 @@ class DriverNode(Node):
             if goal.is_cancel_requested:
                 self._stop(lambda e: e.cancel())
                 return
-            tick = ex.tick(self.get_clock().now().nanoseconds * 1e-9, self._joints)
+            tick = ex.tick(self.get_clock().now().nanoseconds * 1e-9, self._joints, time.monotonic())
             if tick.setpoint is not None and not self._estop:
                 self._commands.publish(Float64MultiArray(data=list(joints_from_pose(*tick.setpoint))))
             if tick.step_done is not None:

@@ -3,7 +3,7 @@ the setpoint to stream (or none), the step that just completed, and the outcome 
 ends. ROS-free and clock-free: the node passes the time (its clock, simulated or not) and the
 latest joint positions, so the same code is tested here without processes.
 
-Per step: stream the trajectory through its waypoints; then hold its end pose until the joints
+Per step: stream the trajectory through its waypoints (at speed_scale of the limits); then hold its end pose until the joints
 are within tolerance_deg of it and settle_dwell_s has passed since they arrived (the step is
 done), or abort after arrive_timeout_s. While moving, joints farther than tracking_tolerance_deg
 from the setpoint abort the goal (the device does not follow). Every setpoint goes through the
@@ -43,7 +43,7 @@ class PlanExecution:
         self.tracking_tolerance_deg = tracking_tolerance_deg
         self.tracking_window_s = tracking_window_s
         self._recent: deque[tuple[float, Pose]] = deque()   # (time, setpoint) of the last window
-        self._trajectories: list[Trajectory] = [trajectory(p, settings.limits) for p in steps]
+        self._trajectories: list[Trajectory] = [trajectory(p, settings.motion_limits) for p in steps]
         self.step = 0
         self._t0: float | None = None          # start time of the current step's motion
         self._t_end: float | None = None       # time its last trajectory setpoint was sent
@@ -67,7 +67,10 @@ class PlanExecution:
             self.outcome = Outcome(CANCELED, f"canceled during step {self.step}", self.step)
         return self.outcome
 
-    def tick(self, now: float, joints: Pose | None) -> Tick:
+    def tick(self, now: float, joints: Pose | None, wall: float | None = None) -> Tick:
+        """`now`: the control clock (simulated or not); `wall`: a wall clock, for the tracking
+        check's delay allowance (default: `now`)."""
+        wall = now if wall is None else wall
         if self.outcome is not None:
             return Tick(outcome=self.outcome)
         s = self.settings
@@ -77,8 +80,8 @@ class PlanExecution:
         t = now - self._t0
         if t < traj.duration:
             setpoint = traj.at(t)
-            self._recent.append((now, setpoint))
-            while now - self._recent[0][0] > self.tracking_window_s:
+            self._recent.append((wall, setpoint))
+            while wall - self._recent[0][0] > self.tracking_window_s:
                 self._recent.popleft()
             if joints is not None:
                 error = min(_distance(joints, p) for _, p in self._recent)

@@ -3,7 +3,7 @@ the driver's own settings. ROS-free: the node builds DriverSettings from its par
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -77,10 +77,23 @@ class DriverSettings:
     arrive_timeout_s: float = 5.0     # abort when not arrived this long after the last setpoint
     joint_state_timeout_s: float = 1.0  # abort when /joint_states is older than this (wall clock)
     start_tolerance_deg: float = 1.0  # the device must be this close to the plan's first pose
+    # Trajectories use this fraction of the speed and acceleration limits: a rate-limited joint
+    # controller that fell behind (a late or lost setpoint) can then catch up instead of lagging
+    # for the rest of the motion.
+    speed_scale: float = 0.8
 
     def __post_init__(self) -> None:
         for name in ("rate_hz", "tolerance_deg", "arrive_timeout_s", "joint_state_timeout_s", "start_tolerance_deg"):
             _positive(name, getattr(self, name))
+        if not 0 < self.speed_scale <= 1:
+            raise PalmInputError(f"speed_scale must be in (0, 1], got {self.speed_scale!r}")
+
+    @property
+    def motion_limits(self) -> DeviceLimits:
+        """The limits trajectories are planned with: speed and acceleration times speed_scale."""
+        k, lim = self.speed_scale, self.limits
+        return replace(lim, hinge_speed_deg_s=k * lim.hinge_speed_deg_s, tilt_speed_deg_s=k * lim.tilt_speed_deg_s,
+                       hinge_accel_deg_s2=k * lim.hinge_accel_deg_s2, tilt_accel_deg_s2=k * lim.tilt_accel_deg_s2)
         if not (math.isfinite(self.settle_dwell_s) and self.settle_dwell_s >= 0):
             raise PalmInputError(f"settle_dwell_s must be >= 0, got {self.settle_dwell_s!r}")
 
@@ -108,5 +121,5 @@ def settings_from_values(values: dict[str, Any]) -> DriverSettings:
             raise PalmInputError(f"parameter {k} must be a number, got {v!r}")
     limits = DeviceLimits(**{k: float(values[k]) for k in LIMIT_KEYS if k in values})
     fields = ("rate_hz", "tolerance_deg", "settle_dwell_s", "arrive_timeout_s", "joint_state_timeout_s",
-              "start_tolerance_deg")
+              "start_tolerance_deg", "speed_scale")
     return DriverSettings(limits, **{k: float(values[k]) for k in fields if k in values})

@@ -63,4 +63,5 @@ def test_the_dwell_is_waited_at_the_end_of_each_step():
             break
         joints = tick.setpoint
         t += DT
-    assert t >= 1.75 + 0.5 - 1e-9   # 1.75 s of motion (see test_trajectory), then the dwell
+    # 45 deg at 0.8 of 30 deg/s and of 120 deg/s^2: 0.25 s up, 1.625 s cruise, 0.25 s down; then the dwell
+    assert t >= 2.125 + 0.5 - 1e-9

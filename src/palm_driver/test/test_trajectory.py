@@ -24,7 +24,8 @@ def test_profile_within_limits_and_ends_at_the_waypoint(points, lim):
     times = [t for t, _ in samples]
     assert all(b > a for a, b in zip(times, times[1:]))
     assert samples[-1][1] == tuple(points[-1])
-    assert samples[0][1] == points[0] or traj.duration == 0.0   # nothing to travel: the end at once
+    # starts where the path does (a first move shorter than MIN_MOVE_DEG is made at once)
+    assert max(abs(a - b) for a, b in zip(samples[0][1], points[0])) <= 1e-9 or traj.duration == 0.0
     dt = 1.0 / RATE
     regular = [p for t, p in samples[:-1]]   # the last sample may come sooner than dt
     for j, speed, accel in ((0, lim.hinge_speed_deg_s, lim.hinge_accel_deg_s2), (1, lim.tilt_speed_deg_s, lim.tilt_accel_deg_s2)):

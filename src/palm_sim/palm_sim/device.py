@@ -2,6 +2,7 @@
 a streamed setpoint (rate-limited, as a position controller does), advanced in fixed chunks of
 simulated time, with the part's situation reported as settled states.
 
+The palms move along the straight line from their pose to the setpoint (see `advance`).
 `SimDevice.observation()` is 'moving' until the part has been at rest for settle_time_s, so an
 observer never sees a passing rest as a state; 'fell' and 'wedged' are as observer.observe says.
 Setpoints outside the joint limits or the valid poses are clamped to the nearest valid pose.
@@ -38,7 +39,8 @@ class SimDevice:
         return self.world.time
 
     def set_target(self, phi_deg: float, beta_deg: float) -> bool:
-        """Track this pose from now on, clamped into the valid poses; False when clamping changed it."""
+        """Track this pose from now on, clamped into the valid poses; False when clamping changed it
+        (beyond the rounding of a pose on the boundary, sent in radians)."""
         if not (math.isfinite(phi_deg) and math.isfinite(beta_deg)):
             return False
         d = self.device
@@ -46,11 +48,22 @@ class SimDevice:
         room = (180.0 - phi) / 2
         beta = min(room, max(-room, beta_deg))
         self.target = (phi, beta)
-        return (phi, beta) == (phi_deg, beta_deg)
+        return abs(phi - phi_deg) <= 1e-6 and abs(beta - beta_deg) <= 1e-6
 
     def advance(self) -> None:
-        """One chunk of simulated time with the palms tracking the target."""
-        self.world.drive_toward(*self.target, self.steps_per_chunk * self.world.dt)
+        """One chunk of simulated time with the palms tracking the target along the straight line
+        from where they are, both joints slowed by one factor so that neither exceeds its speed
+        limit: a device that lags its setpoints stays on the planned path (a joint racing ahead
+        on its own could take a palm below horizontal)."""
+        w, d = self.world, self.device
+        dt = w.dt
+        for _ in range(self.steps_per_chunk):
+            phi, beta = w.pose
+            dphi, dbeta = self.target[0] - phi, self.target[1] - beta
+            k = min(1.0, d.hinge_speed_deg_s * dt / max(abs(dphi), 1e-12), d.tilt_speed_deg_s * dt / max(abs(dbeta), 1e-12))
+            w.set_joint_rates(k * dphi / dt, k * dbeta / dt)
+            w.step()
+        w.set_joint_rates(0.0, 0.0)
         self._track_rest()
 
     def _track_rest(self) -> None:

@@ -1,0 +1,132 @@
+"""`palm-demo`: the suite end to end, what `make demo` runs.
+
+    palm-demo [--part PART.yaml] [--goal EDGE:PALM] [--mu X] [--seeds 1,2,3] [--sim-time-scale K]
+
+Starts palm-bringup in simulation (its output in a log file), requests a homing plan for the part
+over /palm_planner/plan_homing, then for each seed drops the part at random (/palm_sim/reset)
+and executes the plan through /palm_driver/execute_plan, printing after each step the predicted
+belief beside the observed state. Exit status 0 only when every run ends in the goal; 1 when one
+does not; 2 for bad input or a node that does not answer.
+
+Friction: the plan is made for friction exactly `--mu` (default 0, frictionless) and the
+simulator runs at that friction. Frictionless planning takes well under a second; a friction
+range such as [0, 0.1] takes tens of seconds on a loaded machine (README, the pentagon table),
+too long for a demonstration that also runs several executions. The default goal, 2:left, has
+the frictionless plan with the widest margins (0.70 deg; 4:right's is 0.09 deg, and one of two
+drops missed it in the simulator node).
+"""
+from __future__ import annotations
+
+import argparse
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+from palm_driver.client import ServiceError, call_service, execute_steps, ros_node, state_text
+from palm_interfaces.msg import PalmState
+from palm_interfaces.srv import PlanHoming, ResetPart
+from palm_planner.cli import parse_state
+from palm_planner.config import find_config_dir
+from palm_planner.errors import PalmInputError
+from palm_planner.part_io import load_part
+from palm_planner.ros_convert import PLAN_HOMING, homing_request
+from palm_planner.ros_types import message_types
+
+RESET = "/palm_sim/reset"
+KINDS = {PalmState.KIND_MOVING: "moving", PalmState.KIND_WEDGED: "wedged", PalmState.KIND_FELL: "fell"}
+
+
+def observed_text(msg: Any) -> str:
+    if msg is None:
+        return "nothing yet"
+    return state_text(msg) if msg.kind == PalmState.KIND_STATE else KINDS.get(msg.kind, "?")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="palm-demo", description=__doc__.split("\n\n")[0])
+    p.add_argument("--part", help="part file (default: config/parts/pentagon.yaml)")
+    p.add_argument("--goal", default="2:left", help="goal state EDGE:PALM (default 2:left)")
+    p.add_argument("--mu", type=float, default=0.0, help="friction of plan and simulator (default 0)")
+    p.add_argument("--seeds", default="1,2,3", help="seeds of the random drops, one run each (default 1,2,3)")
+    p.add_argument("--sim-time-scale", type=float, default=3.0, help="simulated seconds per wall second (default 3)")
+    return p
+
+
+def run_demo(args: argparse.Namespace, node: Any, out: Any = sys.stdout) -> bool:
+    part = load_part(args.part)
+    goal = parse_state(args.goal, part.edge_count)
+    goal_text = f"{goal % part.edge_count}:{'left' if goal < part.edge_count else 'right'}"
+    seeds = [int(s) for s in args.seeds.split(",")]
+    t0 = time.monotonic()
+    response = call_service(node, PlanHoming, PLAN_HOMING,
+                            homing_request(part, goal, None, (args.mu, args.mu), message_types()), 15.0, 300.0)
+    if not response.success:
+        raise ServiceError(f"no plan: {response.message}")
+    steps = response.steps
+    print(f"plan for {part.name} to {goal_text} at mu {args.mu:g} from an unknown initial state: "
+          f"{len(steps)} steps ({time.monotonic() - t0:.1f} s over {PLAN_HOMING})", file=out, flush=True)
+    latest: dict[str, Any] = {}
+    node.create_subscription(PalmState, "/palm/observed_state", lambda m: latest.__setitem__("seen", m), 10)
+    reached = 0
+    for seed in seeds:
+        reset = call_service(node, ResetPart, RESET, ResetPart.Request(random_drop=True, seed=seed), 15.0, 60.0)
+        print(f"\nrun with drop seed {seed}: the part came to rest in {observed_text(reset.observed)}",
+              file=out, flush=True)
+        t_run = time.monotonic()
+
+        def feedback(fb: Any) -> None:
+            predicted = ", ".join(state_text(s) for s in fb.belief)
+            print(f"  step {fb.step + 1}/{len(steps)}: predicted {{{predicted}}}  observed "
+                  f"{observed_text(latest.get('seen'))}", file=out, flush=True)
+
+        result = execute_steps(node, list(steps), feedback, 15.0, 600.0)
+        time.sleep(0.3)   # the newest observation after the last step's dwell
+        final = latest.get("seen")
+        ok = result.success and final is not None and final.kind == PalmState.KIND_STATE \
+            and final.edge == goal % part.edge_count and final.palm == goal // part.edge_count
+        reached += ok
+        print(f"  {'goal reached' if ok else 'GOAL NOT REACHED'}: driver says '{result.message}', observed "
+              f"{observed_text(final)} ({time.monotonic() - t_run:.1f} s)", file=out, flush=True)
+    print(f"\n{reached}/{len(seeds)} runs ended in {goal_text}", file=out, flush=True)
+    return reached == len(seeds)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    config = find_config_dir()
+    if args.part is None and config is not None:
+        args.part = str(config / "parts" / "pentagon.yaml")
+    log = Path(tempfile.gettempdir()) / "palm-demo-bringup.log"
+    bringup = [sys.executable, "-m", "palm_driver.bringup", "--mu", repr(args.mu),
+               "--sim-time-scale", repr(args.sim_time_scale)] + (["--part", args.part] if args.part else [])
+    t0 = time.monotonic()
+    with log.open("w") as f:
+        proc = subprocess.Popen(bringup, stdout=f, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                                start_new_session=True)
+    print(f"palm-demo: palm-bringup started (node output in {log})", flush=True)
+    status = 2
+    try:
+        with ros_node([], "palm_demo") as node:
+            status = 0 if run_demo(args, node) else 1
+    except (PalmInputError, ServiceError, ValueError) as e:
+        print(f"palm-demo: {e}", file=sys.stderr)
+    except KeyboardInterrupt:
+        print("palm-demo: interrupted", file=sys.stderr)
+        status = 130
+    finally:
+        proc.send_signal(signal.SIGINT)
+        try:
+            rc = proc.wait(20.0)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            rc = proc.wait()
+        print(f"palm-demo: bringup stopped (status {rc}); {time.monotonic() - t0:.0f} s in all", flush=True)
+    return status
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,170 @@
+"""The driver and simulator nodes as real processes (CONTRACT section 5): a plan executed through
+/palm_driver/execute_plan in simulation ends with the observed state equal to the goal; a bad
+plan is refused with the reason; a second goal is refused while one runs; cancel stops the
+setpoints; a dead simulator (no /joint_states) makes the driver abort within its timeout; both
+nodes exit 0 on SIGINT."""
+from __future__ import annotations
+
+import math
+import signal
+import threading
+import time
+
+import pytest
+
+from ros_helpers import ROOT, VENV_BIN
+
+from palm_planner.config import load_planner_settings
+from palm_planner.part_io import load_part
+from palm_planner.plan_io import plan_document
+from palm_planner.planning import Planner
+
+pytestmark = pytest.mark.e2e
+
+CONFIG = ROOT / "config"
+PENTAGON = load_part(CONFIG / "parts" / "pentagon.yaml")
+GOAL = 2                       # 2:left: the frictionless plan with the widest margins (0.70 deg)
+TIME_SCALE = 3.0               # simulated seconds per wall second
+JOINT_STATE_TIMEOUT_S = 1.0    # config/driver.yaml
+EXECUTE_PLAN, RESET = "/palm_driver/execute_plan", "/palm_sim/reset"
+
+
+@pytest.fixture(scope="module")
+def msgs():
+    from palm_interfaces.action import ExecutePlan
+    from palm_interfaces.msg import PalmState
+    from palm_interfaces.srv import ResetPart
+    from palm_planner.ros_types import message_types
+    return ExecutePlan, PalmState, ResetPart, message_types()
+
+
+@pytest.fixture(scope="module")
+def plan_steps(msgs):
+    """The frictionless homing plan of the pentagon to 2:left, as PlanStep messages."""
+    from palm_planner.ros_convert import step_msgs
+    doc = plan_document(Planner(PENTAGON, load_planner_settings(CONFIG, 0.0, 0.0)).plan(GOAL))
+    return step_msgs(PENTAGON, doc["steps"], msgs[3])
+
+
+@pytest.fixture(scope="module")
+def nodes(ros, ros_domain, start_node, msgs):
+    """The simulator (frictionless, 3x real time) and the driver on its clock."""
+    sim = start_node([VENV_BIN / "palm-sim-node", "--ros-args", "--params-file", CONFIG / "sim.yaml",
+                      "-p", "mu:=0.0", "-p", f"time_scale:={TIME_SCALE}"], ros_domain, "sim")
+    driver = start_node([VENV_BIN / "palm-driver", "--ros-args", "--params-file", CONFIG / "driver.yaml",
+                         "-p", "use_sim_time:=true"], ros_domain, "driver")
+    ros.wait_for_service(msgs[2], RESET, process=sim)
+    yield sim, driver
+    for node in (driver, sim):
+        if node.alive:
+            assert node.stop(signal.SIGINT) == 0, node.describe()
+        assert "Traceback" not in node.output()
+
+
+class Topics:
+    """The latest observed state and every setpoint ([hinge, tilt]) seen."""
+
+    def __init__(self, ros, PalmState):
+        from std_msgs.msg import Float64MultiArray
+        self.observed = None
+        self.commands: list[list[float]] = []
+        self.lock = threading.Lock()
+        ros.node.create_subscription(PalmState, "/palm/observed_state", self._observed, 10)
+        ros.node.create_subscription(Float64MultiArray, "/palm_controller/commands", self._command, 100)
+
+    def _observed(self, msg):
+        self.observed = msg
+
+    def _command(self, msg):
+        with self.lock:
+            self.commands.append(list(msg.data))
+
+
+@pytest.fixture(scope="module")
+def topics(ros, msgs):
+    return Topics(ros, msgs[1])
+
+
+@pytest.fixture(scope="module")
+def action(ros, nodes, msgs):
+    from rclpy.action import ActionClient
+    client = ActionClient(ros.node, msgs[0], EXECUTE_PLAN)
+    assert client.wait_for_server(timeout_sec=15.0), nodes[1].describe()
+    yield client
+    client.destroy()
+
+
+def reset(ros, msgs, seed: int):
+    _, PalmState, ResetPart, _ = msgs
+    response = ros.call(ResetPart, RESET, ResetPart.Request(random_drop=True, seed=seed), timeout=30.0)
+    assert response.success, response.message
+    return response.observed
+
+
+def send(ros, action, msgs, steps):
+    """The accepted goal's handle, or None when the driver rejected it."""
+    handle = ros.result(action.send_goal_async(msgs[0].Goal(steps=steps)), timeout=15.0)
+    return handle if handle.accepted else None
+
+
+def result(ros, handle, timeout: float):
+    return ros.result(handle.get_result_async(), timeout)
+
+
+def test_execution_in_simulation_ends_in_the_goal(ros, action, msgs, plan_steps, topics):
+    PalmState = msgs[1]
+    reset(ros, msgs, seed=3)
+    handle = send(ros, action, msgs, plan_steps)
+    assert handle is not None
+    res = result(ros, handle, 120.0)
+    assert res.result.success, res.result.message
+    assert [(s.edge, s.palm) for s in res.result.final_belief] == [(2, PalmState.LEFT)]
+    time.sleep(0.5)
+    seen = topics.observed
+    assert seen is not None and seen.kind == PalmState.KIND_STATE
+    assert (seen.edge, seen.palm) == (2, PalmState.LEFT)
+    assert math.isclose(seen.normal, float(PENTAGON.normals[2]), abs_tol=1e-9)
+
+
+def test_a_bad_plan_is_refused_with_the_reason(ros, action, msgs, plan_steps):
+    bad = [type(plan_steps[0])(waypoints_hinge=[math.pi / 2, math.pi / 2], waypoints_tilt=[0.0, math.radians(60)])]
+    reset(ros, msgs, seed=1)
+    handle = send(ros, action, msgs, bad)
+    res = result(ros, handle, 30.0).result
+    assert not res.success
+    assert "plan rejected" in res.message and "below horizontal" in res.message
+
+
+def test_second_goal_refused_and_cancel_stops_the_setpoints(ros, action, msgs, plan_steps, topics):
+    reset(ros, msgs, seed=2)
+    handle = send(ros, action, msgs, plan_steps)
+    assert handle is not None
+    time.sleep(1.0)
+    second = send(ros, action, msgs, plan_steps)
+    if second is not None:
+        pytest.fail(f"second goal accepted; the first ended: {result(ros, handle, 5.0).result.message}")
+    ros.result(handle.cancel_goal_async(), timeout=15.0)
+    res = result(ros, handle, 30.0)
+    from action_msgs.msg import GoalStatus
+    assert res.status == GoalStatus.STATUS_CANCELED
+    time.sleep(1.0)    # setpoints sent before the cancel may still be on their way to this process
+    with topics.lock:
+        seen = len(topics.commands)
+    time.sleep(1.5)
+    with topics.lock:
+        assert topics.commands[seen:] == []
+
+
+def test_the_driver_aborts_when_joint_states_stop(ros, action, msgs, plan_steps, nodes):
+    sim, driver = nodes
+    reset(ros, msgs, seed=4)
+    handle = send(ros, action, msgs, plan_steps)
+    assert handle is not None
+    time.sleep(1.0)
+    sim.kill()
+    killed = time.monotonic()
+    res = result(ros, handle, 15.0).result
+    waited = time.monotonic() - killed
+    assert not res.success and "/joint_states stale" in res.message, res.message
+    assert waited < JOINT_STATE_TIMEOUT_S + 2.0, waited
+    assert driver.alive
