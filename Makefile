@@ -29,7 +29,7 @@ IFACE_STAMP := $(VENV)/.interfaces-$(IFACE_HASH)
 .PHONY: help setup test demo bench clean
 
 help:
-	@echo "make demo    plan the pentagon example and run the plan in the simulator (runs setup first)"
+	@echo "make demo    the ROS 2 suite in simulation: plan the pentagon over the service, execute it from 3 drops (runs setup first)"
 	@echo "make test    run the whole test suite (runs setup first)"
 	@echo "make setup   create or update $(VENV)/ (Python packages, ROS 2, palm_interfaces, console scripts)"
 	@echo "make bench   run the planner benchmark"
@@ -75,16 +75,12 @@ test: setup
 	if [ $$rc -eq 5 ]; then echo "make test: pytest collected no tests, which counts as a failure" >&2; fi; \
 	exit $$rc
 
-# The demo plans a homing sequence for the pentagon from an unknown initial state, valid
-# for any friction in [0, 0.1], and executes it in the simulator from every initial state.
-DEMO_PART   := config/parts/pentagon.yaml
-DEMO_PLAN   := /tmp/palm-demo-plan.json
-DEMO_TRIALS := /tmp/palm-demo-trials.json
+# The demo runs the ROS 2 suite end to end (palm-demo, src/palm_driver/palm_driver/demo.py):
+# palm-bringup in simulation, a frictionless homing plan for the pentagon over the planner's
+# service, executed through the driver's action from three random drops; exit 0 only when
+# every run ends in the goal. Node output: /tmp/palm-demo-bringup.log.
 demo: setup
-	@set -e; rm -f $(DEMO_PLAN) $(DEMO_TRIALS); \
-	$(VENV)/bin/palm-plan $(DEMO_PART) --goal 4:right --mu-min 0 --mu-max 0.1 --out $(DEMO_PLAN); \
-	$(VENV)/bin/palm-sim trials $(DEMO_PLAN) --mu 0 --mu 0.05 --mu 0.1 --out $(DEMO_TRIALS); \
-	echo "demo: plan in $(DEMO_PLAN), simulator trials in $(DEMO_TRIALS)"
+	$(VENV)/bin/palm-demo
 
 bench: setup
 	$(VPY) bench/plan_bench.py

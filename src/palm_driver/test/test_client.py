@@ -22,6 +22,10 @@ PENTAGON = str(ROOT / "config" / "parts" / "pentagon.yaml")
     (["plan", PENTAGON, "--goal", "0:left", "--out", "/no/such/dir/plan.json"], "the directory does not exist"),
     (["plan", PENTAGON, "--goal", "0:left", "--wait", "0"], "must be a positive number of seconds"),
     (["frobnicate"], "invalid choice: 'frobnicate'"),
+    (["execute"], "the following arguments are required: plan"),
+    (["execute", "/no/such/plan.json"], "no such file"),
+    (["execute", PENTAGON], "not JSON"),
+    (["execute", "/no/such/plan.json", "--timeout", "-1"], "must be a positive number of seconds"),
 ])
 def test_bad_usage_exits_2_with_one_line(argv, words, capsys):
     assert main(argv) == 2

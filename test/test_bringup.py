@@ -1,0 +1,54 @@
+"""palm-bringup as a real process: it starts the three nodes, `palm-client execute` runs a plan
+file through the driver in simulation (exit 0), and SIGTERM stops everything with exit status 0
+and no traceback; bad flags exit 2 before anything starts."""
+from __future__ import annotations
+
+import signal
+import subprocess
+
+import pytest
+
+from ros_helpers import ROOT, VENV_BIN
+
+from palm_planner.config import load_planner_settings
+from palm_planner.part_io import load_part
+from palm_planner.plan_io import plan_document, write_json_atomic
+from palm_planner.planning import Planner
+
+CONFIG = ROOT / "config"
+PENTAGON_FILE = CONFIG / "parts" / "pentagon.yaml"
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["--mu", "-1"], "--mu must be a finite number >= 0"),
+    (["--sim-time-scale", "0"], "--sim-time-scale must be positive"),
+    (["--no-sim", "--mu", "0.1"], "not with --no-sim"),
+    (["--part", "/no/such/part.yaml"], "no such file"),
+    (["--frobnicate"], "unrecognized arguments"),
+])
+def test_bad_flags_exit_2_with_one_line(argv, words):
+    done = subprocess.run([VENV_BIN / "palm-bringup", *argv], capture_output=True, text=True, timeout=60, cwd=ROOT)
+    assert done.returncode == 2 and done.stdout == ""
+    assert done.stderr.startswith("palm-bringup: ") and done.stderr.count("\n") == 1 and words in done.stderr
+
+
+@pytest.mark.e2e
+def test_bringup_runs_a_plan_file_and_stops_cleanly(ros_domain, start_node, ros, tmp_path):
+    from palm_interfaces.srv import PlanHoming, ResetPart
+    plan_file = tmp_path / "plan.json"
+    part = load_part(PENTAGON_FILE)
+    write_json_atomic(plan_file, plan_document(Planner(part, load_planner_settings(CONFIG, 0.0, 0.0)).plan(2)))
+    bringup = start_node([VENV_BIN / "palm-bringup", "--mu", "0", "--sim-time-scale", "3"], ros_domain, "bringup")
+    ros.wait_for_service(ResetPart, "/palm_sim/reset", process=bringup)
+    ros.wait_for_service(PlanHoming, "/palm_planner/plan_homing", process=bringup)
+    assert ros.call(ResetPart, "/palm_sim/reset", ResetPart.Request(random_drop=True, seed=5), timeout=30.0).success
+    done = subprocess.run([VENV_BIN / "palm-client", "execute", plan_file, "--wait", "15"], capture_output=True,
+                          text=True, timeout=180, cwd=ROOT, env=ros_domain.env())
+    assert done.returncode == 0, done.stdout + done.stderr + bringup.describe()
+    lines = done.stdout.splitlines()
+    assert lines[0].startswith("step 1/6 done") and lines[-1].startswith("done: executed 6 steps; final belief {2:left}")
+    assert bringup.stop(signal.SIGTERM, timeout=30.0) == 0, bringup.describe()
+    out = bringup.output()
+    assert "Traceback" not in out
+    for name in ("planner", "driver", "sim"):
+        assert f"[{name}] " in out
