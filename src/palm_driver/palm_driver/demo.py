@@ -13,11 +13,15 @@ simulator runs at that friction. Frictionless planning takes well under a second
 range such as [0, 0.1] takes tens of seconds on a loaded machine (README, the pentagon table),
 too long for a demonstration that also runs several executions. The default goal, 2:left, has
 the frictionless plan with the widest margins (0.70 deg; 4:right's is 0.09 deg, and one of two
-drops missed it in the simulator node).
+drops missed it in the simulator node). Simulated time runs at 2x: at 3x, delays of the setpoint
+stream on this shared 2-core machine are three times longer in simulated time, the palms
+move less smoothly and one drop in three ended elsewhere; at 2x three of three reach the goal.
 """
 from __future__ import annotations
 
 import argparse
+import fcntl
+import os
 import signal
 import subprocess
 import sys
@@ -52,7 +56,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--goal", default="2:left", help="goal state EDGE:PALM (default 2:left)")
     p.add_argument("--mu", type=float, default=0.0, help="friction of plan and simulator (default 0)")
     p.add_argument("--seeds", default="1,2,3", help="seeds of the random drops, one run each (default 1,2,3)")
-    p.add_argument("--sim-time-scale", type=float, default=3.0, help="simulated seconds per wall second (default 3)")
+    p.add_argument("--sim-time-scale", type=float, default=2.0, help="simulated seconds per wall second (default 2)")
     return p
 
 
@@ -95,8 +99,32 @@ def run_demo(args: argparse.Namespace, node: Any, out: Any = sys.stdout) -> bool
     return reached == len(seeds)
 
 
+def private_domain() -> Any:
+    """Unless ROS_DOMAIN_ID is set: a ROS domain no one else on this machine uses (the lock files
+    of the end-to-end tests' leases), discovery on this host only, so that a demo never talks to
+    another demo's or a test's nodes. Returns the held lock (None when the environment chose)."""
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    if "ROS_DOMAIN_ID" in os.environ:
+        return None
+    for domain in range(1, 102):
+        f = open(Path(tempfile.gettempdir()) / f"palm-ros-domain-{domain}.lock", "w")
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            f.close()
+            continue
+        os.environ["ROS_DOMAIN_ID"] = str(domain)
+        return f
+    raise ServiceError("every ROS domain id 1..101 is in use on this machine: set ROS_DOMAIN_ID")
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    try:
+        lease = private_domain()
+    except ServiceError as e:
+        print(f"palm-demo: {e}", file=sys.stderr)
+        return 2
     config = find_config_dir()
     if args.part is None and config is not None:
         args.part = str(config / "parts" / "pentagon.yaml")
@@ -107,7 +135,8 @@ def main(argv: list[str] | None = None) -> int:
     with log.open("w") as f:
         proc = subprocess.Popen(bringup, stdout=f, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
                                 start_new_session=True)
-    print(f"palm-demo: palm-bringup started (node output in {log})", flush=True)
+    print(f"palm-demo: palm-bringup started in ROS domain {os.environ['ROS_DOMAIN_ID']} (node output in {log})",
+          flush=True)
     status = 2
     try:
         with ros_node([], "palm_demo") as node:
@@ -125,6 +154,8 @@ def main(argv: list[str] | None = None) -> int:
             proc.kill()
             rc = proc.wait()
         print(f"palm-demo: bringup stopped (status {rc}); {time.monotonic() - t0:.0f} s in all", flush=True)
+        if lease is not None:
+            lease.close()
     return status
 
 

@@ -8,6 +8,10 @@ are within tolerance_deg of it and settle_dwell_s has passed since they arrived 
 done), or abort after arrive_timeout_s. While moving, joints farther than tracking_tolerance_deg
 from the setpoint abort the goal (the device does not follow). Every setpoint goes through the
 limits' clamp, whatever the plan says.
+
+The motion's own time advances by at most max_tick_s per tick: a jump of the clock (a simulator
+reset settles the part in no wall time) or a starved control loop slows the trajectory down
+instead of skipping ahead of the device.
 """
 from __future__ import annotations
 
@@ -42,10 +46,13 @@ class PlanExecution:
         self.settings = settings
         self.tracking_tolerance_deg = tracking_tolerance_deg
         self.tracking_window_s = tracking_window_s
-        self._recent: deque[tuple[float, Pose]] = deque()   # (time, setpoint) of the last window
+        self._recent: deque[tuple[float, Pose]] = deque()   # (wall time, setpoint) of the last window
+        self.max_tick_s = 3.0 / settings.rate_hz
+        self._last_now: float | None = None
+        self._motion_t = 0.0      # motion time into the current step
         self._trajectories: list[Trajectory] = [trajectory(p, settings.motion_limits) for p in steps]
         self.step = 0
-        self._t0: float | None = None          # start time of the current step's motion
+        self._started = False                  # the current step's motion has begun
         self._t_end: float | None = None       # time its last trajectory setpoint was sent
         self._t_arrived: float | None = None
         self.last_setpoint: Pose | None = None
@@ -75,9 +82,12 @@ class PlanExecution:
             return Tick(outcome=self.outcome)
         s = self.settings
         traj = self._trajectories[self.step]
-        if self._t0 is None:
-            self._t0 = now
-        t = now - self._t0
+        if not self._started:
+            self._started, self._motion_t = True, 0.0
+        elif self._last_now is not None:
+            self._motion_t += min(max(0.0, now - self._last_now), self.max_tick_s)
+        self._last_now = now
+        t = self._motion_t
         if t < traj.duration:
             setpoint = traj.at(t)
             self._recent.append((wall, setpoint))
@@ -99,7 +109,7 @@ class PlanExecution:
             if now - self._t_arrived >= s.settle_dwell_s - 1e-9:
                 done = self.step
                 self.step += 1
-                self._t0 = self._t_end = self._t_arrived = None
+                self._started, self._t_end, self._t_arrived = False, None, None
                 if self.step == self.steps_total:
                     self.outcome = Outcome(SUCCEEDED, f"executed {self.steps_total} steps", self.step)
                     return Tick(setpoint=self._clamp(end), step_done=done, outcome=self.outcome)

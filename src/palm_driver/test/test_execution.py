@@ -65,3 +65,10 @@ def test_the_dwell_is_waited_at_the_end_of_each_step():
         t += DT
     # 45 deg at 0.8 of 30 deg/s and of 120 deg/s^2: 0.25 s up, 1.625 s cruise, 0.25 s down; then the dwell
     assert t >= 2.125 + 0.5 - 1e-9
+
+
+def test_a_clock_jump_slows_the_motion_instead_of_skipping_ahead():
+    ex = PlanExecution([PLAN[0]], SETTINGS)
+    first = ex.tick(0.0, PLAN[0][0]).setpoint
+    after_jump = ex.tick(5.0, first).setpoint     # e.g. a simulator reset settled the part meanwhile
+    assert after_jump[1] - first[1] <= 0.5 * 96.0 * ex.max_tick_s ** 2 + 1e-9   # still accelerating from rest
