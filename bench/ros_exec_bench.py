@@ -79,7 +79,9 @@ def section(rows: list, load: tuple[float, float]) -> str:
              f"{datetime.date.today().isoformat()}, {platform.node()}, {os.cpu_count()} cores, load average "
              f"{load[0]:.1f} before, {load[1]:.1f} after (the machine is shared). The frictionless 6-step plan "
              "of the pentagon to 2:left, after a random drop, through the driver's action; simulated time from "
-             "/clock.", "",
+             "/clock. The simulated duration grows with the scale: when the driver's control ticks come late, "
+             "its motion time advances by at most three control periods per tick (execution.py), so the motion "
+             "slows down rather than run ahead of the device.", "",
              "| time_scale asked | simulated s | wall s | speed-up | result |", "| --- | --- | --- | --- | --- |"]
     for scale, sim_s, wall_s, ok, message in rows:
         lines.append(f"| {scale:g} | {sim_s:.1f} | {wall_s:.1f} | {sim_s / wall_s:.2f}x | "

@@ -1,7 +1,7 @@
 """The driver and simulator nodes as real processes (CONTRACT section 5): a plan executed through
 /palm_driver/execute_plan in simulation ends with the observed state equal to the goal; a bad
 plan is refused with the reason; a second goal is refused while one runs; cancel stops the
-setpoints; a dead simulator (no /joint_states) makes the driver abort within its timeout; both
+setpoints; an e-stop aborts, stops the setpoints and refuses goals until released; a dead simulator (no /joint_states) makes the driver abort within its timeout; both
 nodes exit 0 on SIGINT."""
 from __future__ import annotations
 
@@ -153,6 +153,32 @@ def test_second_goal_refused_and_cancel_stops_the_setpoints(ros, action, msgs, p
     time.sleep(1.5)
     with topics.lock:
         assert topics.commands[seen:] == []
+
+
+def test_estop_aborts_stops_the_setpoints_and_refuses_goals_until_released(ros, action, msgs, plan_steps, topics):
+    from std_msgs.msg import Bool
+    estop = ros.node.create_publisher(Bool, "/palm/estop", 10)
+    reset(ros, msgs, seed=6)
+    handle = send(ros, action, msgs, plan_steps)
+    assert handle is not None
+    time.sleep(1.0)
+    estop.publish(Bool(data=True))
+    res = result(ros, handle, 15.0).result
+    assert not res.success and res.message == "e-stop"
+    time.sleep(1.0)
+    with topics.lock:
+        seen = len(topics.commands)
+    refused = result(ros, send(ros, action, msgs, plan_steps), 15.0).result
+    assert not refused.success and "e-stop is engaged" in refused.message
+    time.sleep(1.0)
+    with topics.lock:
+        assert topics.commands[seen:] == []
+    estop.publish(Bool(data=False))
+    time.sleep(0.5)
+    reset(ros, msgs, seed=6)
+    again = send(ros, action, msgs, plan_steps)
+    ros.result(again.cancel_goal_async(), timeout=15.0)
+    assert "e-stop" not in result(ros, again, 15.0).result.message
 
 
 def test_the_driver_aborts_when_joint_states_stop(ros, action, msgs, plan_steps, nodes):
