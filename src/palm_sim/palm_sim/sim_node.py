@@ -142,11 +142,16 @@ class SimNode(Node):
                 if self._rebase:   # a reset settled the part in no wall time: pace from here
                     wall0, sim0, self._rebase = time.monotonic(), self.device.time, False
                 self.device.advance()
-                self._publish()
+                try:
+                    self._publish()
+                except Exception:
+                    if rclpy.ok(context=self.context):
+                        raise
+                    return   # SIGINT or SIGTERM shut the context down between the check and the publish
                 ahead = (self.device.time - sim0) / self.time_scale - (time.monotonic() - wall0)
             if ahead > 0:
                 time.sleep(ahead)
-            elif ahead < -1.0:     # far behind (a reset's settling, a busy machine): do not race to catch up
+            elif ahead < -1.0:     # far behind (a busy machine): do not race to catch up
                 wall0, sim0 = time.monotonic(), self.device.time
 
     def _publish(self) -> None:
