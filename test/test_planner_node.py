@@ -67,6 +67,10 @@ def library_document(goal: int, mu: tuple[float, float], initial=None) -> dict:
 
 
 def test_node_and_service_names(ros, planner, PlanHoming):
+    # node names travel on their own discovery topic: they may show up after the service does
+    deadline = time.monotonic() + 15.0
+    while "palm_planner" not in ros.node.get_node_names() and time.monotonic() < deadline:
+        time.sleep(0.1)
     assert "palm_planner" in ros.node.get_node_names()
     services = dict(ros.node.get_service_names_and_types())
     assert services[PLAN_HOMING] == ["palm_interfaces/srv/PlanHoming"]
