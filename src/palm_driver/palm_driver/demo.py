@@ -32,6 +32,8 @@ from typing import Any
 
 from palm_driver.client import ServiceError, call_service, execute_steps, ros_node, state_text
 from palm_interfaces.msg import PalmState
+from rclpy.executors import SingleThreadedExecutor
+from sensor_msgs.msg import JointState
 from palm_interfaces.srv import PlanHoming, ResetPart
 from palm_planner.cli import parse_state
 from palm_planner.config import find_config_dir
@@ -75,11 +77,14 @@ def run_demo(args: argparse.Namespace, node: Any, out: Any = sys.stdout) -> bool
           f"{len(steps)} steps ({time.monotonic() - t0:.1f} s over {PLAN_HOMING})", file=out, flush=True)
     latest: dict[str, Any] = {}
     node.create_subscription(PalmState, "/palm/observed_state", lambda m: latest.__setitem__("seen", m), 10)
+    node.create_subscription(JointState, "/joint_states", lambda m: latest.__setitem__("joints", m), 10)
+    start = (steps[0].waypoints_hinge[0], steps[0].waypoints_tilt[0])
     reached = 0
     for seed in seeds:
         reset = call_service(node, ResetPart, RESET, ResetPart.Request(random_drop=True, seed=seed), 15.0, 60.0)
         print(f"\nrun with drop seed {seed}: the part came to rest in {observed_text(reset.observed)}",
               file=out, flush=True)
+        wait_for_pose(node, latest, start, 10.0)
         t_run = time.monotonic()
 
         def feedback(fb: Any) -> None:
@@ -97,6 +102,29 @@ def run_demo(args: argparse.Namespace, node: Any, out: Any = sys.stdout) -> bool
               f"{observed_text(final)} ({time.monotonic() - t_run:.1f} s)", file=out, flush=True)
     print(f"\n{reached}/{len(seeds)} runs ended in {goal_text}", file=out, flush=True)
     return reached == len(seeds)
+
+
+def wait_for_pose(node: Any, latest: dict[str, Any], joints: tuple[float, float], timeout: float) -> None:
+    """Until /joint_states shows the device at these joint positions (radians): the reset moved it
+    there, and the driver checks a plan's first pose against the newest joint state it has seen,
+    so a goal sent before that state arrived would be refused. Then a moment more for the driver,
+    which receives the same messages on its own subscription."""
+    executor = SingleThreadedExecutor(context=node.context)
+    executor.add_node(node)
+    try:
+        deadline = time.monotonic() + timeout
+        latest.pop("joints", None)
+        while time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+            msg = latest.get("joints")
+            if msg is not None and len(msg.position) >= 2 and all(
+                    abs(a - b) <= 1e-3 for a, b in zip(msg.position[:2], joints)):
+                time.sleep(0.2)
+                return
+        raise ServiceError(f"the device did not reach its start pose within {timeout:g} s of the reset")
+    finally:
+        executor.remove_node(node)
+        executor.shutdown()
 
 
 def private_domain() -> Any:
