@@ -214,4 +214,6 @@ def read_plan(path: str | os.PathLike) -> Plan:
         doc = json.loads(text)
     except json.JSONDecodeError as e:
         raise PalmInputError(f"{path}: not JSON ({e.msg} at line {e.lineno})") from None
+    except RecursionError:       # json's decoder recurses once per nesting level
+        raise PalmInputError(f"{path}: not a plan file: JSON nested too deeply") from None
     return plan_from_document(doc, str(path))

@@ -266,3 +266,19 @@ def test_fuzz_load_part_text_returns_part_or_palm_input_error(text):
             load_part(path)
         except PalmInputError as err:
             _assert_one_line_naming(err, path)
+
+
+@settings(max_examples=1000, derandomize=True, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.one_of(st.binary(max_size=80),
+                 st.builds(lambda a, b: a + b, st.sampled_from([GOOD.encode(), b"units: mm\n", b"\xef\xbb\xbf"]),
+                           st.binary(max_size=24)),
+                 st.builds(lambda t: t.encode("utf-16"), st.sampled_from([GOOD, "units: mm\n"]))))
+def test_fuzz_load_part_bytes_returns_part_or_palm_input_error(data):
+    """Files are bytes, not text: invalid UTF-8, BOMs, NULs and UTF-16 must all end in one line."""
+    with tempfile.TemporaryDirectory() as d:
+        path = Path(d) / "fuzz.yaml"
+        path.write_bytes(data)
+        try:
+            assert isinstance(load_part(path), Part)
+        except PalmInputError as err:
+            _assert_one_line_naming(err, path)
