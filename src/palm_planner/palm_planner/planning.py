@@ -48,7 +48,12 @@ class Planner:
             raise PalmInputError(f"{what} {State.from_index(q, self.part.edge_count)} is not a state of this part")
 
     def initial_belief(self, initial: list[int] | None) -> list[int]:
-        """Every state that can rest at the start pose, or the given ones (checked)."""
+        """Every state that can rest at the start pose, or the given ones (checked). An empty
+        belief would be "homed" by any motion, so a part with no resting state is refused."""
+        if not self.library.initial_states:
+            phi, beta = self._start_deg()
+            raise PalmInputError(f"part {self.part.name!r} cannot rest at the start pose ({phi:g}, {beta:g}) deg "
+                                 f"in any state (palms {self.settings.limits.palm_length:g} m long)")
         if initial is None:
             return list(self.library.initial_states)
         for q in initial:
