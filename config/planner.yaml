@@ -5,4 +5,4 @@ palm_planner:
     mu_min: 0.0                 # lowest friction coefficient the plan must work for
     mu_max: 0.2                 # highest friction coefficient the plan must work for
     phi_resolution_deg: 0.05    # how finely critical openings are located, deg
-    search_time_budget_s: 60.0  # one search gives up after this long (goals left without a plan), s
+    search_time_budget_s: 60.0  # the node: one request (motion library + search) gets this long; palm-plan: one search, s

@@ -90,15 +90,33 @@ class PlannerCache:
 
 
 class HomingService:
-    """Answers PlanHoming requests with the node's settings; a request may set the friction."""
+    """Answers PlanHoming requests with the node's settings; a request may set the friction.
 
-    def __init__(self, settings: PlannerSettings, cache_size: int = 8):
+    Bounded per request: at most `max_vertices` outline points and `max_states` initial states
+    (larger requests are refused before any work), and `settings.search_time_budget` seconds
+    for building the motion library and searching together (answered "timed out ..."). The
+    library build cannot be interrupted: a request whose build overruns is answered when it
+    ends, and the library stays cached for the next request."""
+
+    def __init__(self, settings: PlannerSettings, cache_size: int = 8, max_vertices: int = 64,
+                 max_states: int = 128):
+        for name, value in (("max_vertices", max_vertices), ("max_states", max_states)):
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise PalmInputError(f"{name} must be a positive integer, got {value!r}")
         self.settings = settings
         self.cache = PlannerCache(cache_size)
+        self.max_vertices = max_vertices
+        self.max_states = max_states
 
     def handle(self, req: Any, types: MessageTypes) -> Reply:
         """A reply for every request: bad ones get BAD_REQUEST and the reason in one line."""
         try:
+            if len(req.vertices) > self.max_vertices:
+                raise PalmInputError(f"request: {len(req.vertices)} vertices, more than the "
+                                     f"{self.max_vertices} this planner accepts (max_vertices)")
+            if len(req.initial) > self.max_states:
+                raise PalmInputError(f"request: {len(req.initial)} initial states, more than the "
+                                     f"{self.max_states} this planner accepts (max_states)")
             part = part_from_request(req)
             goal = state_from_msg(part, req.goal, "goal")
             initial = [state_from_msg(part, s, f"initial[{k}]") for k, s in enumerate(req.initial)]
@@ -106,16 +124,24 @@ class HomingService:
         except PalmInputError as e:
             return Reply(BAD_REQUEST, str(e))
         started = time.monotonic()
+        budget = self.settings.search_time_budget
         planner, cached = self.cache.get(part, replace(self.settings, friction=friction))
         built = time.monotonic()
+        library = "cached" if cached else f"built in {built - started:.2f} s"
+        goal_name = State.from_index(goal, part.edge_count)
+        if built - started >= budget:
+            return Reply(FAILED, f"timed out before searching for a plan to {goal_name}: motion library "
+                                  f"{library}, time budget {budget:g} s per request (ask again: it is cached)")
         try:
-            plan = planner.plan(goal, initial or None)
+            plan = planner.plan(goal, initial or None, budget - (built - started))
         except PalmInputError as e:
             return Reply(BAD_REQUEST, f"request: {e}")
         doc = plan_document(plan)
-        library = "cached" if cached else f"built in {built - started:.2f} s"
+        elapsed = time.monotonic() - started
         timing = f"motion library {library}, search {time.monotonic() - built:.3f} s"
-        goal_name = State.from_index(goal, part.edge_count)
+        if plan.steps is None and elapsed >= budget:
+            return Reply(NO_PLAN, f"timed out after {elapsed:.2f} s (time budget {budget:g} s per request) "
+                                  f"without a plan to {goal_name}: {plan.reason} ({timing})", plan_json=json.dumps(doc))
         if plan.steps is None:
             return Reply(NO_PLAN, f"no plan to {goal_name}: {plan.reason} ({timing})", plan_json=json.dumps(doc))
         steps = step_msgs(part, doc["steps"], types)

@@ -39,7 +39,7 @@ _DESCRIPTIONS = {
     "mu_min": "lowest friction coefficient a plan must work for (requests with use_node_friction)",
     "mu_max": "highest friction coefficient a plan must work for (requests with use_node_friction)",
     "phi_resolution_deg": "how finely critical openings are located, deg",
-    "search_time_budget_s": "one search gives up after this long, s",
+    "search_time_budget_s": "one request (motion library and search) gives up after this long, s",
 }
 
 
@@ -63,10 +63,15 @@ class PlannerNode(Node):
             "cache_size", 8, _read_only("motion libraries kept (one per part and settings)")).value
         self.executor_threads = self.declare_parameter(
             "executor_threads", 4, _read_only("requests answered at once")).value
-        for name, value in (("cache_size", cache_size), ("executor_threads", self.executor_threads)):
+        max_vertices = self.declare_parameter(
+            "max_vertices", 64, _read_only("most outline points a request may have")).value
+        max_states = self.declare_parameter(
+            "max_states", 128, _read_only("most initial states a request may list")).value
+        for name, value in (("cache_size", cache_size), ("executor_threads", self.executor_threads),
+                            ("max_vertices", max_vertices), ("max_states", max_states)):
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise PalmInputError(f"parameter: {name} must be a positive integer, got {value!r}")
-        self.homing = HomingService(settings_from_params(values), cache_size)
+        self.homing = HomingService(settings_from_params(values), cache_size, max_vertices, max_states)
         self.types = message_types()
         self._busy = 0
         self._busy_lock = threading.Lock()

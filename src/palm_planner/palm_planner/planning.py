@@ -63,19 +63,22 @@ class Planner:
                                      "cannot rest at the start pose")
         return sorted(set(initial))
 
-    def plan_goals(self, goals: list[int], initial: list[int] | None = None) -> list[Plan]:
-        """One search from the initial belief answers every goal."""
+    def plan_goals(self, goals: list[int], initial: list[int] | None = None,
+                   time_budget: float | None = None) -> list[Plan]:
+        """One search from the initial belief answers every goal, within `time_budget` seconds
+        (default: the settings'; the greedy fallback may add up to 1 s)."""
+        budget = self.settings.search_time_budget if time_budget is None else time_budget
         for g in goals:
             self.check_state(g, "goal")
         belief = self.initial_belief(initial)
         classes = {g: self.goal_class(g) for g in goals}
         started = time.monotonic()
         # the exhaustive search gets half the budget; a greedy search the rest if it runs out
-        result = self.search.search(belief, classes, 0.5 * self.settings.search_time_budget)
+        result = self.search.search(belief, classes, 0.5 * budget)
         found = dict(result.plans)
         missing = {g: classes[g] for g in goals if found[g] is None}
         if missing and not result.exhausted and not result.fallback:
-            left = max(1.0, self.settings.search_time_budget - (time.monotonic() - started))
+            left = max(1.0, budget - (time.monotonic() - started))
             found.update({g: p for g, p in self.search.greedy(belief, missing, left).items() if p})
         plans = []
         for g in goals:
@@ -84,7 +87,7 @@ class Planner:
             if steps is None:
                 why = ("no homing sequence reaches this goal" if result.exhausted
                        else f"search stopped: {result.note}" if result.note
-                       else f"search stopped at its limit ({self.settings.search_time_budget:g} s or "
+                       else f"search stopped at its limit ({budget:g} s or "
                             f"{MAX_NODES} beliefs) before reaching this goal")
                 reason = (f"{why} from the initial belief with tilts at openings "
                           f"{self.model['phi_min_deg']:g}-{self.model['phi_max_deg']:g} deg "
@@ -96,8 +99,8 @@ class Planner:
                                   self._plan_steps(steps), cls))
         return plans
 
-    def plan(self, goal: int, initial: list[int] | None = None) -> Plan:
-        return self.plan_goals([goal], initial)[0]
+    def plan(self, goal: int, initial: list[int] | None = None, time_budget: float | None = None) -> Plan:
+        return self.plan_goals([goal], initial, time_budget)[0]
 
     def _start_deg(self) -> tuple[float, float]:
         phi, beta = self.settings.limits.start

@@ -1,0 +1,67 @@
+"""Planner bounds per request (issue 6 item 5) in the node's ROS-free core: too many vertices or
+initial states are refused before any work; a request whose motion library alone uses up the
+time budget is answered "timed out ..." and leaves the library cached."""
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from pathlib import Path
+from types import SimpleNamespace as NS
+
+import numpy as np
+import pytest
+
+from palm_planner.config import load_planner_settings
+from palm_planner.errors import PalmInputError
+from palm_planner.geometry import make_part
+from palm_planner.homing_service import BAD_REQUEST, FAILED, PLANNED, HomingService
+from palm_planner.part_io import load_part
+from palm_planner.ros_convert import MessageTypes, homing_request
+
+ROOT = Path(__file__).resolve().parents[3]
+PENTAGON = load_part(ROOT / "config" / "parts" / "pentagon.yaml")
+TYPES = MessageTypes(state=NS, step=NS, point=NS, request=NS)
+FRICTIONLESS = load_planner_settings(ROOT / "config", 0.0, 0.0)
+
+
+def _request(part=PENTAGON, goal=9, initial=None):
+    return homing_request(part, goal, initial, (0.0, 0.0), TYPES)
+
+
+def test_vertices_up_to_the_bound_are_planned_more_are_refused_before_any_work():
+    service = HomingService(FRICTIONLESS, max_vertices=5)
+    assert service.handle(_request(), TYPES).status == PLANNED
+    hexagon = make_part(np.array([[math.cos(a), math.sin(a)] for a in np.arange(6) * math.pi / 3]) * 0.03,
+                        name="hexagon", units="m")
+    reply = service.handle(_request(hexagon, 0), TYPES)
+    assert reply.status == BAD_REQUEST and not reply.success
+    assert reply.message == "request: 6 vertices, more than the 5 this planner accepts (max_vertices)"
+    assert len(service.cache) == 1                      # the hexagon's library was never built
+
+
+def test_initial_states_beyond_the_bound_are_refused():
+    service = HomingService(FRICTIONLESS, max_states=2)
+    resting = service.handle(_request(), TYPES)
+    assert resting.status == PLANNED
+    req = _request()
+    req.initial = [NS(edge=0, palm=0, normal=0.0, kind=0)] * 3
+    reply = service.handle(req, TYPES)
+    assert reply.status == BAD_REQUEST
+    assert reply.message == "request: 3 initial states, more than the 2 this planner accepts (max_states)"
+
+
+def test_motion_library_over_the_time_budget_is_timed_out_and_stays_cached():
+    service = HomingService(replace(FRICTIONLESS, search_time_budget=1e-6))
+    reply = service.handle(_request(), TYPES)
+    assert reply.status == FAILED and not reply.success and reply.plan_json == "" and reply.steps == []
+    assert reply.message.startswith("timed out before searching for a plan to 4:right: motion library built in ")
+    assert "time budget 1e-06 s per request" in reply.message and "\n" not in reply.message
+    assert len(service.cache) == 1
+
+
+@pytest.mark.parametrize("bound", [0, -1, 2.5, True])
+def test_bounds_must_be_positive_integers(bound):
+    with pytest.raises(PalmInputError, match="must be a positive integer"):
+        HomingService(FRICTIONLESS, max_vertices=bound)
+    with pytest.raises(PalmInputError, match="must be a positive integer"):
+        HomingService(FRICTIONLESS, max_states=bound)
