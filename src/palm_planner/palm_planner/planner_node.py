@@ -21,6 +21,7 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
+from rclpy.qos import QoSProfile, qos_profile_services_default
 
 from palm_interfaces.srv import PlanHoming
 from palm_planner.config import planner_params, settings_from_params
@@ -29,6 +30,9 @@ from palm_planner.homing_service import BAD_REQUEST, FAILED, HomingService, Repl
 from palm_planner.ros_types import message_types
 
 NODE_NAME = "palm_planner"
+# Requests waiting for an executor thread: the services default (10) drops the rest of a burst
+REQUEST_QUEUE = QoSProfile(**{**{k: getattr(qos_profile_services_default, k)
+                                 for k in ("history", "reliability", "durability")}, "depth": 1000})
 
 _DESCRIPTIONS = {
     "palm_length": "length of each palm from the hinge, m",
@@ -75,7 +79,7 @@ class PlannerNode(Node):
         self.types = message_types()
         self._busy = 0
         self._busy_lock = threading.Lock()
-        self.create_service(PlanHoming, "~/plan_homing", self._plan_homing,
+        self.create_service(PlanHoming, "~/plan_homing", self._plan_homing, qos_profile=REQUEST_QUEUE,
                             callback_group=ReentrantCallbackGroup())
         f = self.homing.settings.friction
         self.get_logger().info(

@@ -1,0 +1,102 @@
+"""Fault tests of the planner node as a real process (issue 6): a storm of 20 concurrent requests
+is answered with the library's plans; after a planner killed in the middle of a request is
+restarted, a client that waited for the service and sends again gets its answer."""
+from __future__ import annotations
+
+import json
+import signal
+import time
+from types import SimpleNamespace as NS
+
+import pytest
+
+from ros_helpers import ROOT, VENV_BIN
+
+from palm_planner.config import load_planner_settings
+from palm_planner.part_io import load_part
+from palm_planner.plan_io import plan_document
+from palm_planner.planning import Planner
+from palm_planner.ros_convert import PLAN_HOMING, MessageTypes, homing_request, part_from_request
+
+pytestmark = pytest.mark.e2e
+
+CONFIG = ROOT / "config"
+PENTAGON = load_part(CONFIG / "parts" / "pentagon.yaml")
+PENTAGON_M = part_from_request(homing_request(PENTAGON, 0, None, None, MessageTypes(NS, NS, NS, NS)))
+COMMAND = [VENV_BIN / "palm-planner-node", "--ros-args", "--params-file", CONFIG / "planner.yaml"]
+GOALS = PENTAGON.stable_edges + [5 + e for e in PENTAGON.stable_edges]
+
+
+@pytest.fixture(scope="module")
+def types():
+    from palm_planner.ros_types import message_types
+    return message_types()
+
+
+@pytest.fixture(scope="module")
+def PlanHoming():
+    from palm_interfaces.srv import PlanHoming
+    return PlanHoming
+
+
+def _library_steps() -> dict[int, list]:
+    planner = Planner(PENTAGON_M, load_planner_settings(CONFIG, 0.0, 0.0))
+    return {g: plan_document(planner.plan(g))["steps"] for g in GOALS}
+
+
+def test_twenty_concurrent_requests_are_all_answered_with_the_librarys_plans(ros, ros_domain, start_node,
+                                                                            PlanHoming, types):
+    node = start_node(COMMAND, ros_domain, "planner-storm")
+    ros.wait_for_service(PlanHoming, PLAN_HOMING, process=node)
+    expected = _library_steps()
+    """20 clients (as 20 processes would be) with the services' default QoS, one request each,
+    all sent at once: the node queues them (its request queue is deeper than the default 10)."""
+    goals = [GOALS[k % len(GOALS)] for k in range(20)]
+    clients = [ros.node.create_client(PlanHoming, PLAN_HOMING) for _ in goals]
+    for c in clients:
+        assert c.wait_for_service(timeout_sec=30)
+    time.sleep(2.0)    # wait_for_service sees the request side; the node must discover the response side too
+    futures = [c.call_async(homing_request(PENTAGON, g, None, (0.0, 0.0), types)) for c, g in zip(clients, goals)]
+    for g, f in zip(goals, futures):
+        response = ros.result(f, timeout=60)
+        assert response.success, response.message
+        assert json.loads(response.plan_json)["steps"] == expected[g]
+    for c in clients:
+        ros.node.destroy_client(c)
+    assert node.stop(signal.SIGINT) == 0
+    assert "Traceback" not in node.output()
+
+
+def _call_until_answered(ros, PlanHoming, request, attempts: int, timeout: float):
+    """Send again after `timeout` s without an answer: the way a client survives a restart."""
+    for _ in range(attempts):
+        future = ros.call_async(PlanHoming, PLAN_HOMING, request)
+        try:
+            return ros.result(future, timeout)
+        except AssertionError:
+            ros.client(PlanHoming, PLAN_HOMING).remove_pending_request(future)
+    raise AssertionError(f"no answer to {attempts} attempts of {timeout:g} s")
+
+
+def test_client_waiting_through_a_planner_restart_gets_an_answer(ros, ros_domain, start_node, PlanHoming, types):
+    """SIGKILL during a request of several seconds (friction 0.6-0.65, a new motion library).
+    The request in flight is answered by the new process in some runs and lost in others, and
+    wait_for_service may still see the killed process (until its discovery lease runs out), so
+    a request sent at once can be lost too: the client sends again after 20 s without an answer
+    (the request takes about 4 s) and is answered by the new process."""
+    request = homing_request(PENTAGON, 9, None, (0.6, 0.65), types)
+    first = start_node(COMMAND, ros_domain, "planner-first")
+    ros.wait_for_service(PlanHoming, PLAN_HOMING, process=first)
+    in_flight = ros.call_async(PlanHoming, PLAN_HOMING, request)
+    time.sleep(1.0)
+    assert not in_flight.done(), "the request was answered before the kill: the test shows nothing"
+    first.kill()
+    second = start_node(COMMAND, ros_domain, "planner-second")
+    try:
+        ros.wait_for_service(PlanHoming, PLAN_HOMING, timeout=30, process=second)
+        response = _call_until_answered(ros, PlanHoming, request, attempts=4, timeout=20.0)
+        assert response.status == PlanHoming.Response.STATUS_NO_PLAN and not response.success, response.message
+        model = json.loads(response.plan_json)["model"]
+        assert (model["mu_min"], model["mu_max"]) == (0.6, 0.65)
+    finally:
+        assert second.stop(signal.SIGINT) == 0
