@@ -20,16 +20,23 @@ from palm_sim.observer import Observation, observe
 from palm_sim.placement import drop, place
 from palm_sim.world import PALMS, PalmWorld
 
-CHUNK_S = 0.01   # simulated time per advance (and per published joint state)
+CHUNK_S = 0.01   # simulated time per advance at real time or slower (and per published joint state)
+
+
+def chunk_for(time_scale: float) -> float:
+    """Simulated time per advance at `time_scale`: 10 ms, or 10 ms of wall time when faster than
+    real time, so that the node publishes (and its subscribers wake) at most 100 times a wall
+    second whatever the speed-up; at 3x, 300 wakes a second per topic saturated two cores."""
+    return CHUNK_S * max(1.0, time_scale)
 
 
 class SimDevice:
     """The world, its setpoint and the rest tracking behind the simulator node."""
 
-    def __init__(self, part: Part, mu: float, device: DeviceParams, sim: SimParams):
+    def __init__(self, part: Part, mu: float, device: DeviceParams, sim: SimParams, chunk_s: float = CHUNK_S):
         self.world = PalmWorld(part, mu, device, sim)
         self.device = device
-        self.steps_per_chunk = max(1, round(CHUNK_S / self.world.dt))
+        self.steps_per_chunk = max(1, round(chunk_s / self.world.dt))
         self.target = (device.start_phi_deg, device.start_beta_deg)
         self._rest_since: float | None = None
         self._last = Observation("moving")

@@ -1,8 +1,9 @@
 """The simulator node `palm_sim`: the simulated device behind ROS (CONTRACT section 5).
 
-A thin shell around device.SimDevice. A loop thread advances the physics in 10 ms chunks of
-simulated time, paced to `time_scale` simulated seconds per wall second (as fast as it can when
-the machine is slower), and after each chunk publishes /clock, /joint_states (hinge, tilt),
+A thin shell around device.SimDevice. A loop thread advances the physics in chunks of simulated
+time (10 ms, or 10 ms of wall time when faster than real time: device.chunk_for), paced to
+`time_scale` simulated seconds per wall second (as fast as it can when the machine is slower), and
+after each chunk publishes /clock, /joint_states (hinge, tilt),
 /palm/observed_state and /palm/part_pose. /palm_controller/commands ([hinge, tilt], radians) sets
 the pose the palms track; ~/reset (palm_interfaces/srv/ResetPart) puts the device at the start
 pose and the part in a state or drops it. Parameters: part_file, mu, time_scale, seed (of the
@@ -24,8 +25,7 @@ import rclpy
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -38,7 +38,7 @@ from palm_planner.errors import PalmInputError
 from palm_planner.part_io import load_part
 from palm_planner.ros_convert import JOINT_NAMES, joints_from_pose, pose_from_joints
 from palm_sim.config import SimParams, load_params, params_from_mapping
-from palm_sim.device import SimDevice
+from palm_sim.device import SimDevice, chunk_for
 from palm_sim.observer import Observation
 from palm_sim.world import PALMS
 
@@ -82,7 +82,8 @@ class SimNode(Node):
         if not part_file:
             raise PalmInputError("parameter part_file: no part file given and no config/parts/pentagon.yaml found")
         self.part = load_part(part_file)
-        self.device = SimDevice(self.part, mu, device, params_from_mapping(SimParams, numerics))
+        self.device = SimDevice(self.part, mu, device, params_from_mapping(SimParams, numerics),
+                                chunk_for(self.time_scale))
         self._lock = threading.Lock()
         self.device.reset(True, 0, 0, seed)
 
@@ -90,10 +91,9 @@ class SimNode(Node):
         self._joints = self.create_publisher(JointState, "/joint_states", 10)
         self._observed = self.create_publisher(PalmState, "/palm/observed_state", 10)
         self._pose = self.create_publisher(PoseStamped, "/palm/part_pose", 10)
-        # commands and resets in groups of their own: a reset's settling does not hold up commands
-        self.create_subscription(Float64MultiArray, "/palm_controller/commands", self._on_command, 1,
-                                 callback_group=MutuallyExclusiveCallbackGroup())
-        self.create_service(ResetPart, "~/reset", self._on_reset, callback_group=MutuallyExclusiveCallbackGroup())
+        # one executor thread for both: while a reset settles the part, the loop waits for it anyway
+        self.create_subscription(Float64MultiArray, "/palm_controller/commands", self._on_command, 1)
+        self.create_service(ResetPart, "~/reset", self._on_reset)
         self._running = True
         self._thread = threading.Thread(target=self._loop, daemon=True)
         self._rebase = False
@@ -180,7 +180,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"palm-sim-node: {e}", file=sys.stderr)
         rclpy.try_shutdown()
         return 2
-    executor = MultiThreadedExecutor(num_threads=2)
+    executor = SingleThreadedExecutor()
     executor.add_node(node)
     node.start()
     try:
