@@ -10,6 +10,11 @@ true) aborts at once and refuses goals until released. /diagnostics says what th
 why it last stopped. One goal at a time: a second is rejected while one runs; a plan that fails
 the checks is accepted and aborted at once, the reason in the result's message.
 
+It spins on a single-threaded executor, the goal's execute callback a coroutine that awaits a
+future the control timer completes: rclpy 7's MultiThreadedExecutor re-offered ready callbacks in
+a tight loop (the 100 Hz control timer dispatched ~2000 times a second, a core busy, setpoints
+late under load); single-threaded, the driver takes ~14 % of a core while it streams.
+
     palm-driver [--ros-args --params-file config/driver.yaml -p use_sim_time:=true]
 """
 from __future__ import annotations
@@ -24,15 +29,16 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
-from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
+from rclpy.task import Future
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Float64MultiArray
 
 from palm_driver.execution import ABORTED, CANCELED, SUCCEEDED, Outcome, PlanExecution
 from palm_driver.limits import device_values, settings_from_values
+from palm_driver.staleness import SilenceWatch
 from palm_driver.plan_check import PlanRejected, check_plan, step_waypoints
 from palm_driver.trajectory import Pose
 from palm_interfaces.action import ExecutePlan
@@ -41,6 +47,7 @@ from palm_planner.errors import PalmInputError
 from palm_planner.ros_convert import JOINT_NAMES, joints_from_pose, pose_from_joints
 
 NODE_NAME = "palm_driver"
+WATCHDOG_PERIOD_S = 0.05
 EXECUTE_PLAN = "/palm_driver/execute_plan"
 COMMANDS = "/palm_controller/commands"
 PREDICTED = "/palm/predicted_state"
@@ -68,37 +75,34 @@ class DriverNode(Node):
         self.tracking = (float(values.pop("tracking_tolerance_deg")), float(values.pop("tracking_window_s")))
         self.settings = settings_from_values(values)
 
-        self._lock = threading.Lock()
+        self._lock = threading.Lock()                # for executors that run callbacks in parallel
         self._joints: Pose | None = None
-        self._joints_wall = 0.0                      # time.monotonic() of the last joint state
+        self._joints_heard = SilenceWatch(self.settings.joint_state_timeout_s, WATCHDOG_PERIOD_S)
         self._observed: Any = None
         self._busy = False                           # a goal is accepted and not finished
         self._execution: PlanExecution | None = None
         self._goal: Any = None
         self._steps: list[Any] = []
-        self._done = threading.Event()
+        self._done: Future | None = None          # completed when the running execution ends
         self._estop = False
         self._status = "idle"
         self._last_stop = ""
 
-        control = MutuallyExclusiveCallbackGroup()
         self._commands = self.create_publisher(Float64MultiArray, COMMANDS, 10)
         self._predicted = self.create_publisher(
             Belief, PREDICTED, QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
         self._diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        inputs = ReentrantCallbackGroup()
         # depth 1: only the newest joint state matters, and a backlog would be read as lag
-        self.create_subscription(JointState, "/joint_states", self._on_joint_state, 1, callback_group=inputs)
+        self.create_subscription(JointState, "/joint_states", self._on_joint_state, 1)
         if self.monitor_observed:
-            self.create_subscription(PalmState, OBSERVED, self._on_observed, 1, callback_group=inputs)
-        self.create_subscription(Bool, ESTOP, self._on_estop, 10, callback_group=control)
-        self.create_timer(1.0 / self.settings.rate_hz, self._control, callback_group=control)
+            self.create_subscription(PalmState, OBSERVED, self._on_observed, 1)
+        self.create_subscription(Bool, ESTOP, self._on_estop, 10)
+        self.create_timer(1.0 / self.settings.rate_hz, self._control)
         self._wall = rclpy.clock.Clock(clock_type=rclpy.clock.ClockType.STEADY_TIME)
-        self.create_timer(0.05, self._watchdog, callback_group=control, clock=self._wall)
-        self.create_timer(1.0, self._publish_diagnostics, callback_group=control, clock=self._wall)
+        self.create_timer(WATCHDOG_PERIOD_S, self._watchdog, clock=self._wall)
+        self.create_timer(1.0, self._publish_diagnostics, clock=self._wall)
         self._server = ActionServer(self, ExecutePlan, EXECUTE_PLAN, self._execute,
-                                    goal_callback=self._on_goal, cancel_callback=lambda _: CancelResponse.ACCEPT,
-                                    callback_group=ReentrantCallbackGroup())
+                                    goal_callback=self._on_goal, cancel_callback=lambda _: CancelResponse.ACCEPT)
         lim = self.settings.limits
         self.get_logger().info(
             f"serving {EXECUTE_PLAN}: setpoints at {self.settings.rate_hz:g} Hz on {COMMANDS}, speed "
@@ -114,7 +118,7 @@ class DriverNode(Node):
         except (KeyError, TypeError):
             return   # a joint state without both joints says nothing about the device
         self._joints = pose_from_joints(hinge, tilt)
-        self._joints_wall = time.monotonic()
+        self._joints_heard.heard(time.monotonic())
 
     def _on_observed(self, msg: PalmState) -> None:
         self._observed = msg
@@ -137,33 +141,34 @@ class DriverNode(Node):
             self._busy = True
             return GoalResponse.ACCEPT
 
-    def _execute(self, goal_handle: Any) -> Any:
+    async def _execute(self, goal_handle: Any) -> Any:
         steps = list(goal_handle.request.steps)
         try:
-            outcome = self._run(goal_handle, steps)
+            outcome = await self._run(goal_handle, steps)
             return self._finish(goal_handle, outcome, steps)
         finally:
             with self._lock:
                 self._execution, self._goal, self._busy = None, None, False
 
-    def _run(self, goal_handle: Any, steps: list[Any]) -> Outcome:
+    async def _run(self, goal_handle: Any, steps: list[Any]) -> Outcome:
         """Check the plan, hand it to the control timer and wait for its outcome."""
         try:
             with self._lock:
                 if self._estop:
                     raise PlanRejected("e-stop is engaged: release it (false on /palm/estop) first")
-                if self._joints is None or time.monotonic() - self._joints_wall > self.settings.joint_state_timeout_s:
+                if self._joints is None or \
+                        self._joints_heard.silent_for(time.monotonic()) > self.settings.joint_state_timeout_s:
                     raise PlanRejected("no recent /joint_states: the device's pose is not known")
                 waypoints = step_waypoints(steps)
                 check_plan(waypoints, self.settings.limits, self._joints, self.settings.start_tolerance_deg)
                 execution = PlanExecution(waypoints, self.settings, *self.tracking)
                 self._execution, self._goal, self._steps = execution, goal_handle, steps
-                self._done.clear()
+                self._done = Future()
                 self._status = f"executing step 0 of {len(steps)}"
         except PlanRejected as e:
             return Outcome(ABORTED, f"plan rejected: {e}", 0)
         self.get_logger().info(f"executing a plan of {len(steps)} steps")
-        self._done.wait()
+        await self._done
         return execution.outcome
 
     def _finish(self, goal_handle: Any, outcome: Outcome, steps: list[Any]) -> Any:
@@ -187,7 +192,11 @@ class DriverNode(Node):
         """End the running execution (lock held) and wake its goal."""
         if self._goal is not None and self._execution is not None and self._execution.outcome is None:
             how(self._execution)
-            self._done.set()
+            self._finished()
+
+    def _finished(self) -> None:
+        if self._done is not None and not self._done.done():
+            self._done.set_result(None)
 
     # --- timers -----------------------------------------------------------------------------
 
@@ -207,7 +216,7 @@ class DriverNode(Node):
                 if self.monitor_observed and tick.outcome is None:
                     self._check_observed(ex, tick.step_done)
             if tick.outcome is not None or ex.outcome is not None:
-                self._done.set()
+                self._finished()
             else:
                 self._status = f"executing step {ex.step} of {ex.steps_total}"
 
@@ -230,10 +239,8 @@ class DriverNode(Node):
 
     def _watchdog(self) -> None:
         with self._lock:
-            if self._goal is None or self._execution is None or self._execution.outcome is not None:
-                return
-            age = time.monotonic() - self._joints_wall
-            if age > self.settings.joint_state_timeout_s:
+            age = self._joints_heard.check(time.monotonic())   # every period, so it knows its own stalls
+            if age is not None:
                 self._stop(lambda e: e.abort(
                     f"/joint_states stale: none for {age:.2f} s (timeout {self.settings.joint_state_timeout_s:g} s)"))
 
@@ -269,7 +276,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"palm-driver: {e}", file=sys.stderr)
         rclpy.try_shutdown()
         return 2
-    executor = MultiThreadedExecutor(num_threads=4)
+    executor = SingleThreadedExecutor()
     executor.add_node(node)
     try:
         executor.spin()
