@@ -62,18 +62,24 @@ def nodes(ros, ros_domain, start_node, msgs):
 
 
 class Topics:
-    """The latest observed state and every setpoint ([hinge, tilt]) seen."""
+    """The latest observed state and joint state, and every setpoint ([hinge, tilt]) seen."""
 
     def __init__(self, ros, PalmState):
+        from sensor_msgs.msg import JointState
         from std_msgs.msg import Float64MultiArray
         self.observed = None
+        self.joints = None
         self.commands: list[list[float]] = []
         self.lock = threading.Lock()
         ros.node.create_subscription(PalmState, "/palm/observed_state", self._observed, 10)
+        ros.node.create_subscription(JointState, "/joint_states", self._joints, 10)
         ros.node.create_subscription(Float64MultiArray, "/palm_controller/commands", self._command, 100)
 
     def _observed(self, msg):
         self.observed = msg
+
+    def _joints(self, msg):
+        self.joints = list(msg.position)
 
     def _command(self, msg):
         with self.lock:
@@ -94,10 +100,20 @@ def action(ros, nodes, msgs):
     client.destroy()
 
 
-def reset(ros, msgs, seed: int):
+def reset(ros, msgs, topics, plan_steps, seed: int):
+    """Drop the part; return once /joint_states shows the plan's start pose, as the driver checks a
+    plan's first pose against the newest joint state it has seen (then a moment for the driver,
+    whose subscription receives the same messages)."""
     _, PalmState, ResetPart, _ = msgs
     response = ros.call(ResetPart, RESET, ResetPart.Request(random_drop=True, seed=seed), timeout=30.0)
     assert response.success, response.message
+    start = (plan_steps[0].waypoints_hinge[0], plan_steps[0].waypoints_tilt[0])
+    topics.joints = None
+    deadline = time.monotonic() + 15.0
+    while not (topics.joints and all(abs(a - b) <= 1e-3 for a, b in zip(topics.joints, start))):
+        assert time.monotonic() < deadline, f"joint states {topics.joints} not at the start pose {start} after the reset"
+        time.sleep(0.02)
+    time.sleep(0.2)
     return response.observed
 
 
@@ -113,7 +129,7 @@ def result(ros, handle, timeout: float):
 
 def test_execution_in_simulation_ends_in_the_goal(ros, action, msgs, plan_steps, topics):
     PalmState = msgs[1]
-    reset(ros, msgs, seed=3)
+    reset(ros, msgs, topics, plan_steps, seed=3)
     handle = send(ros, action, msgs, plan_steps)
     assert handle is not None
     res = result(ros, handle, 120.0)
@@ -126,9 +142,9 @@ def test_execution_in_simulation_ends_in_the_goal(ros, action, msgs, plan_steps,
     assert math.isclose(seen.normal, float(PENTAGON.normals[2]), abs_tol=1e-9)
 
 
-def test_a_bad_plan_is_refused_with_the_reason(ros, action, msgs, plan_steps):
+def test_a_bad_plan_is_refused_with_the_reason(ros, action, msgs, plan_steps, topics):
     bad = [type(plan_steps[0])(waypoints_hinge=[math.pi / 2, math.pi / 2], waypoints_tilt=[0.0, math.radians(60)])]
-    reset(ros, msgs, seed=1)
+    reset(ros, msgs, topics, plan_steps, seed=1)
     handle = send(ros, action, msgs, bad)
     res = result(ros, handle, 30.0).result
     assert not res.success
@@ -136,7 +152,7 @@ def test_a_bad_plan_is_refused_with_the_reason(ros, action, msgs, plan_steps):
 
 
 def test_second_goal_refused_and_cancel_stops_the_setpoints(ros, action, msgs, plan_steps, topics):
-    reset(ros, msgs, seed=2)
+    reset(ros, msgs, topics, plan_steps, seed=2)
     handle = send(ros, action, msgs, plan_steps)
     assert handle is not None
     time.sleep(1.0)
@@ -158,7 +174,7 @@ def test_second_goal_refused_and_cancel_stops_the_setpoints(ros, action, msgs, p
 def test_estop_aborts_stops_the_setpoints_and_refuses_goals_until_released(ros, action, msgs, plan_steps, topics):
     from std_msgs.msg import Bool
     estop = ros.node.create_publisher(Bool, "/palm/estop", 10)
-    reset(ros, msgs, seed=6)
+    reset(ros, msgs, topics, plan_steps, seed=6)
     handle = send(ros, action, msgs, plan_steps)
     assert handle is not None
     time.sleep(1.0)
@@ -175,15 +191,15 @@ def test_estop_aborts_stops_the_setpoints_and_refuses_goals_until_released(ros, 
         assert topics.commands[seen:] == []
     estop.publish(Bool(data=False))
     time.sleep(0.5)
-    reset(ros, msgs, seed=6)
+    reset(ros, msgs, topics, plan_steps, seed=6)
     again = send(ros, action, msgs, plan_steps)
     ros.result(again.cancel_goal_async(), timeout=15.0)
     assert "e-stop" not in result(ros, again, 15.0).result.message
 
 
-def test_the_driver_aborts_when_joint_states_stop(ros, action, msgs, plan_steps, nodes):
+def test_the_driver_aborts_when_joint_states_stop(ros, action, msgs, plan_steps, nodes, topics):
     sim, driver = nodes
-    reset(ros, msgs, seed=4)
+    reset(ros, msgs, topics, plan_steps, seed=4)
     handle = send(ros, action, msgs, plan_steps)
     assert handle is not None
     time.sleep(1.0)

@@ -137,7 +137,7 @@ def test_short_requests_are_answered_while_a_long_one_plans(ros, planner, PlanHo
     shorts = [ros.call_async(PlanHoming, PLAN_HOMING, homing_request(PENTAGON, g, None, (0.0, 0.0), types))
               for g in PENTAGON.stable_edges + [5 + e for e in PENTAGON.stable_edges]]
     for g, f in zip(PENTAGON.stable_edges + [5 + e for e in PENTAGON.stable_edges], shorts):
-        response = ros.result(f, timeout=30)
+        response = ros.result(f, timeout=120)   # the order, not the time, is the point
         assert response.success, response.message
         assert json.loads(response.plan_json)["steps"] == library_document(g, (0.0, 0.0))["steps"]
     assert not long.done(), "the long request finished first: the test shows nothing"
