@@ -29,8 +29,7 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-from rclpy.node import Node
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from rclpy.task import Future
 from sensor_msgs.msg import JointState
@@ -38,12 +37,12 @@ from std_msgs.msg import Bool, Float64MultiArray
 
 from palm_driver.execution import ABORTED, CANCELED, SUCCEEDED, Outcome, PlanExecution
 from palm_driver.limits import device_values, settings_from_values
-from palm_driver.staleness import SilenceWatch
 from palm_driver.plan_check import PlanRejected, check_plan, step_waypoints
+from palm_driver.staleness import SilenceWatch
 from palm_driver.trajectory import Pose
 from palm_interfaces.action import ExecutePlan
 from palm_interfaces.msg import Belief, PalmState
-from palm_planner.errors import PalmInputError
+from palm_planner.node_runner import PalmNode, run_node
 from palm_planner.ros_convert import JOINT_NAMES, joints_from_pose, pose_from_joints
 
 NODE_NAME = "palm_driver"
@@ -64,7 +63,7 @@ def _read_only(description: str) -> ParameterDescriptor:
     return ParameterDescriptor(description=description, read_only=True, dynamic_typing=True)
 
 
-class DriverNode(Node):
+class DriverNode(PalmNode):
     def __init__(self) -> None:
         super().__init__(NODE_NAME)
         config_dir = self.declare_parameter("config_dir", "", _read_only("directory of device.yaml")).value
@@ -261,32 +260,16 @@ class DriverNode(Node):
         array.header.stamp = self.get_clock().now().to_msg()
         self._diagnostics.publish(array)
 
-    def shutdown(self) -> None:
-        """Wake a running goal so its thread ends (the device holds the last setpoint)."""
+    def stop(self) -> bool:
+        """End a running goal (the device holds the last setpoint)."""
         with self._lock:
             self._stop(lambda e: e.abort("driver shutting down"))
+        return False
 
 
 def main(argv: list[str] | None = None) -> int:
     """Run until SIGINT or SIGTERM; exit status 0, or 2 for bad parameters."""
-    rclpy.init(args=argv)
-    try:
-        node = DriverNode()
-    except PalmInputError as e:
-        print(f"palm-driver: {e}", file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
-    try:
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    node.shutdown()
-    executor.shutdown(timeout_sec=1.0)
-    node.destroy_node()
-    rclpy.try_shutdown()
-    return 0
+    return run_node("palm-driver", DriverNode, lambda _: SingleThreadedExecutor(), argv)
 
 
 if __name__ == "__main__":

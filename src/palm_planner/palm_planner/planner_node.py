@@ -9,23 +9,21 @@ found as palm-plan finds it); `--ros-args --params-file FILE` and `-p NAME:=VALU
 """
 from __future__ import annotations
 
-import os
 import sys
 import threading
 import traceback
 from pathlib import Path
 from typing import Any
 
-import rclpy
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.callback_groups import ReentrantCallbackGroup
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
-from rclpy.node import Node
+from rclpy.executors import MultiThreadedExecutor
 from rclpy.qos import QoSProfile, qos_profile_services_default
 
 from palm_interfaces.srv import PlanHoming
 from palm_planner.config import planner_params, settings_from_params
 from palm_planner.errors import PalmInputError
+from palm_planner.node_runner import PalmNode, run_node
 from palm_planner.homing_service import BAD_REQUEST, FAILED, HomingService, Reply
 from palm_planner.ros_types import message_types
 
@@ -52,7 +50,7 @@ def _read_only(description: str) -> ParameterDescriptor:
     return ParameterDescriptor(description=description, read_only=True, dynamic_typing=True)
 
 
-class PlannerNode(Node):
+class PlannerNode(PalmNode):
     """Serves ~/plan_homing; requests run on a reentrant callback group, so a multi-threaded
     executor answers a short request while a long one is still planning."""
 
@@ -86,10 +84,12 @@ class PlannerNode(Node):
             f"serving {self.resolve_service_name('~/plan_homing')}: friction {f.mu_min:g}-{f.mu_max:g} unless a "
             f"request sets it, openings {values['phi_min_deg']:g}-{values['phi_max_deg']:g} deg")
 
-    @property
-    def busy(self) -> int:
-        """Requests being answered now."""
-        return self._busy
+    def stop(self) -> bool:
+        """Requests still being answered are abandoned: their threads cannot be interrupted."""
+        busy = self._busy
+        if busy:
+            self.get_logger().warning(f"stopping with {busy} request(s) unanswered")
+        return busy > 0
 
     def _plan_homing(self, request: Any, response: Any) -> Any:
         with self._busy_lock:
@@ -112,31 +112,8 @@ class PlannerNode(Node):
 
 def main(argv: list[str] | None = None) -> int:
     """Run the node until SIGINT or SIGTERM; exit status 0, or 2 for bad parameters."""
-    rclpy.init(args=argv)
-    try:
-        node = PlannerNode()
-    except PalmInputError as e:
-        print(f"palm-planner-node: {e}", file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
-    executor = MultiThreadedExecutor(num_threads=node.executor_threads)
-    executor.add_node(node)
-    try:
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    busy = node.busy
-    if busy:
-        node.get_logger().warning(f"stopping with {busy} request(s) unanswered")
-    executor.shutdown(timeout_sec=0)
-    node.destroy_node()
-    rclpy.try_shutdown()
-    if busy:
-        # the executor's worker threads cannot be interrupted, and Python would wait for them
-        sys.stdout.flush()
-        sys.stderr.flush()
-        os._exit(0)
-    return 0
+    return run_node("palm-planner-node", PlannerNode,
+                    lambda node: MultiThreadedExecutor(num_threads=node.executor_threads), argv)
 
 
 if __name__ == "__main__":

@@ -25,8 +25,7 @@ import rclpy
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-from rclpy.node import Node
+from rclpy.executors import SingleThreadedExecutor
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -35,6 +34,7 @@ from palm_interfaces.msg import PalmState
 from palm_interfaces.srv import ResetPart
 from palm_planner.config import find_config_dir, read_params
 from palm_planner.errors import PalmInputError
+from palm_planner.node_runner import PalmNode, run_node
 from palm_planner.part_io import load_part
 from palm_planner.ros_convert import JOINT_NAMES, joints_from_pose, pose_from_joints
 from palm_sim.config import SimParams, load_params, params_from_mapping
@@ -62,7 +62,7 @@ def _stamp(t: float) -> Time:
     return Time(sec=sec, nanosec=min(999_999_999, round((t - sec) * 1e9)))
 
 
-class SimNode(Node):
+class SimNode(PalmNode):
     def __init__(self) -> None:
         super().__init__(NODE_NAME)
         config_dir = self.declare_parameter("config_dir", "", _read_only("directory of device.yaml and sim.yaml")).value
@@ -104,10 +104,11 @@ class SimNode(Node):
     def start(self) -> None:
         self._thread.start()
 
-    def stop(self) -> None:
+    def stop(self) -> bool:
         self._running = False
         if self._thread.is_alive():
             self._thread.join(timeout=2.0)
+        return False
 
     def _on_command(self, msg: Float64MultiArray) -> None:
         if len(msg.data) != 2:
@@ -173,25 +174,7 @@ class SimNode(Node):
 
 def main(argv: list[str] | None = None) -> int:
     """Run until SIGINT or SIGTERM; exit status 0, or 2 for bad parameters or part file."""
-    rclpy.init(args=argv)
-    try:
-        node = SimNode()
-    except PalmInputError as e:
-        print(f"palm-sim-node: {e}", file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
-    node.start()
-    try:
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    node.stop()
-    executor.shutdown(timeout_sec=1.0)
-    node.destroy_node()
-    rclpy.try_shutdown()
-    return 0
+    return run_node("palm-sim-node", SimNode, lambda _: SingleThreadedExecutor(), argv)
 
 
 if __name__ == "__main__":
