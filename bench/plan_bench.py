@@ -26,7 +26,6 @@ import hashlib
 import json
 import math
 import os
-import platform
 import pstats
 import signal
 import statistics
@@ -35,6 +34,8 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+from bench_doc import code_version, machine_line, write_section
 
 ROOT = Path(__file__).resolve().parent.parent
 CONFIG_DIR = ROOT / "config"
@@ -520,60 +521,6 @@ def snapshot_library(dest: Path) -> str:
     return h.hexdigest()[:12]
 
 
-def code_version() -> str:
-    """The commit the library was at, and whether its sources had uncommitted changes."""
-    try:
-        head = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"], text=True,
-                              capture_output=True, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "-C", str(ROOT), "status", "--porcelain", "--", "src/palm_planner/palm_planner"],
-                               text=True, capture_output=True, check=True).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "library version unknown (no git)"
-    files = sorted({line[3:].rsplit("/", 1)[-1] for line in dirty.splitlines()})
-    return f"library at commit {head}" + (f" plus uncommitted changes to {', '.join(files)}" if files else "")
-
-
-def machine_line() -> str:
-    cpu = "unknown CPU"
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return (f"{os.cpu_count()} cores (nproc {len(os.sched_getaffinity(0))}), {cpu}, "
-            f"Python {platform.python_version()}, {platform.system()} {platform.release()}")
-
-
-def write_section(text: str, path: Path) -> None:
-    """Replace this benchmark's section of the markdown file (up to the next "## " heading), or
-    add it; "### " subsections that others added to the section and this script does not
-    generate are kept, after the new text."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    if not path.exists():
-        path.write_text("# Benchmarks\n\n" + text.rstrip("\n") + "\n")
-        return
-    doc = path.read_text()
-    start = doc.find(SECTION)
-    if start < 0:
-        path.write_text(doc.rstrip("\n") + "\n\n" + text.rstrip("\n") + "\n")
-        return
-    nxt = doc.find("\n## ", start + len(SECTION))
-    end = len(doc) if nxt < 0 else nxt + 1
-    old = doc[start:end]
-    ours = {line for line in text.splitlines() if line.startswith("### ")}
-    kept, keep = [], False
-    for line in old.splitlines():
-        if line.startswith("### "):
-            keep = line not in ours
-        if keep:
-            kept.append(line)
-    body = text.rstrip("\n") + "\n" + ("\n" + "\n".join(kept).rstrip("\n") + "\n" if kept else "")
-    rest = doc[end:]
-    path.write_text(doc[:start] + body + ("\n" + rest if rest else ""))
-
-
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="pentagon and 6/12 vertices only, 1 repeat")
@@ -598,7 +545,7 @@ def main() -> int:
         return publish(json.loads(args.render.read_text()), args)
 
     with tempfile.TemporaryDirectory(prefix="plan_bench_") as snap:
-        version = code_version()
+        version = f"library at {code_version('src/palm_planner/palm_planner')}"
         digest = snapshot_library(Path(snap))
         os.environ[SNAPSHOT_ENV] = snap
         sys.path.insert(0, snap)
@@ -732,7 +679,7 @@ def publish(run: dict, args) -> int:
                     text = text.rstrip("\n") + "\n\n" + CARRIED.format(mu=mu) + "\n\n" + "\n".join(block).rstrip("\n") + "\n"
     print(text)
     if not args.no_write:
-        write_section(text, args.out)
+        write_section(text, args.out, SECTION)
         log(f"wrote {args.out}")
     return 0
 

@@ -15,7 +15,6 @@ import argparse
 import datetime
 import math
 import os
-import platform
 import statistics
 import subprocess
 import sys
@@ -25,6 +24,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "test"))
 
+from bench_doc import code_version, machine_line, write_section  # noqa: E402
 from ros_helpers import VENV_BIN, NodeProcess, RosSession, lease_domain  # noqa: E402
 
 from palm_planner.part_io import load_part  # noqa: E402
@@ -82,26 +82,9 @@ def client_seconds(domain, runs: int) -> tuple[list[float], list[float]]:
     return whole, start
 
 
-def machine() -> str:
-    cpu = platform.processor() or "unknown CPU"
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return f"{os.cpu_count()} cores, {cpu}, Python {platform.python_version()}"
-
-
-def commit() -> str:
-    run = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True)
-    return run.stdout.strip() or "unknown"
-
-
 def section(results: list[dict], client: tuple[list[float], list[float]], load: tuple[float, float]) -> str:
     lines = [SECTION, "",
-             f"Run {datetime.date.today()} on {machine()}; commit {commit()}; 1-minute load average "
+             f"Run {datetime.date.today()} on {machine_line()}; {code_version()}; 1-minute load average "
              f"{load[0]:.2f} at the start, {load[1]:.2f} at the end (other engineers' processes share the cores).",
              "",
              "The planner node as its own process (palm-planner-node, config/planner.yaml, Fast DDS over "
@@ -130,18 +113,6 @@ def section(results: list[dict], client: tuple[list[float], list[float]], load: 
               f"{ms(statistics.median(client[1]))} is the start alone (a run that stops at a missing part file: "
               "the interpreter, rclpy and the planner library, scipy.optimize the largest import)."]
     return "\n".join(lines) + "\n"
-
-
-def write_section(text: str, path: Path) -> None:
-    """Replace this benchmark's section (up to the next "## " heading), or add it at the end."""
-    doc = path.read_text() if path.exists() else "# Benchmarks\n"
-    start = doc.find(SECTION)
-    if start < 0:
-        path.write_text(doc.rstrip("\n") + "\n\n" + text)
-        return
-    nxt = doc.find("\n## ", start + len(SECTION))
-    rest = "" if nxt < 0 else doc[nxt + 1:]
-    path.write_text(doc[:start] + text + ("\n" + rest if rest else ""))
 
 
 def main() -> int:
@@ -174,7 +145,7 @@ def main() -> int:
     text = section(results, client, (load_start, os.getloadavg()[0]))
     print(text)
     if not args.no_write:
-        write_section(text, DOC)
+        write_section(text, DOC, SECTION)
     return 0
 
 

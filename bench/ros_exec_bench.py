@@ -15,7 +15,6 @@ from __future__ import annotations
 import argparse
 import datetime
 import os
-import platform
 import sys
 import time
 from pathlib import Path
@@ -23,6 +22,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "test"))
 
+from bench_doc import code_version, machine_line, write_section  # noqa: E402
 from ros_helpers import VENV_BIN, NodeProcess, RosSession, lease_domain  # noqa: E402
 
 from palm_planner.config import load_planner_settings  # noqa: E402
@@ -76,29 +76,17 @@ def run_once(scale: float, steps: list, seed: int) -> tuple[float, float, bool, 
 
 def section(rows: list, load: tuple[float, float]) -> str:
     lines = [SECTION, "",
-             f"{datetime.date.today().isoformat()}, {platform.node()}, {os.cpu_count()} cores, load average "
+             f"{datetime.date.today().isoformat()}, {machine_line()}, {code_version()}, load average "
              f"{load[0]:.1f} before, {load[1]:.1f} after (the machine is shared). The frictionless 6-step plan "
              "of the pentagon to 2:left, after a random drop, through the driver's action; simulated time from "
              "/clock. The simulated duration grows with the scale: when the driver's control ticks come late, "
-             "its motion time advances by at most three control periods per tick (execution.py), so the motion "
+             "its motion time advances by at most 0.1 s per tick (execution.MAX_TICK_S), so the motion "
              "slows down rather than run ahead of the device.", "",
              "| time_scale asked | simulated s | wall s | speed-up | result |", "| --- | --- | --- | --- | --- |"]
     for scale, sim_s, wall_s, ok, message in rows:
         lines.append(f"| {scale:g} | {sim_s:.1f} | {wall_s:.1f} | {sim_s / wall_s:.2f}x | "
                      f"{'done' if ok else 'aborted: ' + message} |")
     return "\n".join(lines) + "\n"
-
-
-def write_section(text: str, path: Path) -> None:
-    """Replace this benchmark's section (up to the next "## " heading), or add it at the end."""
-    doc = path.read_text() if path.exists() else "# Benchmarks\n"
-    start = doc.find(SECTION)
-    if start < 0:
-        path.write_text(doc.rstrip("\n") + "\n\n" + text)
-        return
-    nxt = doc.find("\n## ", start + len(SECTION))
-    rest = "" if nxt < 0 else doc[nxt + 1:]
-    path.write_text(doc[:start] + text + ("\n" + rest if rest else ""))
 
 
 def main() -> int:
@@ -119,7 +107,7 @@ def main() -> int:
     text = section(rows, (load_start, os.getloadavg()[0]))
     print(text)
     if not args.no_write:
-        write_section(text, DOC)
+        write_section(text, DOC, SECTION)
     return 0
 
 

@@ -1,0 +1,62 @@
+"""What every benchmark script writes into docs/benchmarks.md: its own "## " section, replaced in
+place, and a line naming the machine and the code measured."""
+from __future__ import annotations
+
+import os
+import platform
+import subprocess
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def machine_line() -> str:
+    cpu = "unknown CPU"
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return (f"{os.cpu_count()} cores (nproc {len(os.sched_getaffinity(0))}), {cpu}, "
+            f"Python {platform.python_version()}, {platform.system()} {platform.release()}")
+
+
+def code_version(sources: str = "src") -> str:
+    """The commit measured, and which files under `sources` had uncommitted changes."""
+    try:
+        head = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"], text=True,
+                              capture_output=True, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(ROOT), "status", "--porcelain", "--", sources],
+                               text=True, capture_output=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "code version unknown (no git)"
+    files = sorted({line[3:].rsplit("/", 1)[-1] for line in dirty.splitlines()})
+    return f"commit {head}" + (f" plus uncommitted changes to {', '.join(files)}" if files else "")
+
+
+def write_section(text: str, path: Path, section: str) -> None:
+    """Replace the section headed `section` (up to the next "## " heading), or add it at the end;
+    "### " subsections that others added to it and `text` does not contain are kept, after it."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if not path.exists():
+        path.write_text("# Benchmarks\n\n" + text.rstrip("\n") + "\n")
+        return
+    doc = path.read_text()
+    start = doc.find(section)
+    if start < 0:
+        path.write_text(doc.rstrip("\n") + "\n\n" + text.rstrip("\n") + "\n")
+        return
+    nxt = doc.find("\n## ", start + len(section))
+    end = len(doc) if nxt < 0 else nxt + 1
+    ours = {line for line in text.splitlines() if line.startswith("### ")}
+    kept, keep = [], False
+    for line in doc[start:end].splitlines():
+        if line.startswith("### "):
+            keep = line not in ours
+        if keep:
+            kept.append(line)
+    body = text.rstrip("\n") + "\n" + ("\n" + "\n".join(kept).rstrip("\n") + "\n" if kept else "")
+    rest = doc[end:]
+    path.write_text(doc[:start] + body + ("\n" + rest if rest else ""))
