@@ -9,9 +9,10 @@ done), or abort after arrive_timeout_s. While moving, joints farther than tracki
 from the setpoint abort the goal (the device does not follow). Every setpoint goes through the
 limits' clamp, whatever the plan says.
 
-The motion's own time advances by at most max_tick_s per tick: a jump of the clock (a simulator
+The motion's own time advances by at most MAX_TICK_S per tick: a jump of the clock (a simulator
 reset settles the part in no wall time) or a starved control loop slows the trajectory down
-instead of skipping ahead of the device.
+instead of skipping ahead of the device. 0.1 s of motion is 3 deg at 30 deg/s, within the 5 deg
+tracking tolerance, and covers a simulator at 10x real time stepping its clock by 0.1 s.
 """
 from __future__ import annotations
 
@@ -21,6 +22,7 @@ from dataclasses import dataclass
 from palm_driver.limits import DriverSettings
 from palm_driver.trajectory import Pose, Trajectory, trajectory
 
+MAX_TICK_S = 0.1
 SUCCEEDED, ABORTED, CANCELED = "succeeded", "aborted", "canceled"
 
 
@@ -47,7 +49,7 @@ class PlanExecution:
         self.tracking_tolerance_deg = tracking_tolerance_deg
         self.tracking_window_s = tracking_window_s
         self._recent: deque[tuple[float, Pose]] = deque()   # (wall time, setpoint) of the last window
-        self.max_tick_s = 3.0 / settings.rate_hz
+        self.max_tick_s = MAX_TICK_S
         self._last_now: float | None = None
         self._motion_t = 0.0      # motion time into the current step
         self._trajectories: list[Trajectory] = [trajectory(p, settings.motion_limits) for p in steps]
