@@ -14,8 +14,9 @@ from hypothesis import strategies as st
 from palm_planner.errors import PalmInputError
 from palm_planner.friction import (FrictionRange, Roll, feasible_reactions, gravity_reaction, held_by_lp,
                                    held_regions, roll_of, roll_possibility)
-from palm_planner.geometry import Part, make_part
+from palm_planner.geometry import make_part
 from palm_planner.mechanics import LEFT, RIGHT, ConeMechanics, half_span
+from part_strategies import convex_parts
 
 PROPERTY = settings(max_examples=80, deadline=None, derandomize=True,
                     suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
@@ -133,26 +134,10 @@ def contact_sets(draw):
     return pts, normals
 
 
-def _polar(angles, radii):
-    return np.c_[radii * np.cos(angles), radii * np.sin(angles)]
-
-
-@st.composite
-def parts(draw) -> Part:
-    n = draw(st.integers(3, 10))
-    angles = np.sort(np.array(draw(st.lists(st.floats(0.0, 2 * math.pi, exclude_max=True),
-                                            min_size=n, max_size=n, unique=True))))
-    noise = np.array(draw(st.lists(st.floats(0.6, 1.2), min_size=n, max_size=n)))
-    try:
-        return make_part(_polar(angles, draw(st.floats(10.0, 40.0)) * noise), units="mm")
-    except PalmInputError:
-        assume(False)
-
-
 @st.composite
 def cone_contact_sets(draw):
     """The three contacts of a state of a random part in the cone at a random opening."""
-    part = draw(parts())
+    part = draw(convex_parts())
     phi = math.radians(draw(st.floats(20.0, 160.0)))
     cfg = ConeMechanics(part, 10.0).configure(phi)
     q = draw(st.integers(0, 2 * part.edge_count - 1))
@@ -223,7 +208,7 @@ def _wrap(a: float) -> float:
 # ---------------------------------------------------------------- held regions
 
 @PROPERTY
-@given(parts(), st.floats(20.0, 160.0), st.floats(0.0, 0.45), st.floats(0.001, 0.5))
+@given(convex_parts(), st.floats(20.0, 160.0), st.floats(0.0, 0.45), st.floats(0.001, 0.5))
 def test_held_regions_grow_with_friction(part, phi_deg, mu1, dmu):
     mu2 = min(mu1 + dmu, 0.95)
     cfg = ConeMechanics(part, 10.0).configure(math.radians(phi_deg))
@@ -237,7 +222,7 @@ def test_held_regions_grow_with_friction(part, phi_deg, mu1, dmu):
 
 
 @PROPERTY
-@given(parts(), st.floats(20.0, 160.0), st.floats(-1.0, 1.0), st.floats(0.0, 0.45), st.floats(0.001, 0.5))
+@given(convex_parts(), st.floats(20.0, 160.0), st.floats(-1.0, 1.0), st.floats(0.0, 0.45), st.floats(0.001, 0.5))
 def test_held_by_lp_is_monotone_in_mu(part, phi_deg, frac, mu1, dmu):
     phi = math.radians(phi_deg)
     beta = frac * half_span(phi)
@@ -249,7 +234,7 @@ def test_held_by_lp_is_monotone_in_mu(part, phi_deg, frac, mu1, dmu):
 
 
 @PROPERTY
-@given(parts(), st.floats(20.0, 160.0))
+@given(convex_parts(), st.floats(20.0, 160.0))
 def test_zero_friction_held_regions_are_the_frictionless_regions(part, phi_deg):
     cfg = ConeMechanics(part, 10.0).configure(math.radians(phi_deg))
     lo, hi = held_regions(cfg, 0.0)
@@ -259,7 +244,7 @@ def test_zero_friction_held_regions_are_the_frictionless_regions(part, phi_deg):
 
 
 @PROPERTY
-@given(parts(), st.floats(20.0, 160.0), st.floats(-1.0, 1.0), st.floats(0.0, 0.5))
+@given(convex_parts(), st.floats(20.0, 160.0), st.floats(-1.0, 1.0), st.floats(0.0, 0.5))
 def test_held_regions_agree_with_the_linear_program_at_the_gravity_reaction(part, phi_deg, frac, mu):
     phi = math.radians(phi_deg)
     beta = frac * half_span(phi)
