@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import math
 import os
-import tempfile
 import textwrap
 from pathlib import Path
 
@@ -21,6 +20,7 @@ from matplotlib.patches import Circle, FancyArrowPatch, Patch, Polygon
 from matplotlib.path import Path as MplPath
 from matplotlib.transforms import Bbox
 
+from palm_planner.atomic_file import replacing
 from palm_planner.errors import PalmInputError
 from palm_planner.geometry import Part
 from palm_planner.layout import (NODE_RADIUS, GraphArc, GraphNode, Panel, RegionBand, StateLayout, graph_layout,
@@ -55,19 +55,8 @@ def check_output(path: str, flag: str, suffixes: tuple[str, ...] = PICTURE_SUFFI
 
 def save_figure(fig: Figure, path: str | os.PathLike) -> None:
     """Render to a temporary file beside `path`, then rename it into place."""
-    target = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=target.suffix, dir=target.parent)
-    os.close(fd)
-    try:
-        fig.savefig(tmp, format=target.suffix[1:].lower(), dpi=DPI)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)    # as an ordinary new file (mkstemp makes it private)
-        os.replace(tmp, target)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    with replacing(path) as tmp:
+        fig.savefig(tmp, format=Path(path).suffix[1:].lower(), dpi=DPI)
 
 
 def state_colours(n_states: int) -> list:

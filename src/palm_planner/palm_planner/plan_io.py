@@ -9,12 +9,12 @@ from __future__ import annotations
 import json
 import math
 import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from palm_planner.atomic_file import replacing
 from palm_planner.errors import PalmInputError
 from palm_planner.geometry import Part
 from palm_planner.mechanics import PALM_NAMES, half_span
@@ -111,19 +111,10 @@ def _rounded_pose(phi_deg: float, beta_deg: float) -> tuple[float, float]:
 
 
 def write_json_atomic(path: str | os.PathLike, doc: dict) -> None:
-    """Write JSON to a temporary file beside `path`, then rename: readers never see half a
-    file and a failed write leaves the old one in place."""
-    target = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", dir=target.parent if str(target.parent) else ".")
-    try:
-        with os.fdopen(fd, "w") as f:
-            json.dump(doc, f, indent=1)
-            f.write("\n")
-        os.replace(tmp, target)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    """Write JSON so that readers never see half a file and a failed write leaves the old one."""
+    with replacing(path) as tmp, open(tmp, "w") as f:
+        json.dump(doc, f, indent=1)
+        f.write("\n")
 
 
 def _number(obj: object, where: str) -> float:

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import math
 import os
-import tempfile
 import textwrap
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -21,6 +20,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.patches import Polygon
 
+from palm_planner.atomic_file import replacing
 from palm_planner.drawing import GOAL_COLOUR, PALM_COLOUR, check_output, state_colours
 from palm_planner.errors import PalmInputError
 from palm_planner.geometry import Part
@@ -172,9 +172,7 @@ def write_movie(path: str | os.PathLike, plan: Plan, palm_length: float, frames:
     ghosts: list = []
     suffix = target.suffix.lower()
     writer = animation.PillowWriter(fps=fps) if suffix == ".gif" else animation.FFMpegWriter(fps=fps, bitrate=600)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=suffix, dir=target.parent)
-    os.close(fd)
-    try:
+    with replacing(target) as tmp:
         with writer.saving(fig, tmp, DPI):
             shown = None
             for f, c, held in pictures:
@@ -191,14 +189,6 @@ def write_movie(path: str | os.PathLike, plan: Plan, palm_length: float, frames:
                         g.remove()
                     ghosts = _ghosts(ax, mech, chapter, colours) if held else []
                 writer.grab_frame()
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, target)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
     return len(pictures)
 
 
