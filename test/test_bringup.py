@@ -1,10 +1,12 @@
 """palm-bringup as a real process: it starts the three nodes, `palm-client execute` runs a plan
 file through the driver in simulation (exit 0), and SIGTERM stops everything with exit status 0
-and no traceback; bad flags exit 2 before anything starts."""
+and no traceback; a SIGKILL takes the nodes with it; bad flags exit 2 before anything starts."""
 from __future__ import annotations
 
 import signal
 import subprocess
+import time
+from pathlib import Path
 
 import pytest
 
@@ -52,3 +54,40 @@ def test_bringup_runs_a_plan_file_and_stops_cleanly(ros_domain, start_node, ros,
     assert "Traceback" not in out
     for name in ("planner", "driver", "sim"):
         assert f"[{name}] " in out
+
+
+def _children(pid: int) -> list[int]:
+    """Processes whose parent is `pid` (from /proc)."""
+    out = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            out.append(int(stat.parent.name))
+    return out
+
+
+@pytest.mark.e2e
+def test_no_node_outlives_a_killed_bringup(ros_domain, start_node, ros):
+    """A SIGKILLed palm-bringup (a test's teardown, an OOM kill) takes its nodes with it: left
+    behind, they would answer in the next user's ROS domain."""
+    from palm_interfaces.srv import ResetPart
+    bringup = start_node([VENV_BIN / "palm-bringup", "--mu", "0"], ros_domain, "bringup-killed")
+    ros.wait_for_service(ResetPart, "/palm_sim/reset", process=bringup)
+    nodes = _children(bringup.proc.pid)
+    assert len(nodes) == 3, nodes
+    bringup.proc.kill()
+    bringup.proc.wait()
+    deadline = time.monotonic() + 15.0
+    while any(Path(f"/proc/{p}").exists() and "Z" not in _state(p) for p in nodes):
+        assert time.monotonic() < deadline, [p for p in nodes if Path(f"/proc/{p}").exists()]
+        time.sleep(0.1)
+
+
+def _state(pid: int) -> str:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return "gone"

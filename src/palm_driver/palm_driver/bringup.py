@@ -11,6 +11,7 @@ and the status is 1; bad flags or files: 2, before anything starts.
 from __future__ import annotations
 
 import argparse
+import ctypes
 import math
 import signal
 import subprocess
@@ -80,6 +81,13 @@ def _relay(name: str, proc: subprocess.Popen, lock: threading.Lock) -> None:
             sys.stdout.flush()
 
 
+def _die_with_parent() -> None:
+    """In the child: SIGTERM when palm-bringup dies, even by SIGKILL (Linux prctl
+    PR_SET_PDEATHSIG), so no node outlives it and lingers in its ROS domain."""
+    if sys.platform.startswith("linux"):
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)   # 1: PR_SET_PDEATHSIG
+
+
 def run(cmds: dict[str, list[str]]) -> int:
     stop = threading.Event()
     signal.signal(signal.SIGINT, lambda *_: stop.set())
@@ -87,11 +95,13 @@ def run(cmds: dict[str, list[str]]) -> int:
     lock = threading.Lock()
     procs: dict[str, subprocess.Popen] = {}
     relays = []
-    for name, cmd in cmds.items():
+    for name, cmd in cmds.items():   # all started before any relay thread: preexec_fn wants no threads
         # own session: a terminal's Ctrl-C reaches the nodes once, from here
         procs[name] = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                                       stdin=subprocess.DEVNULL, start_new_session=True, bufsize=1)
-        t = threading.Thread(target=_relay, args=(name, procs[name], lock), daemon=True)
+                                       stdin=subprocess.DEVNULL, start_new_session=True, bufsize=1,
+                                       preexec_fn=_die_with_parent)
+    for name, proc in procs.items():
+        t = threading.Thread(target=_relay, args=(name, proc, lock), daemon=True)
         t.start()
         relays.append(t)
     died = None
