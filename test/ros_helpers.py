@@ -8,6 +8,8 @@ rclpy node in the test process to talk to them. The fixtures in conftest.py wrap
   with a signal and, failing that, killed with its whole group.
 - `RosSession`: an rclpy context and node in the test process, spun by a background thread:
   `wait_for_service`, `call`, `call_async` + `result`.
+- `quiet_session()`: a leased domain that no other node is seen in, and a RosSession in it (for
+  tests that must be the only publisher of a topic, such as /joint_states).
 """
 from __future__ import annotations
 
@@ -17,6 +19,7 @@ import signal
 import subprocess
 import tempfile
 import threading
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
@@ -159,3 +162,26 @@ class RosSession:
         rclpy.try_shutdown(context=self.context)
         self._thread.join(timeout=5.0)
 
+
+
+def quiet_session(log_dir: Path, name: str, settle: float = 3.0, attempts: int = 5) -> tuple[DomainLease, RosSession]:
+    """A leased domain in which no node but the session's own is seen after `settle` s, and that
+    session. The lease's lock only keeps out test runs that lease too: nodes orphaned by a killed
+    run (their parent gone, the lock with it) or started by hand still talk in their domain, and
+    a second driver or simulator there answers goals and publishes joint states. Domains found
+    busy stay leased until a quiet one is found, so the next attempt takes another id."""
+    busy: list[tuple[DomainLease, list[str]]] = []
+    try:
+        for k in range(attempts):
+            lease = lease_domain(log_dir / f"domain-{k}")
+            session = RosSession(lease, name)
+            time.sleep(settle)
+            others = sorted(set(session.node.get_node_names()) - {name})
+            if not others:
+                return lease, session
+            session.close()
+            busy.append((lease, others))
+        raise RuntimeError("no quiet ROS domain: " + "; ".join(f"{b.domain_id}: {o}" for b, o in busy))
+    finally:
+        for lease, _ in busy:
+            lease.release()

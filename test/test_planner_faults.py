@@ -1,6 +1,8 @@
 """Fault tests of the planner node as a real process (issue 6): a storm of 20 concurrent requests
 is answered with the library's plans; after a planner killed in the middle of a request is
-restarted, a client that waited for the service and sends again gets its answer."""
+restarted, a client that waited for the service and sends again gets its answer; a request over
+the node's search_time_budget_s is answered success = false, "timed out ...", and the node goes
+on serving."""
 from __future__ import annotations
 
 import json
@@ -10,7 +12,7 @@ from types import SimpleNamespace as NS
 
 import pytest
 
-from ros_helpers import ROOT, VENV_BIN
+from ros_helpers import ROOT, VENV_BIN, quiet_session
 
 from palm_planner.config import load_planner_settings
 from palm_planner.part_io import load_part
@@ -24,6 +26,7 @@ CONFIG = ROOT / "config"
 PENTAGON = load_part(CONFIG / "parts" / "pentagon.yaml")
 PENTAGON_M = part_from_request(homing_request(PENTAGON, 0, None, None, MessageTypes(NS, NS, NS, NS)))
 COMMAND = [VENV_BIN / "palm-planner-node", "--ros-args", "--params-file", CONFIG / "planner.yaml"]
+GOAL_SLOW = 2                # 2:left
 GOALS = PENTAGON.stable_edges + [5 + e for e in PENTAGON.stable_edges]
 
 
@@ -100,3 +103,34 @@ def test_client_waiting_through_a_planner_restart_gets_an_answer(ros, ros_domain
         assert (model["mu_min"], model["mu_max"]) == (0.6, 0.65)
     finally:
         assert second.stop(signal.SIGINT) == 0
+
+
+def test_a_request_over_the_time_budget_is_answered_timed_out(start_node, tmp_path, PlanHoming, types):
+    """search_time_budget_s 1 s; the pentagon at friction 0-0.2 to 2:left takes a motion library
+    of about 8 s and a search of about 20 s (measured in the library). The first request overruns
+    the budget while the library is built (it cannot be interrupted): FAILED, "timed out before
+    searching". The library is then cached: the same request again runs out in the search,
+    NO_PLAN, "timed out after": the node answered, and goes on answering, within its budget."""
+    lease, session = quiet_session(tmp_path / "log", "palm_test_budget")
+    node = None
+    try:
+        node = start_node([*COMMAND, "-p", "search_time_budget_s:=1.0"], lease, "planner-budget")
+        session.wait_for_service(PlanHoming, PLAN_HOMING, process=node)
+        request = homing_request(PENTAGON, GOAL_SLOW, None, (0.0, 0.2), types)
+        first = session.call(PlanHoming, PLAN_HOMING, request, timeout=120.0)
+        assert not first.success
+        assert first.message.startswith("timed out before searching for a plan to 2:left"), first.message
+        assert first.status == PlanHoming.Response.STATUS_FAILED, first.message
+        again = session.call(PlanHoming, PLAN_HOMING, request, timeout=120.0)
+        assert not again.success
+        assert again.message.startswith("timed out after"), again.message
+        assert "time budget 1 s per request" in again.message, again.message
+        assert again.status == PlanHoming.Response.STATUS_NO_PLAN, again.message
+        assert json.loads(again.plan_json)["steps"] is None
+        assert node.stop(signal.SIGINT) == 0, node.describe()
+        assert "Traceback" not in node.output()
+    finally:
+        if node is not None and node.alive:
+            node.kill()
+        session.close()
+        lease.release()

@@ -1,0 +1,259 @@
+"""Fault tests of the driver node as a real process, with no simulator (issue 6): the test
+process is the device. A fake device on the test's node publishes /joint_states (the driver's
+joint names) at 100 Hz: the plan's start pose until the driver streams, then the newest setpoint
+from /palm_controller/commands echoed back (a device that follows perfectly), or a pose the test
+chooses. Deterministic where the simulator is not: nothing else publishes joint states.
+
+- a joint state far (20 deg) from the setpoint mid-step aborts the goal on the tracking error,
+  and no setpoint follows the abort;
+- with monitor_observed, a /palm/observed_state that is not in a step's predicted belief aborts
+  the goal once that step is done (after the first step, or after the second when the first's
+  belief holds the observation), and no setpoint of the next step is sent.
+
+The driver runs on the wall clock (no use_sim_time) in a ROS domain of this module's own."""
+from __future__ import annotations
+
+import math
+import signal
+import threading
+import time
+
+import pytest
+
+from ros_helpers import ROOT, VENV_BIN, quiet_session
+
+from palm_planner.config import load_planner_settings
+from palm_planner.part_io import load_part
+from palm_planner.plan_io import plan_document
+from palm_planner.planning import Planner
+from palm_planner.ros_convert import JOINT_NAMES, joints_from_pose
+
+pytestmark = pytest.mark.e2e
+
+CONFIG = ROOT / "config"
+PENTAGON = load_part(CONFIG / "parts" / "pentagon.yaml")
+GOAL = 2                 # 2:left, frictionless: step 0 tilts 0 -> -45 deg (about 2 s), belief all 5 edges on the right
+EXECUTE_PLAN = "/palm_driver/execute_plan"
+FAR_DEG = 20.0
+
+
+@pytest.fixture(scope="module")
+def msgs():
+    from palm_interfaces.action import ExecutePlan
+    from palm_interfaces.msg import PalmState
+    from palm_planner.ros_types import message_types
+    return ExecutePlan, PalmState, message_types()
+
+
+@pytest.fixture(scope="module")
+def plan_steps(msgs):
+    from palm_planner.ros_convert import step_msgs
+    doc = plan_document(Planner(PENTAGON, load_planner_settings(CONFIG, 0.0, 0.0)).plan(GOAL))
+    return step_msgs(PENTAGON, doc["steps"], msgs[2])
+
+
+@pytest.fixture(scope="module")
+def quiet(tmp_path_factory):
+    """A domain with no other node in it: a driver or simulator left over there would stream
+    setpoints or joint states of its own."""
+    lease, session = quiet_session(tmp_path_factory.mktemp("ros-log-driver-faults"), "palm_test_driver_faults")
+    yield lease, session
+    session.close()
+    lease.release()
+
+
+@pytest.fixture(scope="module")
+def domain(quiet):
+    return quiet[0]
+
+
+@pytest.fixture(scope="module")
+def session(quiet):
+    return quiet[1]
+
+
+class FakeDevice:
+    """Joint states at 100 Hz: `hold(hinge, tilt)` publishes a fixed pose, `follow()` echoes the
+    newest setpoint (holding the last pose until one arrives). Every setpoint is recorded with
+    the monotonic time it arrived."""
+
+    def __init__(self, node, start: tuple[float, float]):
+        from sensor_msgs.msg import JointState
+        from std_msgs.msg import Float64MultiArray
+        self._JointState = JointState
+        self.lock = threading.Lock()
+        self.pose = list(start)
+        self.following = False
+        self.commands: list[tuple[float, list[float]]] = []
+        self._pub = node.create_publisher(JointState, "/joint_states", 10)
+        self._sub = node.create_subscription(Float64MultiArray, "/palm_controller/commands", self._command, 100)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _command(self, msg) -> None:
+        with self.lock:
+            self.commands.append((time.monotonic(), list(msg.data)))
+            if self.following:
+                self.pose = list(msg.data)
+
+    def _run(self) -> None:
+        while not self._stop.wait(0.01):
+            with self.lock:
+                pose = list(self.pose)
+            self._pub.publish(self._JointState(name=list(JOINT_NAMES), position=pose))
+
+    def hold(self, hinge: float, tilt: float) -> None:
+        with self.lock:
+            self.following, self.pose = False, [hinge, tilt]
+
+    def follow(self) -> None:
+        with self.lock:
+            self.following = True
+            if self.commands:
+                self.pose = list(self.commands[-1][1])
+
+    def count(self) -> int:
+        with self.lock:
+            return len(self.commands)
+
+    def last(self) -> list[float]:
+        with self.lock:
+            return list(self.commands[-1][1])
+
+    def close(self, node) -> None:
+        self._stop.set()
+        self._thread.join(timeout=2.0)
+        node.destroy_publisher(self._pub)
+        node.destroy_subscription(self._sub)
+
+
+def start_pose(plan_steps) -> tuple[float, float]:
+    return plan_steps[0].waypoints_hinge[0], plan_steps[0].waypoints_tilt[0]
+
+
+@pytest.fixture
+def device(session, plan_steps):
+    d = FakeDevice(session.node, start_pose(plan_steps))
+    yield d
+    d.close(session.node)
+
+
+@pytest.fixture
+def driver(session, domain, start_node, msgs, device, request):
+    """A driver node (extra -p arguments from the test's `driver_params` marker), its action client."""
+    from rclpy.action import ActionClient
+    marker = request.node.get_closest_marker("driver_params")
+    extra = [a for p in (marker.args if marker else ()) for a in ("-p", p)]
+    node = start_node([VENV_BIN / "palm-driver", "--ros-args", "--params-file", CONFIG / "driver.yaml", *extra],
+                      domain, "driver-faults")
+    client = ActionClient(session.node, msgs[0], EXECUTE_PLAN)
+    assert client.wait_for_server(timeout_sec=20.0), node.describe()
+    time.sleep(1.0)    # the driver must have heard the fake device's joint states (start pose) too
+    yield node, client
+    client.destroy()
+    if node.alive:
+        assert node.stop(signal.SIGINT) == 0, node.describe()
+    assert "Traceback" not in node.output(), node.describe()
+
+
+def send(session, client, msgs, steps, feedback: list):
+    handle = session.result(client.send_goal_async(msgs[0].Goal(steps=steps),
+                                                   feedback_callback=lambda m: feedback.append(m.feedback)),
+                            timeout=20.0)
+    assert handle.accepted
+    return handle
+
+
+def wait_for(condition, timeout: float, what: str) -> None:
+    deadline = time.monotonic() + timeout
+    while not condition():
+        assert time.monotonic() < deadline, f"{what} not within {timeout:g} s"
+        time.sleep(0.02)
+
+
+def assert_no_setpoint_follows(device, grace: float = 1.0, watch: float = 2.0) -> None:
+    """No setpoint during `watch` s, after `grace` s for those already on their way."""
+    time.sleep(grace)
+    seen = device.count()
+    time.sleep(watch)
+    assert device.count() == seen, f"{device.count() - seen} setpoints after the abort"
+
+
+def test_a_joint_state_far_from_the_setpoint_aborts_on_the_tracking_error(session, msgs, plan_steps, device,
+                                                                           driver):
+    node, client = driver
+    device.follow()
+    feedback: list = []
+    handle = send(session, client, msgs, plan_steps, feedback)
+    result = handle.get_result_async()
+    wait_for(lambda: device.count() >= 50, 15.0, "50 setpoints of step 0")   # about 0.5 s of motion
+    assert not result.done(), f"aborted while the device followed: {result.result().result.message}"
+    hinge, tilt = device.last()
+    assert math.degrees(tilt) < -2.0, "not yet moving: the test would show nothing"   # step 0 tilts to -45 deg
+    # a foreign joint state 20 deg off on the hinge, and the device no longer follows
+    device.hold(hinge + math.radians(FAR_DEG), tilt)
+    res = session.result(result, timeout=15.0).result
+    assert not res.success
+    assert res.message.startswith("step 0: tracking error"), res.message
+    error = float(res.message.split("tracking error ")[1].split(" deg")[0])
+    assert FAR_DEG - 5.0 < error < FAR_DEG + 5.0, res.message   # the foreign pose, not a lag of the device
+    assert feedback == []
+    assert_no_setpoint_follows(device)
+    assert node.alive
+
+
+def _observe(session, msgs, edge: int, palm: int):
+    """Publish /palm/observed_state (a state of kind KIND_STATE) at 20 Hz until the stop event is set."""
+    PalmState = msgs[1]
+    pub = session.node.create_publisher(PalmState, "/palm/observed_state", 10)
+    stop = threading.Event()
+    msg = PalmState(edge=edge, palm=palm, normal=float(PENTAGON.normals[edge]), kind=PalmState.KIND_STATE)
+
+    def run():
+        while not stop.wait(0.05):
+            pub.publish(msg)
+    thread = threading.Thread(target=run, daemon=True)
+    thread.start()
+
+    def close():
+        stop.set()
+        thread.join(timeout=2.0)
+        session.node.destroy_publisher(pub)
+    return close
+
+
+def _states(belief) -> set[tuple[int, int]]:
+    return {(s.edge, s.palm) for s in belief}
+
+
+@pytest.mark.driver_params("monitor_observed:=true")
+@pytest.mark.parametrize("observed, aborted_after", [((2, 0), 0), ((3, 1), 1)], ids=["2-left", "3-right"])
+def test_monitor_observed_aborts_when_the_observed_state_is_not_in_the_belief(session, msgs, plan_steps, device,
+                                                                              driver, observed, aborted_after):
+    """2:left is in no belief of step 0 (every edge on the right): aborted after the first step.
+    3:right is in step 0's belief but not in step 1's (1, 2, 4 on the left): aborted after the second."""
+    node, client = driver
+    assert observed not in _states(plan_steps[aborted_after].belief)
+    assert all(observed in _states(plan_steps[k].belief) for k in range(aborted_after))
+    device.follow()
+    close = _observe(session, msgs, *observed)
+    try:
+        time.sleep(0.5)
+        feedback: list = []
+        handle = send(session, client, msgs, plan_steps, feedback)
+        res = session.result(handle.get_result_async(), timeout=60.0).result
+        assert not res.success
+        palm = "left" if observed[1] == 0 else "right"
+        assert res.message == (f"step {aborted_after}: observed {observed[0]}:{palm}, not in the predicted belief"), \
+            res.message
+        # the aborted step itself was done (feedback for it), the next one never began
+        assert [f.step for f in feedback] == list(range(aborted_after + 1))
+        assert _states(res.final_belief) == _states(plan_steps[aborted_after].belief)
+        end = (plan_steps[aborted_after].waypoints_hinge[-1], plan_steps[aborted_after].waypoints_tilt[-1])
+        assert all(abs(a - b) < 1e-6 for a, b in zip(device.last(), end)), (device.last(), end)
+        assert_no_setpoint_follows(device)
+        assert all(abs(a - b) < 1e-6 for a, b in zip(device.last(), end)), (device.last(), end)
+    finally:
+        close()
+    assert node.alive
