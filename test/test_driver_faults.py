@@ -8,13 +8,16 @@ chooses. Deterministic where the simulator is not: nothing else publishes joint 
   and no setpoint follows the abort;
 - with monitor_observed, a /palm/observed_state that is not in a step's predicted belief aborts
   the goal once that step is done (after the first step, or after the second when the first's
-  belief holds the observation), and no setpoint of the next step is sent.
+  belief holds the observation), and no setpoint of the next step is sent;
+- `palm-client execute` ends with exit status 2 soon after the driver is killed mid-plan (not
+  after its --timeout).
 
 The driver runs on the wall clock (no use_sim_time) in a ROS domain of this module's own."""
 from __future__ import annotations
 
 import math
 import signal
+import subprocess
 import threading
 import time
 
@@ -24,7 +27,7 @@ from ros_helpers import ROOT, VENV_BIN, quiet_session
 
 from palm_planner.config import load_planner_settings
 from palm_planner.part_io import load_part
-from palm_planner.plan_io import plan_document
+from palm_planner.plan_io import plan_document, write_json_atomic
 from palm_planner.planning import Planner
 from palm_planner.ros_convert import JOINT_NAMES, joints_from_pose
 
@@ -257,3 +260,30 @@ def test_monitor_observed_aborts_when_the_observed_state_is_not_in_the_belief(se
     finally:
         close()
     assert node.alive
+
+
+def test_palm_client_execute_exits_2_soon_after_the_driver_is_killed(session, domain, plan_steps, device, driver,
+                                                                      tmp_path):
+    """Before: palm-client waited for the result until --timeout (600 s by default). Now it sees
+    the driver leave the graph (its discovery lease runs out, about 20 s) and ends with exit 2."""
+    node, _ = driver
+    plan_file = tmp_path / "plan.json"
+    write_json_atomic(plan_file, plan_document(Planner(PENTAGON, load_planner_settings(CONFIG, 0.0, 0.0)).plan(GOAL)))
+    device.follow()
+    client = subprocess.Popen([str(VENV_BIN / "palm-client"), "execute", str(plan_file), "--wait", "15",
+                               "--timeout", "600"], env=domain.env(), cwd=ROOT,
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        wait_for(lambda: device.count() >= 50 or client.poll() is not None, 60.0, "50 setpoints")
+        assert client.poll() is None, client.communicate()
+        node.kill()
+        killed = time.monotonic()
+        stdout, stderr = client.communicate(timeout=300)
+    finally:
+        if client.poll() is None:
+            client.kill()
+    waited = time.monotonic() - killed
+    assert client.returncode == 2, (stdout, stderr)
+    assert stderr == (f"palm-client: {EXECUTE_PLAN} went away during the execution: the result is unknown "
+                      "(the device holds the last setpoint it got)\n")
+    assert waited < 120.0, waited

@@ -2,11 +2,13 @@
 is answered with the library's plans; after a planner killed in the middle of a request is
 restarted, a client that waited for the service and sends again gets its answer; a request over
 the node's search_time_budget_s is answered success = false, "timed out ...", and the node goes
-on serving."""
+on serving; palm-client sends its request again to a planner restarted while it waits, and ends
+with exit status 2 soon after a planner goes away for good (not after --timeout)."""
 from __future__ import annotations
 
 import json
 import signal
+import subprocess
 import time
 from types import SimpleNamespace as NS
 
@@ -132,5 +134,75 @@ def test_a_request_over_the_time_budget_is_answered_timed_out(start_node, tmp_pa
     finally:
         if node is not None and node.alive:
             node.kill()
+        session.close()
+        lease.release()
+
+
+SLOW = ["--goal", "2:left", "--mu-min", "0", "--mu-max", "0.2"]    # about 8 s of motion library and 20 s of search
+
+
+def _palm_client(lease, out, *args: str) -> subprocess.Popen:
+    return subprocess.Popen([str(VENV_BIN / "palm-client"), "plan", str(CONFIG / "parts" / "pentagon.yaml"), *SLOW,
+                             "--out", str(out), *args], env=lease.env(), cwd=ROOT,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def _kill_mid_request(session, planner, client: subprocess.Popen) -> None:
+    """Kill the planner 4 s after the client's node shows up (discovery, then its request: the
+    request takes about 28 s, so it is in flight)."""
+    deadline = time.monotonic() + 30.0
+    while "palm_client" not in session.node.get_node_names():
+        assert time.monotonic() < deadline and client.poll() is None, "palm-client did not show up"
+        time.sleep(0.1)
+    time.sleep(4.0)
+    assert client.poll() is None, client.communicate()
+    planner.kill()
+
+
+def test_palm_client_sends_again_to_a_restarted_planner(start_node, tmp_path):
+    """Before: the request in flight was lost with the killed planner and palm-client gave up
+    after --timeout. Now it sends again when a new planner appears (or when the killed one has
+    left the graph and one is back) and writes the new planner's plan."""
+    from palm_interfaces.srv import PlanHoming
+    lease, session = quiet_session(tmp_path / "log", "palm_test_client_restart")
+    out = tmp_path / "plan.json"
+    try:
+        first = start_node(COMMAND, lease, "planner-client-first")
+        session.wait_for_service(PlanHoming, PLAN_HOMING, process=first)
+        client = _palm_client(lease, out, "--wait", "30", "--timeout", "300")
+        _kill_mid_request(session, first, client)
+        second = start_node(COMMAND, lease, "planner-client-second")
+        stdout, stderr = client.communicate(timeout=300)
+        assert client.returncode == 0, stderr
+        assert "goal 2:left" in stdout
+        doc = json.loads(out.read_text())
+        assert doc["steps"] and doc["goal"]["edge"] == 2 and doc["goal"]["palm"] == "left"
+        assert second.stop(signal.SIGINT) == 0, second.describe()
+    finally:
+        session.close()
+        lease.release()
+
+
+def test_palm_client_exits_2_soon_after_the_planner_goes_away(start_node, tmp_path):
+    """Killed and not restarted: the planner leaves the graph when its discovery lease runs out
+    (about 20 s), palm-client waits --wait 5 s more for it and ends with exit status 2 and one
+    line, long before its --timeout of 300 s."""
+    from palm_interfaces.srv import PlanHoming
+    lease, session = quiet_session(tmp_path / "log", "palm_test_client_gone")
+    out = tmp_path / "plan.json"
+    try:
+        planner = start_node(COMMAND, lease, "planner-client-gone")
+        session.wait_for_service(PlanHoming, PLAN_HOMING, process=planner)
+        client = _palm_client(lease, out, "--wait", "5", "--timeout", "300")
+        _kill_mid_request(session, planner, client)
+        killed = time.monotonic()
+        stdout, stderr = client.communicate(timeout=300)
+        waited = time.monotonic() - killed
+        assert client.returncode == 2, (stdout, stderr)
+        assert stderr == (f"palm-client: {PLAN_HOMING} went away with the request unanswered and was not back "
+                          "within 5 s\n")
+        assert waited < 120.0, waited
+        assert not out.exists()
+    finally:
         session.close()
         lease.release()

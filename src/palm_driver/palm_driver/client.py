@@ -9,6 +9,10 @@ available from PyPI).
 Exit status (CONTRACT section 4): plan: 0 done, 1 no plan exists (the plan file is still
 written); execute: 0 the plan was executed, 1 the driver aborted it (or it was canceled); both:
 2 bad input or usage, or no answer from the node (one line on stderr, nothing written).
+--wait bounds each wait for the node to be there: at the start, and (plan) when the planner has
+left the graph with a request unanswered; a plan request is sent again to a planner that comes
+back (or replaces it), within --timeout in all. A driver that leaves the graph during an
+execution ends the command at once (exit 2): its goal is not sent again.
 Each subcommand is a parser (`add_*`) and a `run_*(args, ros_args)` function.
 """
 from __future__ import annotations
@@ -16,6 +20,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import replace
@@ -76,19 +81,46 @@ def ros_node(ros_args: list[str], name: str = "palm_client") -> Iterator[Any]:
         rclpy.try_shutdown(context=context)
 
 
+POLL_S = 0.5    # how often a pending call looks at the graph for its server
+
+
 def call_service(node: Any, srv_type: Any, name: str, request: Any, wait: float, timeout: float) -> Any:
-    """The response to one service call; ServiceError when there is none in time."""
+    """The response to one service call; ServiceError when there is none in time.
+
+    Waits up to `wait` s for the service. While the answer is pending, a server that leaves the
+    graph (killed: once its discovery lease runs out) is waited for again, up to `wait` s, and
+    the request sent again; so is a server that joins (a restarted node seen before the killed
+    one has left). Only for idempotent requests (a plan request is): the first answer counts.
+    `timeout` bounds the whole call from the first request."""
     client = node.create_client(srv_type, name)
     if not client.wait_for_service(timeout_sec=wait):
         raise ServiceError(f"no service {name} after {wait:g} s (is the node running, "
                            "with the same ROS_DOMAIN_ID?)")
-    future = client.call_async(request)
     executor = SingleThreadedExecutor(context=node.context)
     executor.add_node(node)
-    executor.spin_until_future_complete(future, timeout_sec=timeout)
-    executor.shutdown()
-    if not future.done():
-        raise ServiceError(f"{name} did not answer within {timeout:g} s")
+    try:
+        deadline = time.monotonic() + timeout
+        future, servers, sent = client.call_async(request), node.count_services(name), 1
+        while not future.done():
+            left = deadline - time.monotonic()
+            if left <= 0:
+                raise ServiceError(f"{name} did not answer within {timeout:g} s"
+                                   + (f" ({sent} requests: its server went away or was replaced)" if sent > 1 else ""))
+            executor.spin_until_future_complete(future, timeout_sec=min(POLL_S, left))
+            if future.done():
+                break
+            now_servers = node.count_services(name)
+            if now_servers == 0:
+                if not client.wait_for_service(timeout_sec=min(wait, max(deadline - time.monotonic(), 0.01))):
+                    raise ServiceError(f"{name} went away with the request unanswered and was not back "
+                                       f"within {wait:g} s")
+            elif now_servers <= servers:
+                servers = now_servers
+                continue
+            client.remove_pending_request(future)
+            future, servers, sent = client.call_async(request), node.count_services(name), sent + 1
+    finally:
+        executor.shutdown()
     if future.exception() is not None:
         raise ServiceError(f"{name} failed: {future.exception()}")
     return future.result()
@@ -101,7 +133,8 @@ def execute_steps(node: Any, steps: list[Any], on_feedback: Any, wait: float, ti
     """Send the PlanStep messages to the driver's action and wait for the result (an
     ExecutePlan.Result; its `success` says whether the plan ran to the end). `on_feedback` gets
     each ExecutePlan.Feedback. ServiceError when the driver is not there, rejects the goal or
-    does not finish within `timeout` (then the goal is canceled)."""
+    does not finish within `timeout` (then the goal is canceled), or leaves the graph while the goal
+    runs (killed: once its discovery lease runs out; the goal is not sent again)."""
     client = ActionClient(node, ExecutePlan, EXECUTE_PLAN)
     executor = SingleThreadedExecutor(context=node.context)
     executor.add_node(node)
@@ -118,7 +151,13 @@ def execute_steps(node: Any, steps: list[Any], on_feedback: Any, wait: float, ti
         if not handle.accepted:
             raise ServiceError(f"{EXECUTE_PLAN} rejected the goal (is another plan executing?)")
         done = handle.get_result_async()
-        executor.spin_until_future_complete(done, timeout_sec=timeout)
+        deadline = time.monotonic() + timeout
+        while not done.done() and time.monotonic() < deadline:
+            executor.spin_until_future_complete(done, timeout_sec=min(POLL_S, max(deadline - time.monotonic(), 0.0)))
+            if not done.done() and not client.server_is_ready():
+                # a goal is not sent again: the device has moved, the plan no longer starts where it is
+                raise ServiceError(f"{EXECUTE_PLAN} went away during the execution: the result is unknown "
+                                   "(the device holds the last setpoint it got)")
         if not done.done():
             cancel = handle.cancel_goal_async()
             executor.spin_until_future_complete(cancel, timeout_sec=wait)
