@@ -20,6 +20,7 @@ import rclpy
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, qos_profile_services_default
 
@@ -125,6 +126,12 @@ def main(argv: list[str] | None = None) -> int:
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except _rclpy.RCLError:
+        if rclpy.ok():
+            raise
+        # SIGINT shut the context down while the executor built its wait set ("the given context
+        # is not valid"): rclpy checks the context before it builds one, and the signal can come in
+        # between; the context is shut down, so this is a normal stop too
     busy = node.busy
     if busy:
         node.get_logger().warning(f"stopping with {busy} request(s) unanswered")
