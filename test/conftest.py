@@ -1,7 +1,8 @@
 """Fixtures of the end-to-end tests, on the helpers of ros_helpers.py (this folder is put on
 sys.path: pytest runs with --import-mode=importlib, which does not do that).
 
-- `ros_domain` (session): a DomainLease, the ROS domain of this test run.
+- `ros_domain` (session): a DomainLease, the ROS domain of this test run, one in which no other
+  node was seen (ros_helpers.quiet_session: orphaned nodes of a killed run keep talking).
 - `ros` (session): a RosSession in that domain.
 - `start_node` (session): `start_node(cmd, domain, name, base_env=None)` starts a NodeProcess
   with the domain's environment (on `base_env`, default this process's) and a log in a
@@ -14,21 +15,25 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from ros_helpers import NodeProcess, RosSession, lease_domain  # noqa: E402
+from ros_helpers import NodeProcess, quiet_session  # noqa: E402
 
 
 @pytest.fixture(scope="session")
-def ros_domain(tmp_path_factory):
-    lease = lease_domain(tmp_path_factory.mktemp("ros-log"))
-    yield lease
+def _quiet_domain(tmp_path_factory):
+    lease, session = quiet_session(tmp_path_factory.mktemp("ros-log"), "palm_test")
+    yield lease, session
+    session.close()
     lease.release()
 
 
 @pytest.fixture(scope="session")
-def ros(ros_domain):
-    session = RosSession(ros_domain)
-    yield session
-    session.close()
+def ros_domain(_quiet_domain):
+    return _quiet_domain[0]
+
+
+@pytest.fixture(scope="session")
+def ros(_quiet_domain):
+    return _quiet_domain[1]
 
 
 @pytest.fixture(scope="session")
