@@ -34,10 +34,10 @@ from rclpy.action import ActionClient
 
 from palm_interfaces.action import ExecutePlan
 from palm_interfaces.srv import PlanHoming
-from palm_planner.cli import parse_state, summary
+from palm_planner.cli import parse_state, write_plan
 from palm_planner.errors import PalmInputError
 from palm_planner.part_io import load_part
-from palm_planner.plan_io import plan_document, plan_from_document, read_plan, write_json_atomic
+from palm_planner.plan_io import plan_document, plan_from_document, read_plan
 from palm_planner.ros_convert import PLAN_HOMING, homing_request, pose_from_joints, step_msgs
 from palm_planner.ros_types import message_types
 
@@ -234,15 +234,7 @@ def run_plan(args: argparse.Namespace, ros_args: list[str]) -> int:
     if plan.part.edge_count != part.edge_count or not np.allclose(plan.part.hull, part.hull_m):
         raise ServiceError(f"{PLAN_HOMING} answered for a hull that is not the part file's")
     # the same plan, naming the part as its file does (units and all), as palm-plan writes it
-    plan = replace(plan, part=part)
-    doc = plan_document(plan)
-    if args.out:
-        write_json_atomic(args.out, doc)
-        print(summary(plan))
-    else:
-        json.dump(doc, sys.stdout, indent=1)
-        sys.stdout.write("\n")
-        print(summary(plan), file=sys.stderr)
+    write_plan(replace(plan, part=part), args.out)
     return 0 if response.status == planned else 1
 
 

@@ -64,6 +64,19 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def write_plan(plan: Plan, out: str | None) -> None:
+    """The plan document to `out` and its summary to stdout; without `out`, the document to
+    stdout and the summary to stderr (palm-plan's and palm-client's output)."""
+    doc = plan_document(plan)
+    if out:
+        write_json_atomic(out, doc)
+        print(summary(plan))
+    else:
+        json.dump(doc, sys.stdout, indent=1)
+        sys.stdout.write("\n")
+        print(summary(plan), file=sys.stderr)
+
+
 def summary(plan: Plan) -> str:
     """A table of steps and beliefs for people."""
     part = plan.part
@@ -121,14 +134,7 @@ def run(argv: list[str] | None) -> int:
         _draw(args, planner, initial, None, None)
         return 0
     plan = planner.plan(parse_state(args.goal, part.edge_count), initial)
-    doc = plan_document(plan)
-    if args.out:
-        write_json_atomic(args.out, doc)
-        print(summary(plan))
-    else:
-        json.dump(doc, sys.stdout, indent=1)
-        sys.stdout.write("\n")
-        print(summary(plan), file=sys.stderr)
+    write_plan(plan, args.out)
     _draw(args, planner, initial, plan, None)
     return 0 if plan.steps is not None else 1
 
