@@ -211,7 +211,7 @@ class ConeMechanics:
         m0 = -(fp * k0[:, None] + fq * kj[:, None])
         m1 = fp * k1[:, None] + fq * kj[:, None]
         coef = np.stack([m0, m1], 1)
-        lo, hi = self._region_from_margins(coef, phi)
+        lo, hi = self._region_from_margins(coef, phi, on_left)
         return Configuration(phi=phi, psi=psi, contacts=contacts, contact_normals=normals,
                              reach=reach, margin_coef=coef, lo=lo, hi=hi)
 
@@ -273,12 +273,22 @@ class ConeMechanics:
         return Configurations(phis, psi, contacts, reach, coef, lo, hi)
 
     @staticmethod
-    def _region_from_margins(coef: np.ndarray, phi: float) -> tuple[np.ndarray, np.ndarray]:
+    def _region_from_margins(coef: np.ndarray, phi: float, on_left: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The beta interval where both margins are positive: each margin is R cos(beta - c),
-        positive on (c - pi/2, c + pi/2); the valid range is shorter than pi."""
+        positive on (c - pi/2, c + pi/2); the valid range is shorter than pi.
+
+        Where the other palm is horizontal (beta = -h for a state on the left palm, +h on the
+        right) a state can only be balanced if its own palm pushes nothing: the part then
+        stands on one vertex with the centre of mass exactly above it, an unstable equilibrium
+        (mechanics-facts 1), not a rest. A region end there is kept just inside the valid range,
+        so that the limit clip does not turn it into an end no motion can pass (at such
+        openings, e.g. a square at 45 degrees, the model used to keep the part balanced there)."""
         c = np.arctan2(coef[..., 0], coef[..., 1])          # (2m, 2)
         lo = np.max(c - 0.5 * math.pi, axis=1)
         hi = np.min(c + 0.5 * math.pi, axis=1)
+        inside = half_span(phi) - 2.0 * BOUNDARY_TOL
+        lo = np.where(on_left, np.maximum(lo, -inside), lo)
+        hi = np.where(on_left, hi, np.minimum(hi, inside))
         return clip_to_limits(lo, hi, phi)
 
     # --- queries -----------------------------------------------------------------------

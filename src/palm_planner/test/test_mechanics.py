@@ -347,6 +347,27 @@ def test_landing_keeps_a_box_that_is_flush_on_both_palms():
         assert mech.landing(0, phi, beta, mech.pivot_direction(0, phi, beta)) == 5
 
 
+@pytest.mark.parametrize("phi_deg", [45.0, 135.0])
+def test_balancing_on_a_corner_where_the_other_palm_is_horizontal_is_no_rest(phi_deg):
+    """Square at phi 45 (or 135) with the right palm horizontal: an edge flush on the left palm
+    puts the diagonal vertical, the square balanced on its corner on the right palm, an unstable
+    equilibrium. It is no rest (nor the mirror case), so a cw tilt from an edge on the left palm
+    ends on the right palm; the model used to keep every state there and call it held. Found by
+    the simulator agreement study (bench/agreement.py): the simulated square always fell."""
+    mech = _mech(SQUARE)
+    phi = math.radians(phi_deg)
+    h = half_span(phi)
+    assert mech.stable_states(phi, -h) == [4, 5, 6, 7]
+    assert mech.stable_states(phi, h) == [0, 1, 2, 3]
+    tracker = Tracker(mech, FrictionRange())
+    for q in range(4):
+        out = tracker.track(q, [(phi, h), (phi, -h)])
+        assert out.failure is None and len(out.states) == 1 and min(out.states) >= 4, out
+    # just off the singular opening the regions end just short of the limit, as before
+    cfg = mech.configure(math.radians(phi_deg - 0.1))
+    assert np.all(np.isfinite(cfg.lo[:4])) and np.all(cfg.lo[:4] > -half_span(math.radians(phi_deg - 0.1)))
+
+
 def test_invalid_poses_are_never_stable():
     mech = _mech(SQUARE)
     phi = math.radians(100.0)
