@@ -1,8 +1,17 @@
+import math
 import pickle
+from pathlib import Path
 
 import numpy as np
 import pytest
 
+from palm_planner.config import load_planner_settings
+from palm_planner.friction import FrictionRange
+from palm_planner.mechanics import PALM_NAMES, ConeMechanics
+from palm_planner.motions import CCW, CW, MotionLibrary, tilt_start
+from palm_planner.part_io import load_part
+from palm_planner.tracking import Tracker
+from palm_sim.config import DeviceParams, load_params
 from palm_sim.executor import execute, run_trial
 from palm_sim.observer import observe
 from palm_sim.placement import drop, place
@@ -80,3 +89,51 @@ def test_a_run_stops_at_a_fall(rectangle):
     run = execute(w, [_tilt(90, "cw"), _tilt(90, "ccw")])
     assert run.final.kind == "fell"
     assert len(run.steps) == 1
+
+
+def test_a_part_pushed_off_the_end_of_its_palm_fell(rectangle):
+    """Closing the V from 90 to 20 degrees with the left palm horizontal, the right palm pushes
+    the rectangle out along the left palm until its top corner fits under it, 30 / tan 20 = 82 mm
+    out: the centre of mass goes about 112 mm from the hinge, past the end of a 100 mm palm.
+    The run stops there. On a 150 mm palm the same push leaves the part resting."""
+    for length, kinds in ((0.10, ["fell"]), (0.15, ["state", "state"])):
+        w = PalmWorld(rectangle, 0.0, DeviceParams(palm_length=length))
+        place(w, 0, "left", 90, 45)
+        assert w.settle()
+        run = execute(w, [[[90, 45], [20, 80]], _tilt(20, "cw")])
+        assert [s.observed.kind for s in run.steps] == kinds
+    assert observe(w).key == (2, "right")
+
+
+EXAMPLE_PARTS = sorted((Path(__file__).resolve().parents[3] / "config" / "parts").glob("*.yaml"))
+
+
+@pytest.mark.parametrize("path", EXAMPLE_PARTS, ids=lambda p: p.stem)
+def test_frictionless_tilts_reproduce_the_planners_transitions(path):
+    """Per example part, the half tilts and, per direction, the full tilt of the planner's
+    frictionless library with the widest interval of openings, from every state the model lets
+    rest at its start: the simulated part (mu 0, joints at their speed limits, then settled)
+    ends where the planner's transition says (a rest flush on two palms under either label).
+    bench/agreement.py runs every motion of every library."""
+    part = load_part(path)
+    settings = load_planner_settings(path.parents[2] / "config", mu_min=0.0, mu_max=0.0)
+    mech = ConeMechanics(part, settings.limits.palm_length)
+    lib = MotionLibrary(Tracker(mech, FrictionRange()), settings.limits, settings.resolution)
+    device, sim = load_params(path.parents[2] / "config")
+    m = part.edge_count
+    checked = 0
+    for motion in lib.half + [max(lib.full[d], key=lambda mo: mo.margin) for d in (CW, CCW)]:
+        start = settings.limits.start if motion.kind == "half" else tilt_start(motion.direction, motion.phi)
+        waypoints = [[math.degrees(p), math.degrees(b)] for p, b in motion.path_from(start)]
+        def labels(states, phi: float) -> set[str]:
+            twins = mech.twins(phi)
+            return {f"{s % m}:{PALM_NAMES[s // m]}" for t in states for s in (t, *twins[t])}
+
+        for q, out in motion.transitions.items():
+            assert out.failure is None
+            run = run_trial(part, 0.0, [waypoints], tuple(waypoints[0]), (q % m, PALM_NAMES[q // m]),
+                            device=device, sim=sim)
+            assert str(run.initial) in labels([q], start[0])
+            assert str(run.final) in labels(out.states, motion.phi), (motion.direction, math.degrees(motion.phi), q)
+            checked += 1
+    assert checked >= 2 * len(part.stable_edges)
