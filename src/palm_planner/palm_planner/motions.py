@@ -177,6 +177,12 @@ class MotionLibrary:
         cuts.append(hi)
         motions = []
         for a, b in zip(cuts[:-1], cuts[1:]):
+            if b - a < self.resolution:
+                # changes closer together than the resolution (each cut is only known to half
+                # of it): the map between is not resolved and may not exist, e.g. at an opening
+                # where the part balances on a vertex (a square at 45 degrees), and a device
+                # cannot aim at it; the simulator disagreed with half of such motions
+                continue
             mid = 0.5 * (a + b)
             motions.append(Motion("full", direction, mid, a, b, self.tilt_map(direction, mid)))
         return motions

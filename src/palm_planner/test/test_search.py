@@ -323,6 +323,19 @@ def test_the_initial_belief_is_every_state_that_rests_at_the_start_pose():
 
 # ---------------------------------------------------------------- the transition graph
 
+@pytest.mark.parametrize("name", ["square", "pentagon"])
+def test_library_motions_lie_in_resolved_intervals(name):
+    """Two changes of the transition map closer than the resolution leave no motion between
+    them: such a map is not resolved and a device cannot aim at it. The square has one at its
+    singular openings 45 and 135 deg (balanced on a corner), the pentagon two changes 0.03 deg
+    apart near 145.3 deg; the simulator disagreed with half of the motions placed there."""
+    lib = planner_for(name, 0.0).library
+    for direction in (CW, CCW):
+        for motion in lib.full[direction]:
+            assert motion.phi_hi - motion.phi_lo >= lib.resolution
+            assert motion.margin >= 0.5 * lib.resolution, math.degrees(motion.phi)
+
+
 @pytest.mark.parametrize("name", ["pentagon", "trapezoid"])
 def test_transition_graph(name):
     mu_max = 0.0
