@@ -110,6 +110,17 @@ def _clip_to_half_span(lo: np.ndarray, hi: np.ndarray, h) -> tuple[np.ndarray, n
     return np.where(empty, np.nan, lo), np.where(empty, np.nan, hi)
 
 
+def _keep_other_palm_end_inside(lo: np.ndarray, hi: np.ndarray, h, on_left) -> tuple[np.ndarray, np.ndarray]:
+    """A state's region end where the other palm is horizontal (beta = -h on the left palm,
+    +h on the right) is no rest (see `ConeMechanics._region_from_margins`): keep it just inside
+    the valid range, so the limit clip does not make it an end no motion can pass. h may be
+    an array of half spans (one per opening) and on_left broadcast against lo."""
+    inside = h - 2.0 * BOUNDARY_TOL
+    lo = np.where(on_left, np.maximum(lo, -inside), lo)
+    hi = np.where(on_left, hi, np.minimum(hi, inside))
+    return lo, hi
+
+
 @dataclass(frozen=True)
 class Configurations:
     """`Configuration`s at K openings, stacked: arrays (K, 2m, ...) indexed [opening, state]."""
@@ -269,6 +280,7 @@ class ConeMechanics:
         c = np.arctan2(coef[..., 0], coef[..., 1])
         lo = np.max(c - 0.5 * math.pi, axis=2)
         hi = np.min(c + 0.5 * math.pi, axis=2)
+        lo, hi = _keep_other_palm_end_inside(lo, hi, h[:, None], left[None, :])
         lo, hi = _clip_to_half_span(lo, hi, h[:, None])
         return Configurations(phis, psi, contacts, reach, coef, lo, hi)
 
@@ -286,9 +298,7 @@ class ConeMechanics:
         c = np.arctan2(coef[..., 0], coef[..., 1])          # (2m, 2)
         lo = np.max(c - 0.5 * math.pi, axis=1)
         hi = np.min(c + 0.5 * math.pi, axis=1)
-        inside = half_span(phi) - 2.0 * BOUNDARY_TOL
-        lo = np.where(on_left, np.maximum(lo, -inside), lo)
-        hi = np.where(on_left, hi, np.minimum(hi, inside))
+        lo, hi = _keep_other_palm_end_inside(lo, hi, half_span(phi), on_left)
         return clip_to_limits(lo, hi, phi)
 
     # --- queries -----------------------------------------------------------------------

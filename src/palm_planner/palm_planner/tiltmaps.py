@@ -19,7 +19,8 @@ import math
 
 import numpy as np
 
-from palm_planner.mechanics import COINCIDENT_TOL, ConeMechanics, Configurations, _clip_to_half_span
+from palm_planner.mechanics import (COINCIDENT_TOL, ConeMechanics, Configurations, _clip_to_half_span,
+                                   _keep_other_palm_end_inside)
 
 FAIL = -1      # the tilt must not be used from this state: a contact would leave the palm
 ABSENT = -2    # the state cannot rest at the tilt's start (not in the transition map)
@@ -82,6 +83,7 @@ def fast_configurations(mech: ConeMechanics, phis) -> Configurations:
     c0, c1 = np.arctan2(a0, b0), np.arctan2(a1, b1)
     lo = np.maximum(c0, c1) - 0.5 * math.pi
     hi = np.minimum(c0, c1) + 0.5 * math.pi
+    lo, hi = _keep_other_palm_end_inside(lo, hi, h, left)
     lo, hi = _clip_to_half_span(lo, hi, h)
     coef = np.stack([a0, b0, a1, b1], -1).reshape(lo.shape + (2, 2))
     return Configurations(phis, psi, None, reach, coef, lo, hi)

@@ -67,11 +67,17 @@ def _replay(planner: Planner, initial: list[int], goal: int, steps) -> None:
 NAMES = ["pentagon", "trapezoid", "l_bracket", "rectangle", "right_triangle"]
 
 
-def test_the_square_uses_the_general_search():
-    """At phi 90 deg the square ends a half tilt flush on both palms, under a label on the
-    palm that is not horizontal: not a function into one palm, so the general search runs."""
+def test_the_square_uses_the_fast_search():
+    """The square's library used to hold, at its singular openings 45 and 135 deg, tilts that
+    kept the part balanced on a corner on the palm it started on (not a function into the
+    landing palm, so the general search ran). Balancing where the other palm is horizontal is
+    no rest (mechanics) and maps between changes closer than the resolution are no motions, so
+    the automaton exists and gives the general search's plans."""
     planner = _planner(load_part(CONFIG / "parts" / "square.yaml"))
-    assert planner.search.automaton is None
+    assert planner.search.automaton is not None
+    fast, slow = _both(planner)
+    assert fast.exhausted and slow.exhausted and fast.nodes == slow.nodes
+    assert {g: _steps_key(p) for g, p in fast.plans.items()} == {g: _steps_key(p) for g, p in slow.plans.items()}
     assert all(p.steps is not None for p in planner.plan_goals(planner.goal_states))
 
 
