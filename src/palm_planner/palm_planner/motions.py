@@ -117,6 +117,9 @@ class MotionLibrary:
         start = limits.start
         self.initial_states = tracker.restable(start)
         self._outcomes: dict[int, Outcome] = {}     # shared Outcome values of frictionless maps
+        # per direction, the intervals of openings between two map changes closer than the
+        # resolution: not resolved, so no motion there (the full motions and these tile the range)
+        self.unresolved: dict[str, list[tuple[float, float]]] = {CW: [], CCW: []}
         if tracker.friction.frictionless:
             # frictionless: also the maps as arrays (tiltmaps codes, one row per motion, in the
             # order of `half` and `full[d]`) and the reach of every state at the motions' openings
@@ -178,6 +181,7 @@ class MotionLibrary:
         motions = []
         for a, b in zip(cuts[:-1], cuts[1:]):
             if b - a < self.resolution:
+                self.unresolved[direction].append((a, b))
                 # changes closer together than the resolution (each cut is only known to half
                 # of it): the map between is not resolved and may not exist, e.g. at an opening
                 # where the part balances on a vertex (a square at 45 degrees), and a device
@@ -278,9 +282,12 @@ class MotionLibrary:
         out = {}
         for d in (CW, CCW):
             a, b, _ = intervals[d]
-            self.codes[d] = exact[d]
+            # as in `_critical_motions`: no motion between two changes closer than the resolution
+            keep = b - a >= self.resolution
+            self.unresolved[d] = [(float(x), float(y)) for x, y in zip(a[~keep], b[~keep])]
+            self.codes[d] = exact[d][keep]
             out[d] = [Motion("full", d, float(m_), float(x), float(y), self._transitions(c))
-                      for m_, x, y, c in zip(middles[d], a, b, exact[d])]
+                      for m_, x, y, c in zip(middles[d][keep], a[keep], b[keep], exact[d][keep])]
         return out
 
     def _codes_at(self, phis: dict[str, np.ndarray], exact: bool) -> dict[str, np.ndarray]:

@@ -110,9 +110,16 @@ def test_library_motions_are_the_trackers_maps_and_tile_the_range(name):
     lib = _library(name)
     for d in (CW, CCW):
         motions = lib.full[d]
-        assert motions[0].phi_lo == lib.limits.phi_min and motions[-1].phi_hi == lib.limits.phi_max
-        for a, b in zip(motions, motions[1:]):
-            assert a.phi_hi == b.phi_lo and a.transitions != b.transitions
+        # the motions' intervals and the unresolved ones (narrower than the resolution) tile the range
+        tiles = sorted([(mo.phi_lo, mo.phi_hi, mo) for mo in motions] + [(a, b, None) for a, b in lib.unresolved[d]],
+                       key=lambda t: t[0])
+        assert tiles[0][0] == lib.limits.phi_min and tiles[-1][1] == lib.limits.phi_max
+        for (_, a_hi, a), (b_lo, _, b) in zip(tiles, tiles[1:]):
+            assert a_hi == b_lo
+            if a is not None and b is not None:
+                assert a.transitions != b.transitions
+        for a, b in lib.unresolved[d]:
+            assert b - a < lib.resolution
         for mo in motions:
             assert mo.phi_lo <= mo.phi <= mo.phi_hi
             assert mo.transitions == lib.tilt_map(d, mo.phi), (d, math.degrees(mo.phi))
@@ -124,7 +131,8 @@ def test_library_motions_are_the_trackers_maps_and_tile_the_range(name):
 def test_library_has_every_map_of_a_fine_scan(name):
     """Maps on a 0.01 degree scan (exact numbers): each one that holds at two neighbouring
     scan points (over at least 0.01 degrees) is in the library, and each scan point's map is
-    that of the motion covering it, except within the location tolerance of a cut."""
+    that of the motion covering it, except within the location tolerance of a cut and inside
+    the unresolved intervals (two changes closer than the resolution: no motion there)."""
     lib = _library(name)
     lo, hi = lib.limits.phi_min, lib.limits.phi_max
     scan = np.linspace(lo, hi, int(round(math.degrees(hi - lo) / 0.01)) + 1)
@@ -133,10 +141,15 @@ def test_library_has_every_map_of_a_fine_scan(name):
         codes = lib._codes(d, scan, exact=True)
         maps = {tuple(m_.transitions.items()): m_ for m_ in lib.full[d]}
         motion_codes = [lib._codes(d, np.array([m_.phi]), exact=True)[0] for m_ in lib.full[d]]
+        def unresolved(phi: float) -> bool:
+            return any(a - tol <= phi <= b + tol for a, b in lib.unresolved[d])
+
         for k in range(len(scan) - 1):
-            if np.array_equal(codes[k], codes[k + 1]):
+            if np.array_equal(codes[k], codes[k + 1]) and not unresolved(scan[k]):
                 assert any(np.array_equal(codes[k], c) for c in motion_codes), (d, math.degrees(scan[k]))
         for k, phi in enumerate(scan):
+            if unresolved(phi):
+                continue
             covering = [i for i, m_ in enumerate(lib.full[d]) if m_.phi_lo - tol <= phi <= m_.phi_hi + tol]
             assert any(np.array_equal(codes[k], motion_codes[i]) for i in covering), (d, math.degrees(phi))
         assert maps
