@@ -339,6 +339,38 @@ def figure(rows: dict, parts: list[str], columns: list[str], path: Path) -> None
     plt.close(fig)
 
 
+def build_cases(parts: dict, tasks: list, limit_s: float, jobs: int) -> tuple[dict, list]:
+    """library_cases of every (part, library), up to `jobs` at once, each in a child process
+    stopped after `limit_s` s wall (a friction library's opening changes, tracked from every
+    start state to every library opening, can take far longer than the library itself).
+    Returns {(part, label): (cases, info)} and the (part, label) the limit stopped."""
+    import multiprocessing as mp
+    ctx = mp.get_context("fork")
+    built, stopped, pending, running = {}, [], list(tasks), {}
+    while pending or running:
+        while pending and len(running) < max(1, jobs):
+            pname, label, friction, mus = pending.pop(0)
+            pool = ctx.Pool(1)
+            running[(pname, label)] = (pool, pool.apply_async(library_cases, (parts[pname], label, friction, mus)),
+                                       time.perf_counter())
+        for key, (pool, res, t0) in list(running.items()):
+            res.wait(0.2)
+            if res.ready():
+                built[key] = res.get()
+                pool.close()
+                pool.join()
+                del running[key]
+                print(f"{key[0]} {key[1]}: {len(built[key][0])} cases, library {built[key][1]['build_s']:.1f} s, "
+                      f"cases {time.perf_counter() - t0:.0f} s", flush=True)
+            elif time.perf_counter() - t0 > limit_s:
+                pool.terminate()
+                pool.join()
+                del running[key]
+                stopped.append(key)
+                print(f"{key[0]} {key[1]}: stopped after {limit_s:g} s", flush=True)
+    return built, stopped
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--parts", nargs="+", default=None, help="part names (default: every config/parts/*.yaml)")
@@ -346,6 +378,9 @@ def main() -> None:
                     help="friction values simulated against the friction library (none: frictionless study only)")
     ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--damping", type=float, default=None, help="override sim.yaml's damping rates (1/s at r_g = 1 m)")
+    ap.add_argument("--library-limit-s", type=float, default=900.0,
+                    help="wall-time limit of building one library's cases (default 900 s); a library "
+                         "stopped by it is left out of the report, which says so")
     ap.add_argument("--json", default=None, help="also write every case here")
     ap.add_argument("--out", default=str(ROOT / "docs" / "agreement.md"))
     ap.add_argument("--figure", default=str(ROOT / "docs" / "img" / "agreement.png"))
@@ -359,15 +394,17 @@ def main() -> None:
     t_start = time.perf_counter()
     cases: list[Case] = []
     libs: dict[tuple[str, str], dict] = {}
-    for pname, part in parts.items():
-        for label, friction, mus in (("frictionless", FrictionRange(0.0, 0.0), [0.0]),
-                                     ("friction", FrictionRange(0.0, MU_MAX), args.mu)):
-            if not mus:
-                continue
-            more, info = library_cases(part, label, friction, mus)
-            cases += more
-            libs[(pname, label)] = info
-            print(f"{pname} {label}: {len(more)} cases, library {info['build_s']:.1f} s", flush=True)
+    tasks = [(pname, label, friction, mus) for pname in parts
+             for label, friction, mus in (("frictionless", FrictionRange(0.0, 0.0), [0.0]),
+                                          ("friction", FrictionRange(0.0, MU_MAX), args.mu)) if mus]
+    built, stopped = build_cases(parts, tasks, args.library_limit_s, args.jobs)
+    for pname, label, _, _ in tasks:
+        if (pname, label) not in built:
+            continue
+        more, info = built[(pname, label)]
+        cases += more
+        libs[(pname, label)] = info
+    args.stopped = stopped
     t_sim = time.perf_counter()
     results = _pool_map([(parts[c.part], c, device, sim, False) for c in cases], args.jobs)
     sim_s = time.perf_counter() - t_sim
@@ -440,8 +477,15 @@ def write_report(records: list[dict], libs: dict, parts: list[str], args: argpar
              + ", ".join(f"{mu:g}" for mu in args.mu) + f" with the library for friction in [0, {MU_MAX:g}] "
              "(the observed state must be in the predicted set, at mu 0 too). Rests flush on two palms count under "
              "either label. Starts the model forbids the motion from (it may leave the palm or end "
-             "wedged; the planner never uses them) are not counted; their number is in brackets.", "",
-             "![agreement per part and friction](img/agreement.png)", "",
+             "wedged; the planner never uses them) are not counted; their number is in brackets.", ""]
+    stopped = getattr(args, "stopped", [])
+    if stopped:
+        lines += ["**Left out**: building the cases of "
+                  + ", ".join(f"the {lab} library of the {p}" for p, lab in stopped)
+                  + f" (its opening changes from the start opening, tracked from every start state) took "
+                  f"longer than this run's {args.library_limit_s:g} s wall-time limit; those cells are '-' and "
+                  "the 'all' row does not include them.", ""]
+    lines += ["![agreement per part and friction](img/agreement.png)", "",
              "| part | library motions (cw+ccw), frictionless / friction | "
              + " | ".join(columns) + " |", "|---|---|" + "---:|" * len(columns)]
     for p in parts + ["all"]:
