@@ -191,7 +191,13 @@ def test_library_has_every_map_of_the_grid_and_bisection_library_on_random_parts
     for d in (CW, CCW):
         have = [m_.transitions for m_ in new.full[d]]
         for m_ in old.full[d]:
-            # (an old interval narrower than the new bisection's last bracket may be missed)
-            assert m_.transitions in have or m_.phi_hi - m_.phi_lo < new._sample_step() / 4, (d, math.degrees(m_.phi))
+            # (an old interval narrower than the new bisection's last bracket may be missed; so
+            # may one the new library finds narrower than the resolution, unresolved: the old
+            # library locates each cut only to half the resolution, so its interval may be up
+            # to one resolution wider than the new one and still kept)
+            width = m_.phi_hi - m_.phi_lo
+            unresolved = width < 2.0 * new.resolution and any(
+                a < m_.phi_hi and m_.phi_lo < b for a, b in new.unresolved[d])
+            assert m_.transitions in have or width < new._sample_step() / 4 or unresolved, (d, math.degrees(m_.phi))
         for m_ in new.full[d]:
             assert m_.transitions == new.tilt_map(d, m_.phi)
