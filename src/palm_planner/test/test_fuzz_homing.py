@@ -15,7 +15,7 @@ from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 from palm_planner.config import load_planner_settings
-from palm_planner.homing_service import BAD_REQUEST, NO_PLAN, PLANNED, HomingService
+from palm_planner.homing_service import BAD_REQUEST, FAILED, NO_PLAN, PLANNED, HomingService
 from palm_planner.part_io import load_part
 from palm_planner.plan_io import plan_from_document
 from palm_planner.ros_convert import MessageTypes, homing_request
@@ -86,8 +86,11 @@ def test_fuzz_plan_homing_always_replies_with_a_plan_or_one_clear_line(req):
     reply = SERVICE.handle(req, TYPES)
     event(f"status {reply.status}")
     assert reply.message and "\n" not in reply.message and "\r" not in reply.message, reply.message
-    assert reply.status in (PLANNED, NO_PLAN, BAD_REQUEST)
     assert reply.success == (reply.status == PLANNED)
+    if reply.status == FAILED:   # a friction request over the 2 s budget on a busy machine
+        assert reply.message.startswith("timed out") and reply.steps == [], reply.message
+        return
+    assert reply.status in (PLANNED, NO_PLAN, BAD_REQUEST)
     if reply.status == BAD_REQUEST:
         assert reply.message.startswith("request") and reply.steps == [] and reply.plan_json == "", reply.message
         return

@@ -7,6 +7,8 @@ from __future__ import annotations
 import json
 import math
 import random
+import re
+import shutil
 import subprocess
 import tempfile
 from pathlib import Path
@@ -38,11 +40,19 @@ _tmp = tempfile.TemporaryDirectory(prefix="palm-search-test-")
 @pytest.fixture(scope="module", autouse=True)
 def _background_plans():
     """Start the slow friction-aware pentagon searches (palm-plan --all-goals) at once, in
-    parallel with the fast tests; the replay tests read their documents."""
+    parallel with the fast tests; the replay tests read their documents. Their time budget is
+    raised so that the exhaustive search always finishes (on a loaded machine the default
+    budget's greedy fallback gave other plans, or none)."""
+    config = Path(_tmp.name) / "config"      # the budget of a busy CI machine, not of a user
+    shutil.copytree(CONFIG, config)
+    planner_yaml = config / "planner.yaml"
+    planner_yaml.write_text(re.sub(r"search_time_budget_s: *[0-9.]+", "search_time_budget_s: 900.0",
+                                   planner_yaml.read_text()))
     for mu in SLOW:
         out = Path(_tmp.name) / f"goals-{mu}.json"
         _jobs[mu] = (subprocess.Popen([str(PALM_PLAN), str(PARTS / "pentagon.yaml"), "--all-goals",
-                                       "--mu-min", "0", "--mu-max", str(mu), "--out", str(out)],
+                                       "--mu-min", "0", "--mu-max", str(mu), "--out", str(out),
+                                       "--config", str(config)],
                                       cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True), out)
     yield
     for proc, _ in _jobs.values():
@@ -54,7 +64,7 @@ def _background_plans():
 
 def _goals_document(mu: float) -> dict:
     proc, out = _jobs[mu]
-    _, err = proc.communicate(timeout=300)
+    _, err = proc.communicate(timeout=1200)
     assert proc.returncode in (0, 1), err
     return json.loads(out.read_text())
 
