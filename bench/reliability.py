@@ -364,7 +364,8 @@ def write_report(records: list[dict], plans: dict, args: argparse.Namespace, tim
         lines.append(f"| [0, {mm:g}] | {m:g} | {what} | {n} |")
     path = Path(args.out)
     old = path.read_text() if path.exists() else ""
-    keep = old[old.find("\n## Notes"):] if "\n## Notes" in old else ""
+    kept = [old.find(h) for h in ("\n## Notes", "\n## Faults") if h in old]   # the hand-written sections
+    keep = old[min(kept):] if kept else ""
     path.write_text("\n".join(lines) + "\n" + keep)
 
 if __name__ == "__main__":
