@@ -2,6 +2,7 @@
 place, and a line naming the machine and the code measured."""
 from __future__ import annotations
 
+import hashlib
 import os
 import platform
 import subprocess
@@ -60,3 +61,19 @@ def write_section(text: str, path: Path, section: str) -> None:
     body = text.rstrip("\n") + "\n" + ("\n" + "\n".join(kept).rstrip("\n") + "\n" if kept else "")
     rest = doc[end:]
     path.write_text(doc[:start] + body + ("\n" + rest if rest else ""))
+
+
+def planner_version(sources: Path) -> str:
+    """The planner a study ran: where its sources were imported from and their hash, the commit
+    of the checkout they are in (dirty: with uncommitted changes) and the machine's load."""
+    h = hashlib.sha256()
+    for f in sorted(sources.glob("*.py")):
+        h.update(f.read_bytes())
+    try:
+        commit = subprocess.run(["git", "-C", str(sources), "describe", "--always", "--dirty", "--abbrev=12"],
+                                capture_output=True, text=True, timeout=10).stdout.strip() or "unknown"
+    except OSError:
+        commit = "unknown"
+    load = ", ".join(f"{v:.1f}" for v in os.getloadavg())
+    return (f"commit {commit}, planner sources {sources} (sha256 {h.hexdigest()[:12]}); "
+            f"load average at the end {load}")

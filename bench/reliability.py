@@ -22,13 +22,13 @@ import hashlib
 import json
 import os
 import platform
-import subprocess
 import time
 from collections import defaultdict
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import palm_planner
+from bench_doc import planner_version
 from palm_planner.config import load_planner_settings
 from palm_planner.geometry import Part
 from palm_planner.mechanics import PALM_NAMES
@@ -223,22 +223,6 @@ def main() -> None:
     print(f"{len(records)} trials; planning {t_plan:.0f} s, simulation {t_sim:.0f} s; wrote {args.out}")
 
 
-def planner_version() -> str:
-    """The planner the study ran: where its sources were imported from and their hash, the
-    commit of the checkout they are in (dirty: with uncommitted changes) and the machine's load."""
-    h = hashlib.sha256()
-    for f in sorted(PLANNER_SOURCES.glob("*.py")):
-        h.update(f.read_bytes())
-    try:
-        commit = subprocess.run(["git", "-C", str(PLANNER_SOURCES), "describe", "--always", "--dirty", "--abbrev=12"],
-                                capture_output=True, text=True, timeout=10).stdout.strip() or "unknown"
-    except OSError:
-        commit = "unknown"
-    load = ", ".join(f"{v:.1f}" for v in os.getloadavg())
-    return (f"commit {commit}, planner sources {PLANNER_SOURCES} (sha256 {h.hexdigest()[:12]}); "
-            f"load average at the end {load}")
-
-
 def rate(s: int, n: int) -> str:
     return f"{s}/{n} ({100.0 * s / n:.1f} %)" if n else "-"
 
@@ -275,7 +259,7 @@ def write_report(records: list[dict], plans: dict, args: argparse.Namespace, tim
              f"{os.cpu_count()} cores shared with other work): {len(records)} trials, "
              f"{times['simulation']:.0f} s wall simulating, {times['planning']:.0f} s planning "
              + (f"(planned now: {', '.join(times['replanned'])})" if times['replanned'] else "(plans from the cache)")
-             + f"; {planner_version()}.", "",
+             + f"; {planner_version(PLANNER_SOURCES)}.", "",
              "For every example part and plan friction range [0, 0], [0, 0.1], [0, 0.2] the planner's "
              "all-goals plans (from the unknown initial state, default settings but a search budget of "
              f"{args.search_budget_s:g} s so the load of the machine does not stop a search) are run in the "

@@ -149,10 +149,13 @@ class HomingSearch:
             return self.library.half
         return self.library.full[CW if side == LEFT else CCW]
 
-    def _children(self, node: tuple):
-        """(child node, motion) for every motion allowed from a node."""
+    def _children(self, node: tuple, deadline: float = math.inf):
+        """(child node, motion) for every motion allowed from a node; none more once past the
+        deadline (with friction one node's images, opening changes and all, can take minutes)."""
         belief, side, phi = node
         for motion in self._moves(side):
+            if time.monotonic() > deadline:
+                return
             img = self.image(belief, side, phi, motion)
             if img:
                 palm = landing_palm(motion.direction)
@@ -167,7 +170,7 @@ class HomingSearch:
         while frontier and len(parent) < max_nodes and time.monotonic() < deadline:
             nxt = []
             for node in frontier:
-                for child, motion in self._children(node):
+                for child, motion in self._children(node, deadline):
                     if child in parent:
                         continue
                     parent[child] = (node, motion)
@@ -230,12 +233,15 @@ class HomingSearch:
                     out_of_budget = True
                     break
                 margin = seen[node][0]
-                for child, motion in self._children(node):
+                for child, motion in self._children(node, deadline):
                     if child in seen:
                         continue
                     value = min(margin, motion.margin)
                     if child not in layer or value > layer[child][0]:
                         layer[child] = (value, node, motion)
+                if time.monotonic() > deadline:   # the node's children may be incomplete
+                    out_of_budget = True
+                    break
             seen.update(layer)
             for g, cm in class_masks.items():
                 if g in best:

@@ -481,3 +481,17 @@ def test_greedy_plans_replay_and_are_no_shorter_than_the_full_search(name):
         plan = Plan(planner.part, planner.model, planner._start_deg(), initial, g, planner._plan_steps(steps))
         replayed = plan_from_document(plan_document(plan))
         assert _replay(planner.tracker, replayed, lambda k, st: st.waypoints) == []
+
+
+def test_a_friction_search_past_its_deadline_expands_nothing_more():
+    """The budget is checked per motion inside a node's expansion, not only between nodes: with
+    friction one node's images can take minutes (the l_bracket's did), past any budget."""
+    planner = planner_for("rectangle", 0.1)
+    classes = {g: planner.goal_class(g) for g in planner.goal_states}
+    belief = planner.initial_belief(None)
+    stopped = planner.search.search(belief, classes, time_budget=0.0)
+    assert not stopped.exhausted and stopped.nodes == 1
+    assert all(p is None for p in stopped.plans.values())
+    assert list(planner.search._children((sum(1 << q for q in belief), None, None), deadline=0.0)) == []
+    full = planner.search.search(belief, classes)
+    assert full.exhausted and full.nodes > 1
