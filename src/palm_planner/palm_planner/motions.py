@@ -19,6 +19,7 @@ tracker's exact numbers, and an interval whose map there differs from its sample
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -29,6 +30,10 @@ from palm_planner.mechanics import LEFT, RIGHT, half_span
 from palm_planner.tracking import SAMPLE_STEP, Outcome, Pose, Tracker
 
 CW, CCW = "cw", "ccw"
+
+
+class OutOfTime(Exception):
+    """A computation given a deadline passed it."""
 
 
 @dataclass(frozen=True)
@@ -356,13 +361,15 @@ class MotionLibrary:
         return [Motion("half", d, phi, inside[(d, "lo")], inside[(d, "hi")], self._transitions(here[d]))
                 for d in (CW, CCW)]
 
-    def opening_change(self, q: int, side: int, phi_from: float, phi_to: float) -> Outcome:
+    def opening_change(self, q: int, side: int, phi_from: float, phi_to: float,
+                       deadline: float = math.inf) -> Outcome:
         """Outcome of changing the opening with palm `side` kept horizontal. The change is
         tracked leg by leg between the openings of the tracker's sample grid (where it samples
         anyway; the part rests at the end of each leg in the quasi-static model, so this is
         the same outcome as one long segment). Each leg is tracked once per state, and the
         outcome from every (state, grid opening) on to phi_to is kept: the search asks for
-        changes to each library opening from many others, which share those tails."""
+        changes to each library opening from many others, which share those tails. OutOfTime
+        once time.monotonic() passes `deadline` between two legs (what is kept is complete)."""
         lo, hi = sorted((phi_from, phi_to))
         inner = [k * SAMPLE_STEP for k in range(math.floor(lo / SAMPLE_STEP) + 1, math.ceil(hi / SAMPLE_STEP))]
         stops = [phi_from, *(inner if phi_to > phi_from else inner[::-1]), phi_to]
@@ -374,6 +381,8 @@ class MotionLibrary:
             for s in layers[k]:
                 if (s, side, stops[k], phi_to) in tails:
                     continue
+                if time.monotonic() > deadline:
+                    raise OutOfTime
                 leg = self._opening_leg(s, side, stops[k], stops[k + 1])
                 if leg.failure:
                     tails[(q, side, phi_from, phi_to)] = leg

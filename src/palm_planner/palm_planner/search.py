@@ -19,7 +19,7 @@ import numpy as np
 
 from palm_planner import frictionless_search as fs
 from palm_planner.mechanics import LEFT, PALM_NAMES
-from palm_planner.motions import CCW, CW, Motion, MotionLibrary, landing_palm
+from palm_planner.motions import CCW, CW, Motion, MotionLibrary, OutOfTime, landing_palm
 from palm_planner.tiltmaps import fast_configurations
 
 MAX_NODES = 500_000
@@ -116,22 +116,24 @@ class HomingSearch:
             self._tables[key] = table
         return table
 
-    def _opening_change(self, q: int, side: int, phi_from: float, phi_to: float) -> int | None:
+    def _opening_change(self, q: int, side: int, phi_from: float, phi_to: float,
+                        deadline: float = math.inf) -> int | None:
         if (self.opening_invariant[side] >> q) & 1 or phi_from == phi_to:
             return 1 << q
         key = (q, side, phi_from, phi_to)
         if key not in self._changes:
-            out = self.library.opening_change(q, side, phi_from, phi_to)
+            out = self.library.opening_change(q, side, phi_from, phi_to, deadline)
             self._changes[key] = None if out.failure else _mask(out.states)
         return self._changes[key]
 
-    def image(self, belief: int, side: int | None, phi: float | None, motion: Motion) -> int | None:
+    def image(self, belief: int, side: int | None, phi: float | None, motion: Motion,
+              deadline: float = math.inf) -> int | None:
         """The belief after `motion` from `belief`, or None if the motion is not allowed for
-        some state of it."""
+        some state of it; OutOfTime past `deadline`."""
         if motion.kind == "full" and belief & ~self.opening_invariant[side]:
             moved = 0
             for q in _bits(belief):
-                r = self._opening_change(q, side, phi, motion.phi)
+                r = self._opening_change(q, side, phi, motion.phi, deadline)
                 if r is None:
                     return None
                 moved |= r
@@ -154,9 +156,12 @@ class HomingSearch:
         deadline (with friction one node's images, opening changes and all, can take minutes)."""
         belief, side, phi = node
         for motion in self._moves(side):
-            if time.monotonic() > deadline:
+            try:
+                if time.monotonic() > deadline:
+                    raise OutOfTime
+                img = self.image(belief, side, phi, motion, deadline)
+            except OutOfTime:
                 return
-            img = self.image(belief, side, phi, motion)
             if img:
                 palm = landing_palm(motion.direction)
                 key_phi = None if not img & ~self.opening_invariant[palm] else motion.phi
