@@ -19,7 +19,6 @@ tracker's exact numbers, and an interval whose map there differs from its sample
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -30,10 +29,6 @@ from palm_planner.mechanics import LEFT, RIGHT, half_span
 from palm_planner.tracking import SAMPLE_STEP, Outcome, Pose, Tracker
 
 CW, CCW = "cw", "ccw"
-
-
-class OutOfTime(Exception):
-    """A computation given a deadline passed it."""
 
 
 @dataclass(frozen=True)
@@ -369,7 +364,7 @@ class MotionLibrary:
         the same outcome as one long segment). Each leg is tracked once per state, and the
         outcome from every (state, grid opening) on to phi_to is kept: the search asks for
         changes to each library opening from many others, which share those tails. OutOfTime
-        once time.monotonic() passes `deadline` between two legs (what is kept is complete)."""
+        once time.monotonic() passes `deadline` (what is kept is complete)."""
         lo, hi = sorted((phi_from, phi_to))
         inner = [k * SAMPLE_STEP for k in range(math.floor(lo / SAMPLE_STEP) + 1, math.ceil(hi / SAMPLE_STEP))]
         stops = [phi_from, *(inner if phi_to > phi_from else inner[::-1]), phi_to]
@@ -381,9 +376,7 @@ class MotionLibrary:
             for s in layers[k]:
                 if (s, side, stops[k], phi_to) in tails:
                     continue
-                if time.monotonic() > deadline:
-                    raise OutOfTime
-                leg = self._opening_leg(s, side, stops[k], stops[k + 1])
+                leg = self._opening_leg(s, side, stops[k], stops[k + 1], deadline)
                 if leg.failure:
                     tails[(q, side, phi_from, phi_to)] = leg
                     return leg
@@ -411,12 +404,13 @@ class MotionLibrary:
                 tails[key] = failure or Outcome(frozenset(ends))
         return tails[(q, side, phi_from, phi_to)]
 
-    def _opening_leg(self, q: int, side: int, phi_from: float, phi_to: float) -> Outcome:
+    def _opening_leg(self, q: int, side: int, phi_from: float, phi_to: float,
+                     deadline: float = math.inf) -> Outcome:
         key = (q, side, phi_from, phi_to)
         out = self._legs.get(key)
         if out is None:
             h0, h1 = half_span(phi_from), half_span(phi_to)
             a = (phi_from, h0 if side == LEFT else -h0)
             b = (phi_to, h1 if side == LEFT else -h1)
-            out = self._legs[key] = self.tracker.track(q, [a, b])
+            out = self._legs[key] = self.tracker.track(q, [a, b], deadline)
         return out

@@ -19,8 +19,9 @@ import numpy as np
 
 from palm_planner import frictionless_search as fs
 from palm_planner.mechanics import LEFT, PALM_NAMES
-from palm_planner.motions import CCW, CW, Motion, MotionLibrary, OutOfTime, landing_palm
+from palm_planner.motions import CCW, CW, Motion, MotionLibrary, landing_palm
 from palm_planner.tiltmaps import fast_configurations
+from palm_planner.tracking import OutOfTime
 
 MAX_NODES = 500_000
 

@@ -12,6 +12,7 @@ outcome is visited. With mu_max = 0 every step is deterministic: the frictionles
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field
 from functools import lru_cache
 
@@ -25,6 +26,10 @@ Pose = tuple[float, float]   # (phi, beta), radians
 SAMPLE_STEP = math.radians(0.25)   # sign-change search step along segments whose opening varies
 MAX_EVENTS = 20000
 JAM_FRACTIONS = np.array([0.1, 0.3, 0.5, 0.7, 0.9])   # where two-vertex rests are checked in a stretch
+
+
+class OutOfTime(Exception):
+    """A computation given a deadline passed it."""
 
 
 @dataclass(frozen=True)
@@ -236,21 +241,21 @@ class Tracker:
         raise RuntimeError("frictionless tracking did not settle")
 
     # --- tracking ------------------------------------------------------------------------
-    def track(self, q: int, path: list[Pose]) -> Outcome:
+    def track(self, q: int, path: list[Pose], deadline: float = math.inf) -> Outcome:
         """Every state the part may end in when it starts in q at path[0] and the device
-        follows the path."""
+        follows the path; OutOfTime once time.monotonic() passes `deadline` between events."""
         current = {q}
         for a, b in zip(path[:-1], path[1:]):
             ends: set[int] = set()
             for s in current:
-                out = self._track_segment(s, a, b)
+                out = self._track_segment(s, a, b, deadline)
                 if out.failure:
                     return out
                 ends |= out.states
             current = ends
         return Outcome(frozenset(current))
 
-    def _track_segment(self, q: int, a: Pose, b: Pose) -> Outcome:
+    def _track_segment(self, q: int, a: Pose, b: Pose, deadline: float = math.inf) -> Outcome:
         if self.friction.frictionless and a[0] == b[0]:
             return self.frictionless_tilt(q, a[0], a[1], b[1])
         seg = _FixedOpening(self, a, b) if a[0] == b[0] else _VaryingOpening(self, a, b)
@@ -266,6 +271,8 @@ class Tracker:
             if key in seen:
                 continue
             seen.add(key)
+            if time.monotonic() > deadline:
+                raise OutOfTime
             if len(seen) > MAX_EVENTS:
                 return Outcome(frozenset(), "tracking did not settle (too many events)")
             failure = seg.off_palm(t, ua)

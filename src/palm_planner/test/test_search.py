@@ -19,12 +19,12 @@ import pytest
 from palm_planner.config import PlannerSettings, load_planner_settings
 from palm_planner.friction import FrictionRange
 from palm_planner.mechanics import LEFT, RIGHT, ConeMechanics
-from palm_planner.motions import CCW, CW, MotionLibrary, OutOfTime, landing_palm, tilt_end, tilt_start
+from palm_planner.motions import CCW, CW, MotionLibrary, landing_palm, tilt_end, tilt_start
 from palm_planner.part_io import load_part
 from palm_planner.plan_io import Plan, plan_document, plan_from_document
 from palm_planner.planning import Planner
 from palm_planner.search import HomingSearch, transition_graph
-from palm_planner.tracking import Tracker
+from palm_planner.tracking import OutOfTime, Tracker
 
 ROOT = Path(__file__).resolve().parents[3]
 CONFIG = ROOT / "config"
@@ -493,7 +493,7 @@ def test_a_friction_search_past_its_deadline_expands_nothing_more():
     assert not stopped.exhausted and stopped.nodes == 1
     assert all(p is None for p in stopped.plans.values())
     assert list(planner.search._children((sum(1 << q for q in belief), None, None), deadline=0.0)) == []
-    with pytest.raises(OutOfTime):   # an opening change not tracked yet stops between legs too
+    with pytest.raises(OutOfTime):   # an opening change not tracked yet stops too
         planner.library.opening_change(belief[0], belief[0] // planner.search.m,
                                        math.radians(30.0), math.radians(150.0), deadline=0.0)
     full = planner.search.search(belief, classes)
