@@ -296,6 +296,8 @@ class Tracker:
             entries: dict[int, tuple[float, float]] = {}
             jammed: set[tuple[float, float]] = set()
             while falls:
+                if time.monotonic() > deadline:
+                    raise OutOfTime
                 if len(seen) + len(falls) > MAX_EVENTS:
                     return Outcome(frozenset(), "tracking did not settle (too many events)")
                 u0, u1, mu, sense, start = falls.pop()
