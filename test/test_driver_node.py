@@ -163,7 +163,9 @@ def test_second_goal_refused_and_cancel_stops_the_setpoints(ros, action, msgs, p
     res = result(ros, handle, 30.0)
     from action_msgs.msg import GoalStatus
     assert res.status == GoalStatus.STATUS_CANCELED
-    time.sleep(1.0)    # setpoints sent before the cancel may still be on their way to this process
+    # setpoints sent before the cancel may still be on their way to this process: on a loaded
+    # machine this process's executor was seen to hand them over more than 1 s late
+    time.sleep(3.0)
     with topics.lock:
         seen = len(topics.commands)
     time.sleep(1.5)
@@ -181,7 +183,7 @@ def test_estop_aborts_stops_the_setpoints_and_refuses_goals_until_released(ros, 
     estop.publish(Bool(data=True))
     res = result(ros, handle, 15.0).result
     assert not res.success and res.message == "e-stop"
-    time.sleep(1.0)
+    time.sleep(3.0)    # as after a cancel: setpoints sent before the e-stop may still be on their way
     with topics.lock:
         seen = len(topics.commands)
     refused = result(ros, send(ros, action, msgs, plan_steps), 15.0).result
