@@ -4,6 +4,7 @@ sys.path: pytest runs with --import-mode=importlib, which does not do that).
 - `ros_domain` (session): a DomainLease, the ROS domain of this test run, one in which no other
   node was seen (ros_helpers.quiet_session: orphaned nodes of a killed run keep talking).
 - `ros` (session): a RosSession in that domain.
+- `types`, `PlanHoming` (session): palm_planner.ros_types' message types and the service type.
 - `start_node` (session): `start_node(cmd, domain, name, base_env=None)` starts a NodeProcess
   with the domain's environment (on `base_env`, default this process's) and a log in a
   temporary folder; whatever still runs at the end is killed.
@@ -15,15 +16,13 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from ros_helpers import NodeProcess, quiet_session  # noqa: E402
+from ros_helpers import NodeProcess, quiet_domain  # noqa: E402
 
 
 @pytest.fixture(scope="session")
 def _quiet_domain(tmp_path_factory):
-    lease, session = quiet_session(tmp_path_factory.mktemp("ros-log"), "palm_test")
-    yield lease, session
-    session.close()
-    lease.release()
+    with quiet_domain(tmp_path_factory.mktemp("ros-log"), "palm_test") as quiet:
+        yield quiet
 
 
 @pytest.fixture(scope="session")
@@ -49,3 +48,15 @@ def start_node(tmp_path_factory):
     for node in started:
         if node.alive:
             node.kill()
+
+
+@pytest.fixture(scope="session")
+def types():
+    from palm_planner.ros_types import message_types
+    return message_types()
+
+
+@pytest.fixture(scope="session")
+def PlanHoming():
+    from palm_interfaces.srv import PlanHoming
+    return PlanHoming

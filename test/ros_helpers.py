@@ -20,6 +20,8 @@ import subprocess
 import tempfile
 import threading
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
@@ -185,3 +187,14 @@ def quiet_session(log_dir: Path, name: str, settle: float = 3.0, attempts: int =
     finally:
         for lease, _ in busy:
             lease.release()
+
+
+@contextmanager
+def quiet_domain(log_dir: Path, name: str) -> Iterator[tuple[DomainLease, RosSession]]:
+    """quiet_session's lease and session, closed and released on leaving the block."""
+    lease, session = quiet_session(log_dir, name)
+    try:
+        yield lease, session
+    finally:
+        session.close()
+        lease.release()

@@ -23,7 +23,7 @@ import time
 
 import pytest
 
-from ros_helpers import ROOT, VENV_BIN, quiet_session
+from ros_helpers import ROOT, VENV_BIN, quiet_domain
 
 from palm_planner.config import load_planner_settings
 from palm_planner.part_io import load_part
@@ -59,10 +59,8 @@ def plan_steps(msgs):
 def quiet(tmp_path_factory):
     """A domain with no other node in it: a driver or simulator left over there would stream
     setpoints or joint states of its own."""
-    lease, session = quiet_session(tmp_path_factory.mktemp("ros-log-driver-faults"), "palm_test_driver_faults")
-    yield lease, session
-    session.close()
-    lease.release()
+    with quiet_domain(tmp_path_factory.mktemp("ros-log-driver-faults"), "palm_test_driver_faults") as q:
+        yield q
 
 
 @pytest.fixture(scope="module")

@@ -14,7 +14,7 @@ from types import SimpleNamespace as NS
 
 import pytest
 
-from ros_helpers import ROOT, VENV_BIN, quiet_session
+from ros_helpers import ROOT, VENV_BIN, quiet_domain
 
 from palm_planner.config import load_planner_settings
 from palm_planner.part_io import load_part
@@ -30,18 +30,6 @@ PENTAGON_M = part_from_request(homing_request(PENTAGON, 0, None, None, MessageTy
 COMMAND = [VENV_BIN / "palm-planner-node", "--ros-args", "--params-file", CONFIG / "planner.yaml"]
 GOAL_SLOW = 2                # 2:left
 GOALS = PENTAGON.stable_edges + [5 + e for e in PENTAGON.stable_edges]
-
-
-@pytest.fixture(scope="module")
-def types():
-    from palm_planner.ros_types import message_types
-    return message_types()
-
-
-@pytest.fixture(scope="module")
-def PlanHoming():
-    from palm_interfaces.srv import PlanHoming
-    return PlanHoming
 
 
 def _library_steps() -> dict[int, list]:
@@ -121,29 +109,27 @@ def test_a_request_over_the_time_budget_is_answered_timed_out(start_node, tmp_pa
     the budget while the library is built (it cannot be interrupted): FAILED, "timed out before
     searching". The library is then cached: the same request again runs out in the search,
     NO_PLAN, "timed out after": the node answered, and goes on answering, within its budget."""
-    lease, session = quiet_session(tmp_path / "log", "palm_test_budget")
     node = None
-    try:
-        node = start_node([*COMMAND, "-p", "search_time_budget_s:=1.0"], lease, "planner-budget")
-        session.wait_for_service(PlanHoming, PLAN_HOMING, process=node)
-        request = homing_request(PENTAGON, GOAL_SLOW, None, (0.0, 0.2), types)
-        first = session.call(PlanHoming, PLAN_HOMING, request, timeout=120.0)
-        assert not first.success
-        assert first.message.startswith("timed out before searching for a plan to 2:left"), first.message
-        assert first.status == PlanHoming.Response.STATUS_FAILED, first.message
-        again = session.call(PlanHoming, PLAN_HOMING, request, timeout=120.0)
-        assert not again.success
-        assert again.message.startswith("timed out after"), again.message
-        assert "time budget 1 s per request" in again.message, again.message
-        assert again.status == PlanHoming.Response.STATUS_NO_PLAN, again.message
-        assert json.loads(again.plan_json)["steps"] is None
-        assert node.stop(signal.SIGINT) == 0, node.describe()
-        assert "Traceback" not in node.output()
-    finally:
-        if node is not None and node.alive:
-            node.kill()
-        session.close()
-        lease.release()
+    with quiet_domain(tmp_path / "log", "palm_test_budget") as (lease, session):
+        try:
+            node = start_node([*COMMAND, "-p", "search_time_budget_s:=1.0"], lease, "planner-budget")
+            session.wait_for_service(PlanHoming, PLAN_HOMING, process=node)
+            request = homing_request(PENTAGON, GOAL_SLOW, None, (0.0, 0.2), types)
+            first = session.call(PlanHoming, PLAN_HOMING, request, timeout=120.0)
+            assert not first.success
+            assert first.message.startswith("timed out before searching for a plan to 2:left"), first.message
+            assert first.status == PlanHoming.Response.STATUS_FAILED, first.message
+            again = session.call(PlanHoming, PLAN_HOMING, request, timeout=120.0)
+            assert not again.success
+            assert again.message.startswith("timed out after"), again.message
+            assert "time budget 1 s per request" in again.message, again.message
+            assert again.status == PlanHoming.Response.STATUS_NO_PLAN, again.message
+            assert json.loads(again.plan_json)["steps"] is None
+            assert node.stop(signal.SIGINT) == 0, node.describe()
+            assert "Traceback" not in node.output()
+        finally:
+            if node is not None and node.alive:
+                node.kill()
 
 
 SLOW = ["--goal", "2:left", "--mu-min", "0", "--mu-max", "0.2"]    # about 8 s of motion library and 20 s of search
@@ -172,9 +158,8 @@ def test_palm_client_sends_again_to_a_restarted_planner(start_node, tmp_path):
     after --timeout. Now it sends again when a new planner appears (or when the killed one has
     left the graph and one is back) and writes the new planner's plan."""
     from palm_interfaces.srv import PlanHoming
-    lease, session = quiet_session(tmp_path / "log", "palm_test_client_restart")
     out = tmp_path / "plan.json"
-    try:
+    with quiet_domain(tmp_path / "log", "palm_test_client_restart") as (lease, session):
         first = start_node(COMMAND, lease, "planner-client-first")
         session.wait_for_service(PlanHoming, PLAN_HOMING, process=first)
         client = _palm_client(lease, out, "--wait", "30", "--timeout", "300")
@@ -186,9 +171,6 @@ def test_palm_client_sends_again_to_a_restarted_planner(start_node, tmp_path):
         doc = json.loads(out.read_text())
         assert doc["steps"] and doc["goal"]["edge"] == 2 and doc["goal"]["palm"] == "left"
         assert second.stop(signal.SIGINT) == 0, second.describe()
-    finally:
-        session.close()
-        lease.release()
 
 
 def test_palm_client_exits_2_soon_after_the_planner_goes_away(start_node, tmp_path):
@@ -196,9 +178,8 @@ def test_palm_client_exits_2_soon_after_the_planner_goes_away(start_node, tmp_pa
     (about 20 s), palm-client waits --wait 5 s more for it and ends with exit status 2 and one
     line, long before its --timeout of 300 s."""
     from palm_interfaces.srv import PlanHoming
-    lease, session = quiet_session(tmp_path / "log", "palm_test_client_gone")
     out = tmp_path / "plan.json"
-    try:
+    with quiet_domain(tmp_path / "log", "palm_test_client_gone") as (lease, session):
         planner = start_node(COMMAND, lease, "planner-client-gone")
         session.wait_for_service(PlanHoming, PLAN_HOMING, process=planner)
         client = _palm_client(lease, out, "--wait", "5", "--timeout", "300")
@@ -211,6 +192,3 @@ def test_palm_client_exits_2_soon_after_the_planner_goes_away(start_node, tmp_pa
                           "within 5 s\n")
         assert waited < 120.0, waited
         assert not out.exists()
-    finally:
-        session.close()
-        lease.release()

@@ -36,18 +36,6 @@ def planner_command(*ros_args: str) -> list:
 
 
 @pytest.fixture(scope="module")
-def types():
-    from palm_planner.ros_types import message_types
-    return message_types()
-
-
-@pytest.fixture(scope="module")
-def PlanHoming():
-    from palm_interfaces.srv import PlanHoming
-    return PlanHoming
-
-
-@pytest.fixture(scope="module")
 def planner(ros, ros_domain, start_node, PlanHoming):
     """The planner node with config/planner.yaml, serving for the whole module."""
     node = start_node(planner_command(), ros_domain, "planner")
