@@ -98,8 +98,22 @@ class NodeProcess:
         try:
             return self.proc.wait(timeout)
         except subprocess.TimeoutExpired:
+            stacks = self.stacks()
             self.kill()
-            raise AssertionError(f"{self.cmd[0]} did not exit within {timeout:g} s of signal {sig}") from None
+            raise AssertionError(f"{self.cmd[0]} did not exit within {timeout:g} s of signal {sig}; "
+                                 f"where its threads were:\n{stacks}{self.describe()}") from None
+
+    def stacks(self) -> str:
+        """The Python stacks of the running process (py-spy, from the venv), for a failure message."""
+        spy = VENV_BIN / "py-spy"
+        if not spy.exists():
+            return "(no py-spy in the venv)"
+        try:
+            out = subprocess.run([str(spy), "dump", "--pid", str(self.proc.pid)], capture_output=True,
+                                 text=True, timeout=20)
+        except subprocess.TimeoutExpired:
+            return "(py-spy did not answer within 20 s)"
+        return out.stdout + out.stderr
 
     def kill(self) -> None:
         """SIGKILL to the process group (the node and anything it started)."""
@@ -111,11 +125,15 @@ class NodeProcess:
 
 
 class RosSession:
-    """An rclpy context and node in the test process, in one domain, spun by a background thread."""
+    """An rclpy context and node in the test process, in one domain, spun by a background thread.
+
+    Single-threaded: rclpy 7's MultiThreadedExecutor re-offers ready callbacks in a tight loop,
+    and with 100 Hz topics subscribed it kept a core busy and handed messages over seconds late
+    on the CI's loaded machine (as it did in the driver node, see palm_driver.driver_node)."""
 
     def __init__(self, domain: DomainLease, name: str = "palm_test"):
         import rclpy
-        from rclpy.executors import MultiThreadedExecutor
+        from rclpy.executors import SingleThreadedExecutor
         from rclpy.signals import SignalHandlerOptions
 
         os.environ.update(ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", ROS_LOG_DIR=str(domain.log_dir))
@@ -123,7 +141,7 @@ class RosSession:
         rclpy.init(context=self.context, domain_id=domain.domain_id,
                    signal_handler_options=SignalHandlerOptions.NO)   # Ctrl-C stays pytest's
         self.node = rclpy.create_node(name, context=self.context)
-        self.executor = MultiThreadedExecutor(context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self._clients: dict[tuple[Any, str], Any] = {}
         self._thread = threading.Thread(target=self.executor.spin, daemon=True)

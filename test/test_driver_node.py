@@ -127,6 +127,27 @@ def result(ros, handle, timeout: float):
     return ros.result(handle.get_result_async(), timeout)
 
 
+def wait_until_the_setpoints_stop(topics, quiet_s: float = 1.5, within_s: float = 20.0) -> None:
+    """Until no setpoint has arrived for `quiet_s`, then until /joint_states shows the palms at
+    rest: the driver has stopped streaming and the device holds its last setpoint. Setpoints
+    sent before a cancel or an e-stop can reach this process seconds late on a loaded machine
+    (the CI saw 28 of them more than 3 s late), so the test waits for the stream's end instead
+    of sleeping a fixed time; a driver that streams on never goes quiet and fails it."""
+    deadline = time.monotonic() + within_s
+    while True:
+        with topics.lock:
+            count = len(topics.commands)
+        time.sleep(quiet_s)
+        with topics.lock:
+            if len(topics.commands) == count:
+                break
+        assert time.monotonic() < deadline, f"setpoints still arriving {within_s:g} s after the stop"
+    before = topics.joints
+    time.sleep(1.0)
+    assert before is not None and max(abs(a - b) for a, b in zip(before, topics.joints)) <= 1e-6, \
+        f"the palms moved after the setpoints stopped: {before} -> {topics.joints}"
+
+
 def test_execution_in_simulation_ends_in_the_goal(ros, action, msgs, plan_steps, topics):
     PalmState = msgs[1]
     reset(ros, msgs, topics, plan_steps, seed=3)
@@ -163,14 +184,7 @@ def test_second_goal_refused_and_cancel_stops_the_setpoints(ros, action, msgs, p
     res = result(ros, handle, 30.0)
     from action_msgs.msg import GoalStatus
     assert res.status == GoalStatus.STATUS_CANCELED
-    # setpoints sent before the cancel may still be on their way to this process: on a loaded
-    # machine this process's executor was seen to hand them over more than 1 s late
-    time.sleep(3.0)
-    with topics.lock:
-        seen = len(topics.commands)
-    time.sleep(1.5)
-    with topics.lock:
-        assert topics.commands[seen:] == []
+    wait_until_the_setpoints_stop(topics)
 
 
 def test_estop_aborts_stops_the_setpoints_and_refuses_goals_until_released(ros, action, msgs, plan_steps, topics):
@@ -180,19 +194,21 @@ def test_estop_aborts_stops_the_setpoints_and_refuses_goals_until_released(ros, 
     handle = send(ros, action, msgs, plan_steps)
     assert handle is not None
     time.sleep(1.0)
-    estop.publish(Bool(data=True))
-    res = result(ros, handle, 15.0).result
-    assert not res.success and res.message == "e-stop"
-    time.sleep(3.0)    # as after a cancel: setpoints sent before the e-stop may still be on their way
-    with topics.lock:
-        seen = len(topics.commands)
-    refused = result(ros, send(ros, action, msgs, plan_steps), 15.0).result
-    assert not refused.success and "e-stop is engaged" in refused.message
-    time.sleep(1.0)
-    with topics.lock:
-        assert topics.commands[seen:] == []
-    estop.publish(Bool(data=False))
-    time.sleep(0.5)
+    try:
+        estop.publish(Bool(data=True))
+        res = result(ros, handle, 15.0).result
+        assert not res.success and res.message == "e-stop"
+        wait_until_the_setpoints_stop(topics)
+        with topics.lock:
+            seen = len(topics.commands)
+        refused = result(ros, send(ros, action, msgs, plan_steps), 15.0).result
+        assert not refused.success and "e-stop is engaged" in refused.message
+        time.sleep(1.0)
+        with topics.lock:
+            assert topics.commands[seen:] == []
+    finally:
+        estop.publish(Bool(data=False))   # also when an assertion failed: the next tests need the driver
+        time.sleep(0.5)
     reset(ros, msgs, topics, plan_steps, seed=6)
     again = send(ros, action, msgs, plan_steps)
     ros.result(again.cancel_goal_async(), timeout=15.0)
