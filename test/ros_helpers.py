@@ -1,9 +1,10 @@
 """Shared end-to-end helpers: nodes as real processes, in a ROS domain of their own, and an
 rclpy node in the test process to talk to them. The fixtures in conftest.py wrap these.
 
-- `lease_domain()`: a ROS_DOMAIN_ID that no other test run on this machine holds (one flock'ed
-  file per id), with a log directory; `.env()` is the environment for node processes
-  (ROS_DOMAIN_ID, ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, ROS_LOG_DIR).
+- `lease_domain()` (palm_driver.ros_domain, as the demo takes its domain): a ROS_DOMAIN_ID that
+  no other run on this machine holds (one flock'ed file per id), with a log directory; `.env()`
+  is the environment for node processes (ROS_DOMAIN_ID, ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST,
+  ROS_LOG_DIR).
 - `NodeProcess`: a command started in its own process group, output to a log file, stopped
   with a signal and, failing that, killed with its whole group.
 - `RosSession`: an rclpy context and node in the test process, spun by a background thread:
@@ -13,59 +14,24 @@ rclpy node in the test process to talk to them. The fixtures in conftest.py wrap
 """
 from __future__ import annotations
 
-import fcntl
 import os
 import signal
 import subprocess
-import tempfile
 import threading
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass, field
 from pathlib import Path
-from typing import IO, Any
+from typing import Any
+
+from palm_driver.ros_domain import SETTLE_S, DomainLease, lease_domain, quiet_lease
+
+__all__ = ["ROOT", "VENV_BIN", "DomainLease", "lease_domain", "NodeProcess", "RosSession", "quiet_session",
+           "quiet_domain"]
 
 ROOT = Path(__file__).resolve().parents[1]
 VENV_BIN = ROOT / ".venv" / "bin"
-DOMAIN_IDS = range(1, 102)          # 0 is the default domain people use by hand; 101 is the last Fast DDS maps
 DISCOVERY_TIMEOUT = 15.0            # s; discovery sometimes takes 3 s on a loaded 2-core machine
-
-
-@dataclass
-class DomainLease:
-    """A ROS domain this process holds until `release()` (or its exit)."""
-
-    domain_id: int
-    log_dir: Path
-    _lock: IO = field(repr=False)
-
-    def env(self, base: dict[str, str] | None = None) -> dict[str, str]:
-        env = dict(os.environ if base is None else base)
-        env.update(ROS_DOMAIN_ID=str(self.domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-                   ROS_LOG_DIR=str(self.log_dir), PYTHONUNBUFFERED="1", RCUTILS_COLORIZED_OUTPUT="0")
-        return env
-
-    def release(self) -> None:
-        self._lock.close()
-
-
-def lease_domain(log_dir: Path | None = None) -> DomainLease:
-    """The first free domain id, starting from one derived from the pid so that concurrent runs
-    rarely even try the same ids."""
-    start = os.getpid() % len(DOMAIN_IDS)
-    for k in range(len(DOMAIN_IDS)):
-        domain = DOMAIN_IDS[(start + k) % len(DOMAIN_IDS)]
-        f = open(Path(tempfile.gettempdir()) / f"palm-ros-domain-{domain}.lock", "w")
-        try:
-            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            f.close()
-            continue
-        logs = Path(log_dir or tempfile.mkdtemp(prefix=f"palm-ros-log-{domain}-"))
-        logs.mkdir(parents=True, exist_ok=True)
-        return DomainLease(domain, logs, f)
-    raise RuntimeError(f"every ROS domain id in {DOMAIN_IDS} is held by another test run")
 
 
 class NodeProcess:
@@ -184,27 +150,23 @@ class RosSession:
 
 
 
-def quiet_session(log_dir: Path, name: str, settle: float = 3.0, attempts: int = 5) -> tuple[DomainLease, RosSession]:
+def quiet_session(log_dir: Path, name: str, settle: float = SETTLE_S) -> tuple[DomainLease, RosSession]:
     """A leased domain in which no node but the session's own is seen after `settle` s, and that
-    session. The lease's lock only keeps out test runs that lease too: nodes orphaned by a killed
-    run (their parent gone, the lock with it) or started by hand still talk in their domain, and
-    a second driver or simulator there answers goals and publishes joint states. Domains found
-    busy stay leased until a quiet one is found, so the next attempt takes another id."""
-    busy: list[tuple[DomainLease, list[str]]] = []
-    try:
-        for k in range(attempts):
-            lease = lease_domain(log_dir / f"domain-{k}")
-            session = RosSession(lease, name)
-            time.sleep(settle)
-            others = sorted(set(session.node.get_node_names()) - {name})
-            if not others:
-                return lease, session
+    session (palm_driver.ros_domain.quiet_lease, the session itself looking at the graph)."""
+    kept: list[RosSession] = []
+
+    def others(lease: DomainLease) -> list[str]:
+        session = RosSession(lease, name)
+        time.sleep(settle)
+        seen = sorted(set(session.node.get_node_names()) - {name})
+        if seen:
             session.close()
-            busy.append((lease, others))
-        raise RuntimeError("no quiet ROS domain: " + "; ".join(f"{b.domain_id}: {o}" for b, o in busy))
-    finally:
-        for lease, _ in busy:
-            lease.release()
+        else:
+            kept.append(session)
+        return seen
+
+    lease = quiet_lease(others, log_dir)
+    return lease, kept[0]
 
 
 @contextmanager

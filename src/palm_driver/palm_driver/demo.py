@@ -20,7 +20,6 @@ move less smoothly and one drop in three ended elsewhere; at 2x three of three r
 from __future__ import annotations
 
 import argparse
-import fcntl
 import os
 import signal
 import subprocess
@@ -31,6 +30,7 @@ from pathlib import Path
 from typing import Any
 
 from palm_driver.client import ServiceError, call_service, execute_steps, ros_node, state_text
+from palm_driver.ros_domain import DomainLease, NoDomain, nodes_in_domain, quiet_lease
 from palm_interfaces.msg import PalmState
 from rclpy.executors import SingleThreadedExecutor
 from sensor_msgs.msg import JointState
@@ -127,30 +127,25 @@ def wait_for_pose(node: Any, latest: dict[str, Any], joints: tuple[float, float]
         executor.shutdown()
 
 
-def private_domain() -> Any:
-    """Unless ROS_DOMAIN_ID is set: a ROS domain no one else on this machine uses (the lock files
-    of the end-to-end tests' leases), discovery on this host only, so that a demo never talks to
-    another demo's or a test's nodes. Returns the held lock (None when the environment chose)."""
+def private_domain() -> DomainLease | None:
+    """Unless ROS_DOMAIN_ID is set: a ROS domain no other run on this machine holds and no node
+    talks in (ros_domain.quiet_lease), discovery on this host only, so that a demo never meets
+    another demo's, a test's or an orphaned node. The held lease (None when the environment chose)."""
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     if "ROS_DOMAIN_ID" in os.environ:
         return None
-    for domain in range(1, 102):
-        f = open(Path(tempfile.gettempdir()) / f"palm-ros-domain-{domain}.lock", "w")
-        try:
-            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            f.close()
-            continue
-        os.environ["ROS_DOMAIN_ID"] = str(domain)
-        return f
-    raise ServiceError("every ROS domain id 1..101 is in use on this machine: set ROS_DOMAIN_ID")
+    logs = Path(tempfile.gettempdir()) / "palm-demo-ros-log"
+    lease = quiet_lease(lambda lease: nodes_in_domain(lease.domain_id), logs)
+    os.environ["ROS_DOMAIN_ID"] = str(lease.domain_id)
+    os.environ["ROS_LOG_DIR"] = str(lease.log_dir)
+    return lease
 
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         lease = private_domain()
-    except ServiceError as e:
+    except NoDomain as e:
         print(f"palm-demo: {e}", file=sys.stderr)
         return 2
     config = find_config_dir()
@@ -183,7 +178,7 @@ def main(argv: list[str] | None = None) -> int:
             rc = proc.wait()
         print(f"palm-demo: bringup stopped (status {rc}); {time.monotonic() - t0:.0f} s in all", flush=True)
         if lease is not None:
-            lease.close()
+            lease.release()
     return status
 
 
