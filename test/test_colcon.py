@@ -1,6 +1,8 @@
-"""src/ is a ROS 2 workspace too: colcon builds it in a temporary folder, and the planner node
-starts from the install tree the way `ros2 run palm_planner planner_node` would start it
-(after `source install/setup.bash`), and serves the library's plans.
+"""src/ is a ROS 2 workspace too: colcon builds the repository, cloned into the src/ of a
+temporary workspace as on a manipulator PC, and the planner node starts from the install tree
+the way `ros2 run palm_planner planner_node` would start it (after `source install/setup.bash`,
+from any working directory, no parameters), finds the device's files in the install's
+share/palm_planner/config and serves the library's plans.
 
 The venv stands in for /opt/ros/jazzy: its bin/ comes first on PATH and AMENT_PREFIX_PATH
 names it while building, as sourcing a ROS install would; the node's shell has only what
@@ -45,8 +47,10 @@ def shell_env() -> dict[str, str]:
 @pytest.fixture(scope="module")
 def workspace(tmp_path_factory) -> Path:
     ws = tmp_path_factory.mktemp("colcon-ws")
+    clone = ws / "src" / "palm_orienter"       # the repository as `git clone` puts it in a workspace
     for p in PACKAGES:
-        shutil.copytree(ROOT / "src" / p, ws / "src" / p, ignore=shutil.ignore_patterns("__pycache__", "*.egg-info"))
+        shutil.copytree(ROOT / "src" / p, clone / "src" / p, ignore=shutil.ignore_patterns("__pycache__", "*.egg-info"))
+    shutil.copytree(ROOT / "config", clone / "config")
     env = dict(shell_env(), AMENT_PREFIX_PATH=str(VENV), CMAKE_PREFIX_PATH=str(VENV))
     build = subprocess.run([str(VENV_BIN / "colcon"), "build", "--event-handlers", "console_direct-",
                             "--cmake-args", f"-DPython3_EXECUTABLE={VENV_BIN / 'python'}", "-DBUILD_TESTING=OFF"],
@@ -64,6 +68,9 @@ def test_colcon_install_tree_has_the_ros2_run_entries(workspace):
         assert exe.is_file() and os.access(exe, os.X_OK), exe
         assert (install / package / "share" / "ament_index" / "resource_index" / "packages" / package).is_file()
     assert (install / "palm_interfaces" / "share" / "palm_interfaces" / "srv" / "PlanHoming.srv").is_file()
+    config = install / "palm_planner" / "share" / "palm_planner" / "config"
+    assert (config / "device.yaml").read_text() == (ROOT / "config" / "device.yaml").read_text()
+    assert (config / "parts" / "pentagon.yaml").is_file()
 
 
 def test_planner_node_from_the_install_tree_serves(workspace, start_node, tmp_path):
@@ -72,8 +79,7 @@ def test_planner_node_from_the_install_tree_serves(workspace, start_node, tmp_pa
     from palm_planner.ros_types import message_types
 
     exe = workspace / "install" / "palm_planner" / "lib" / "palm_planner" / "planner_node"
-    command = (f"source {workspace / 'install' / 'setup.bash'} && exec {exe} --ros-args -p config_dir:={ROOT / 'config'} "
-               f"--params-file {ROOT / 'config' / 'planner.yaml'}")
+    command = f"cd / && source {workspace / 'install' / 'setup.bash'} && exec {exe}"
     domain = lease_domain(tmp_path / "log")
     session = RosSession(domain, "palm_test_colcon")
     try:
@@ -99,10 +105,12 @@ def test_planner_node_from_the_install_tree_serves(workspace, start_node, tmp_pa
 
 def test_sourced_shell_imports_the_install_tree(workspace):
     """What the node's shell imports: the workspace's packages, not the venv's editable ones."""
-    code = "import palm_planner.planner_node as n, palm_interfaces as i; print(n.__file__); print(i.__file__)"
+    code = ("import palm_planner.planner_node as n, palm_interfaces as i, palm_planner.config as c; "
+            "print(n.__file__); print(i.__file__); print(c.find_config_dir())")
     run = subprocess.run(["bash", "-c", f"source {workspace / 'install' / 'setup.bash'} && python -c '{code}'"],
                          env=shell_env(), cwd="/", capture_output=True, text=True, timeout=60)
     assert run.returncode == 0, run.stderr
-    node_file, interfaces_file = run.stdout.split()
+    node_file, interfaces_file, config_dir = run.stdout.split()
+    assert config_dir == str(workspace / "install" / "palm_planner" / "share" / "palm_planner" / "config")
     assert node_file == str(workspace / "install" / "palm_planner" / SITE / "palm_planner" / "planner_node.py")
     assert interfaces_file.startswith(str(workspace / "install" / "palm_interfaces"))

@@ -1,6 +1,17 @@
+from pathlib import Path
+
 from setuptools import setup
 
 package_name = 'palm_planner'
+
+# The repository's config/ (device, planner, driver and simulator parameters, example parts),
+# installed to share/palm_planner/config so that nodes started with `ros2 run` find it
+# (palm_planner.config.find_config_dir); absent when the package is built on its own.
+config = Path('..') / '..' / 'config'
+config_files = [
+    (f'share/{package_name}/{d.relative_to(config.parent).as_posix()}', sorted(str(f) for f in d.glob('*.yaml')))
+    for d in (config, config / 'parts') if d.is_dir()
+]
 
 setup(
     name=package_name,
@@ -10,6 +21,7 @@ setup(
         ('share/ament_index/resource_index/packages',
             ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
+        *config_files,
     ],
     install_requires=['setuptools'],
     zip_safe=True,

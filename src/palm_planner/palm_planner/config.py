@@ -40,12 +40,21 @@ def read_params(path: Path, node: str = "palm_sim") -> dict[str, Any]:
 
 def find_config_dir(start: Path | None = None) -> Path | None:
     """The repository's config/ directory: searched upward from `start` (default: the working
-    directory), then from this file."""
-    for base in (Path(start or Path.cwd()).resolve(), Path(__file__).resolve().parent):
+    directory), then from this file; else the copy a colcon install keeps in
+    share/palm_planner/config (this file is then <prefix>/lib/pythonX.Y/site-packages/palm_planner/),
+    so that `ros2 run` finds the device's files from any working directory."""
+    here = Path(__file__).resolve().parent
+    for base in (Path(start or Path.cwd()).resolve(), here):
         for d in (base, *base.parents):
-            if (d / "config" / "device.yaml").is_file() or (d / "config" / "sim.yaml").is_file():
+            if _is_config_dir(d / "config"):
                 return d / "config"
+    if len(here.parents) > 3 and _is_config_dir(installed := here.parents[3] / "share" / "palm_planner" / "config"):
+        return installed
     return None
+
+
+def _is_config_dir(d: Path) -> bool:
+    return (d / "device.yaml").is_file() or (d / "sim.yaml").is_file()
 
 
 def _number(values: dict[str, Any], key: str, default: float, source: str) -> float:
