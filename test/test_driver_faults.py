@@ -240,7 +240,10 @@ def test_monitor_observed_aborts_when_the_observed_state_is_not_in_the_belief(se
     device.follow()
     close = _observe(session, msgs, *observed)
     try:
-        time.sleep(0.5)
+        # the driver refuses plans while it sees no publisher of /palm/observed_state
+        wait_for(lambda: session.node.count_subscribers("/palm/observed_state") >= 1, 15.0,
+                 "the driver's /palm/observed_state subscription")
+        time.sleep(1.0)
         feedback: list = []
         handle = send(session, client, msgs, plan_steps, feedback)
         res = session.result(handle.get_result_async(), timeout=60.0).result
@@ -285,3 +288,14 @@ def test_palm_client_execute_exits_2_soon_after_the_driver_is_killed(session, do
     assert stderr == (f"palm-client: {EXECUTE_PLAN} went away during the execution: the result is unknown "
                       "(the device holds the last setpoint it got)\n")
     assert waited < 120.0, waited
+
+
+@pytest.mark.driver_params("monitor_observed:=true")
+def test_monitor_observed_without_an_observer_refuses_the_plan(session, msgs, plan_steps, device, driver):
+    node, client = driver
+    device.follow()
+    res = session.result(send(session, client, msgs, plan_steps, []).get_result_async(), timeout=20.0).result
+    assert not res.success
+    assert res.message == "plan rejected: monitor_observed is on and nothing publishes /palm/observed_state"
+    assert device.count() == 0
+    assert node.alive

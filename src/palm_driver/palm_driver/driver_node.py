@@ -158,6 +158,9 @@ class DriverNode(PalmNode):
                 if self._joints is None or \
                         self._joints_heard.silent_for(time.monotonic()) > self.settings.joint_state_timeout_s:
                     raise PlanRejected("no recent /joint_states: the device's pose is not known")
+                if self.monitor_observed and self.count_publishers(OBSERVED) == 0:
+                    # without it every step would abort on "observed nothing" after moving the part
+                    raise PlanRejected(f"monitor_observed is on and nothing publishes {OBSERVED}")
                 waypoints = step_waypoints(steps)
                 check_plan(waypoints, self.settings.limits, self._joints, self.settings.start_tolerance_deg)
                 execution = PlanExecution(waypoints, self.settings, *self.tracking)

@@ -80,7 +80,13 @@ def trajectory(waypoints: Sequence[Pose], limits: DeviceLimits) -> Trajectory:
     """The trajectory through `waypoints` (at least one; the first is where it starts)."""
     if not waypoints:
         raise ValueError("a trajectory needs at least one waypoint")
-    points = [(float(p), float(b)) for p, b in waypoints]
+    points: list[Pose] = []
+    for p, b in waypoints:
+        pose = (float(p), float(b))
+        if len(points) > 1 and max(abs(pose[0] - points[-1][0]), abs(pose[1] - points[-1][1])) < MIN_MOVE_DEG:
+            points[-1] = pose     # the same pose to within rounding: one waypoint, reached exactly as the later
+        else:
+            points.append(pose)
     if len(points) == 1:
         points = points * 2
     segments = tuple(Segment.between(a, b, limits) for a, b in zip(points, points[1:]))

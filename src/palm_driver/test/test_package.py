@@ -1,10 +1,13 @@
 """Each ROS package's manifest and setup.py agree with each other and with the contract."""
 
-import ast
+import contextlib
+import runpy
 import xml.etree.ElementTree as ET
 from pathlib import Path
+from unittest import mock
 
 import pytest
+import setuptools
 
 SRC = Path(__file__).resolve().parents[2]
 
@@ -25,22 +28,14 @@ PACKAGES = {
 
 
 def setup_kwargs(package):
-    """The keyword arguments of the setup() call in the package's setup.py, read statically."""
-    tree = ast.parse((SRC / package / 'setup.py').read_text())
-    names = {}
-    for node in tree.body:
-        if isinstance(node, ast.Assign) and isinstance(node.value, ast.Constant):
-            for target in node.targets:
-                names[target.id] = node.value.value
-    calls = [n for n in ast.walk(tree)
-             if isinstance(n, ast.Call) and getattr(n.func, 'id', None) == 'setup']
-    assert len(calls) == 1, 'setup.py must call setup() once'
-    kwargs = {}
-    for kw in calls[0].keywords:
-        # plain expressions over the module's constants (package_name, 'resource/' + ...)
-        code = compile(ast.Expression(kw.value), 'setup.py', 'eval')
-        kwargs[kw.arg] = eval(code, {'__builtins__': {}}, dict(names))
-    return kwargs
+    """The keyword arguments of the setup() call in the package's setup.py, run from its folder
+    (as pip and colcon run it) with setup() captured."""
+    captured = []
+    with mock.patch.object(setuptools, 'setup', lambda **kwargs: captured.append(kwargs)), \
+            contextlib.chdir(SRC / package):
+        runpy.run_path('setup.py')
+    assert len(captured) == 1, 'setup.py must call setup() once'
+    return captured[0]
 
 
 @pytest.mark.parametrize('package', sorted(PACKAGES))

@@ -2,7 +2,7 @@
 waypoint at the end of its segment, on the straight line between waypoints, time increasing."""
 import math
 
-from hypothesis import given, settings, strategies as st
+from hypothesis import example, given, settings, strategies as st
 
 from palm_driver.limits import DeviceLimits
 from palm_driver.trajectory import sample, trajectory
@@ -37,6 +37,7 @@ def test_profile_within_limits_and_ends_at_the_waypoint(points, lim):
 
 @settings(max_examples=100, deadline=None)
 @given(paths)
+@example([(20.0, 0.0), (21.0, 0.0), (21.0, 3.151815074151209e-300)])   # a waypoint 1e-300 deg from the last (CI)
 def test_each_waypoint_is_reached_exactly_and_the_path_is_the_straight_line(points):
     traj = trajectory(points, LIMITS)
     for seg, start in zip(traj.segments, traj.starts):
