@@ -468,11 +468,13 @@ class _VaryingOpening:
 
     def release(self, lo: float, hi: float, u: float) -> float:
         """Where a jam found at u lets go. While the cone opens, the turning palm moves away
-        from the part, so the jam lets go at once and the fall goes on; while it closes, the
-        palm presses on the jammed part, which this model does not follow: taken as holding
-        to the end (the motion is then not used from this state)."""
+        from the part, so the jam lets go at once and the fall goes on from that very pose
+        (at u itself: at a pose a hair further every jam sample lies a hair elsewhere, so the
+        fall there may meet the jam it left again, and again, creeping along the segment);
+        while it closes, the palm presses on the jammed part, which this model does not
+        follow: taken as holding to the end (the motion is then not used from this state)."""
         if self.b[0] > self.a[0]:
-            return min(u + 1e-9, 1.0)
+            return u
         return math.inf
 
 

@@ -1,9 +1,11 @@
 """Set-valued tracking (tracking.py): the frictionless fast path against the general tracker
 run at zero friction, frictionless outcomes inside friction-aware ones, determinism at zero
-friction, the horizontal-palm rule under opening changes, boxes flush on both palms, reach."""
+friction, the horizontal-palm rule under opening changes, boxes flush on both palms, reach;
+a jam let go as the cone opens is not met again."""
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 import pytest
@@ -13,7 +15,7 @@ from hypothesis import strategies as st
 from palm_planner.friction import FrictionRange, feasible_reactions
 from palm_planner.geometry import Part, make_part
 from palm_planner.mechanics import LEFT, RIGHT, ConeMechanics, half_span, palm_normals
-from palm_planner.tracking import Tracker
+from palm_planner.tracking import Outcome, Tracker
 from part_strategies import any_part  # this folder is on sys.path (conftest.py)
 
 PALM = 10.0
@@ -258,3 +260,20 @@ def test_a_sliding_fall_stops_only_where_a_static_jam_is_possible(part, phi_deg,
     some = ~np.isnan(lo)
     assert not np.any(some & np.isnan(full_lo))
     assert np.all(full_lo[some] <= lo[some] + 1e-12) and np.all(hi[some] <= full_hi[some] + 1e-12)
+
+
+# ---------------------------------------------------------------- cycles at one pose
+
+L_BRACKET = make_part([[0, 0], [60, 0], [60, 12], [12, 12], [12, 40], [0, 40]], [18.2, 14.1], units="mm")
+# a 0.25-deg leg of an opening change in the motion library: 90.25 to 90.5 deg, left palm horizontal
+L_BRACKET_LEG = [(1.5751596499248823, 0.7832165018324554), (1.5795229730548683, 0.7810348402674624)]
+
+
+def test_a_jam_let_go_as_the_cone_opens_is_not_met_again():
+    """Falling from state 1 at [0, 0.1], the l_bracket jams on two vertices; the opening palm
+    lets it go and the fall goes on. It went on a hair (1e-9 of the leg) further, where the
+    same jam sample lies a hair further too: met again, let go again, ... more than 15 minutes
+    for this leg. The part may stay in 1 (friction holds it to the end) or land in 2 or 8."""
+    tracker = Tracker(ConeMechanics(L_BRACKET, 0.3), FrictionRange(0.0, 0.1))
+    out = tracker.track(1, L_BRACKET_LEG, deadline=time.monotonic() + 5.0)   # OutOfTime, not a hang
+    assert out == Outcome(frozenset({1, 2, 8}))
