@@ -291,7 +291,7 @@ class Tracker:
             if x_hi > 1.0:
                 ends.add(t)
             if x_lo <= 1.0 and not (kind == "certain" and x_lo >= u_roll):
-                spans += [(u0, u1, mu, 0) for u0, u1, mu in seg.exit_spans(t, x_lo, x_hi)]
+                spans += [(u0, u1, mu, 0) for u0, u1, mu in seg.exit_spans(t, ua, x_lo, x_hi)]
             falls = [(u0, u1, mu, sense, 0.0) for u0, u1, mu, sense in spans]
             entries: dict[int, tuple[float, float]] = {}
             jammed: set[tuple[float, float]] = set()
@@ -373,10 +373,10 @@ class _FixedOpening:
     def roll(self, q: int, u_from: float) -> float:
         return _roll_u(self.tracker, q, (self.phi, self.beta_a), (self.phi, self.beta_b), u_from)
 
-    def exit_spans(self, q: int, x_lo: float, x_hi: float) -> list[tuple[float, float, float]]:
+    def exit_spans(self, q: int, entry: float, x_lo: float, x_hi: float) -> list[tuple[float, float, float]]:
         """Stretches of the tilt over which q may be left, each with the friction that holds q
         up to its far end: cut where q's held region ends at each friction level and where
-        its pivot changes."""
+        its pivot changes (exact events: nothing is stepped past, so `entry` plays no part)."""
         top = min(x_hi, 1.0)
         cuts = {x_lo, top}
         for level in range(len(self.reg.levels)):
@@ -453,15 +453,20 @@ class _VaryingOpening:
     def roll(self, q: int, u_from: float) -> float:
         return _roll_u(self.tracker, q, self.a, self.b, u_from)
 
-    def exit_spans(self, q: int, x_lo: float, x_hi: float) -> list[tuple[float, float, float]]:
+    def exit_spans(self, q: int, entry: float, x_lo: float, x_hi: float) -> list[tuple[float, float, float]]:
         """Exits sampled at the segment's sample points (and the ends of the exit range). The
         fall is taken a hair (1e-10 rad of opening) past each exit: an exit is often where the
         contact on the other palm switches vertex, i.e. where another state's orientation
-        crosses q's, and there that state's region jumps; just past it is what the part meets."""
+        crosses q's, and there that state's region jumps; just past it is what the part meets.
+        Where q was entered (`entry`, already past the exit that led into it) it is left at
+        that very pose: falls that lead back to a state at one pose (friction makes both
+        directions possible) then meet it at the pose it was visited at, once, instead of a
+        hair further each time, creeping along the segment."""
         top = min(x_hi, 1.0)
         pts = sorted({x_lo, top, *[u for u in self.samples if x_lo < u < top]})
         nudge = COINCIDENT_TOL / 10.0 / max(abs(self.b[0] - self.a[0]), 1e-300)
-        return [(min(u + nudge, 1.0), min(u + nudge, 1.0), self.friction_to_hold(q, u)) for u in pts]
+        falls = [u if u == entry else min(u + nudge, 1.0) for u in pts]
+        return [(v, v, self.friction_to_hold(q, u)) for u, v in zip(pts, falls)]
 
     def u_range(self, lo: float, hi: float, u0: float, u1: float) -> tuple[float, float]:
         return u0, u1

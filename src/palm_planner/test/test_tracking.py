@@ -1,7 +1,7 @@
 """Set-valued tracking (tracking.py): the frictionless fast path against the general tracker
 run at zero friction, frictionless outcomes inside friction-aware ones, determinism at zero
 friction, the horizontal-palm rule under opening changes, boxes flush on both palms, reach;
-a jam let go as the cone opens is not met again."""
+falls and jams that lead back at one pose (each state is followed once per pose)."""
 from __future__ import annotations
 
 import math
@@ -12,10 +12,11 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
+from palm_planner import tracking
 from palm_planner.friction import FrictionRange, feasible_reactions
 from palm_planner.geometry import Part, make_part
 from palm_planner.mechanics import LEFT, RIGHT, ConeMechanics, half_span, palm_normals
-from palm_planner.tracking import Outcome, Tracker
+from palm_planner.tracking import SAMPLE_STEP, Outcome, Tracker
 from part_strategies import any_part  # this folder is on sys.path (conftest.py)
 
 PALM = 10.0
@@ -269,6 +270,20 @@ L_BRACKET = make_part([[0, 0], [60, 0], [60, 12], [12, 12], [12, 40], [0, 40]], 
 L_BRACKET_LEG = [(1.5751596499248823, 0.7832165018324554), (1.5795229730548683, 0.7810348402674624)]
 
 
+def _processed(monkeypatch) -> list[tuple[int, float]]:
+    """Every (state, u) the tracker processes on segments whose opening changes, in order
+    (each work item is checked against the palm's length first, once)."""
+    processed: list[tuple[int, float]] = []
+    off_palm = tracking._VaryingOpening.off_palm
+
+    def spy(self, q: int, u: float) -> str | None:
+        processed.append((q, u))
+        return off_palm(self, q, u)
+
+    monkeypatch.setattr(tracking._VaryingOpening, "off_palm", spy)
+    return processed
+
+
 def test_a_jam_let_go_as_the_cone_opens_is_not_met_again():
     """Falling from state 1 at [0, 0.1], the l_bracket jams on two vertices; the opening palm
     lets it go and the fall goes on. It went on a hair (1e-9 of the leg) further, where the
@@ -277,3 +292,35 @@ def test_a_jam_let_go_as_the_cone_opens_is_not_met_again():
     tracker = Tracker(ConeMechanics(L_BRACKET, 0.3), FrictionRange(0.0, 0.1))
     out = tracker.track(1, L_BRACKET_LEG, deadline=time.monotonic() + 5.0)   # OutOfTime, not a hang
     assert out == Outcome(frozenset({1, 2, 8}))
+
+
+def test_states_that_fall_into_each_other_at_a_pose_are_processed_once_there(monkeypatch):
+    """Where 1 may fall into 2 or 8 on that leg, 8 may fall into 2 as well: the states the part
+    may be in at that pose are the closure {1, 2, 8}, and each is followed on once. (Falls
+    taken a hair past the pose where a state was entered made 2 met from 8 a new visit at a
+    new pose: a cycle of such falls crept along the leg, one hair per event.)"""
+    processed = _processed(monkeypatch)
+    tracker = Tracker(ConeMechanics(L_BRACKET, 0.3), FrictionRange(0.0, 0.1))
+    tracker.track(1, L_BRACKET_LEG, deadline=time.monotonic() + 5.0)
+    assert sorted(q for q, _ in processed) == [1, 2, 8], processed
+
+
+@PROPERTY
+@given(any_part, st.integers(round(math.radians(20.0) / SAMPLE_STEP) + 1, round(math.radians(160.0) / SAMPLE_STEP) - 1),
+       st.sampled_from([1, -1]), st.sampled_from([LEFT, RIGHT]))
+def test_an_opening_leg_with_friction_processes_each_state_once_per_pose(part, k, step, side):
+    """Legs of opening changes as the motion library tracks them, at [0, 0.2]: no state is
+    processed again a hair (under 1e-6 of the leg) from a pose it was processed at (at that
+    pose itself it may be, over another span of entries), and each start's tracking ends
+    within a second."""
+    mech = ConeMechanics(part, PALM)
+    tracker = Tracker(mech, FrictionRange(0.0, 0.2))
+    sign = 1.0 if side == LEFT else -1.0
+    a, b = ((phi, sign * half_span(phi)) for phi in (k * SAMPLE_STEP, (k + step) * SAMPLE_STEP))
+    with pytest.MonkeyPatch.context() as mp:
+        processed = _processed(mp)
+        for q in tracker.restable(a):
+            processed.clear()
+            tracker.track(q, [a, b], deadline=time.monotonic() + 1.0)
+            for i, (s, u) in enumerate(processed):
+                assert not any(s == t and 0.0 < abs(u - v) < 1e-6 for t, v in processed[:i]), (q, processed)
