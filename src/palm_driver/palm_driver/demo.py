@@ -136,8 +136,7 @@ def private_domain() -> DomainLease | None:
         return None
     logs = Path(tempfile.gettempdir()) / "palm-demo-ros-log"
     lease = quiet_lease(lambda lease: nodes_in_domain(lease.domain_id), logs)
-    os.environ["ROS_DOMAIN_ID"] = str(lease.domain_id)
-    os.environ["ROS_LOG_DIR"] = str(lease.log_dir)
+    os.environ.update(lease.env({}))   # for this process's node and the bringup's
     return lease
 
 
