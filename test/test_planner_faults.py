@@ -37,13 +37,27 @@ def _library_steps() -> dict[int, list]:
     return {g: plan_document(planner.plan(g))["steps"] for g in GOALS}
 
 
+def _call_until_answered(ros, client, request, attempts: int, timeout: float):
+    """Send again after `timeout` s without an answer: the way a client survives a restart."""
+    for _ in range(attempts):
+        future = client.call_async(request)
+        try:
+            return ros.result(future, timeout)
+        except AssertionError:
+            client.remove_pending_request(future)
+    raise AssertionError(f"no answer to {attempts} attempts of {timeout:g} s")
+
+
 def test_twenty_concurrent_requests_are_all_answered_with_the_librarys_plans(ros, ros_domain, start_node,
                                                                             PlanHoming, types):
     """20 clients (as 20 processes would be) with the services' default QoS, one request each,
     all sent at once: the node queues them (its request queue is deeper than the default 10).
-    Fast DDS now and then loses one response on a loaded machine although the node sent it (seen
-    1 run in 4 with the planner's log showing all 20 answers): a client that has waited 60 s
-    sends its request once more, as palm-client's callers would."""
+    Fast DDS loses a response that the node sends before its response writer has matched the
+    client's reader: a service's request and response topics are discovered independently, and
+    40 new endpoints take seconds on a loaded machine (a fresh-clone run lost 7 of 20 with 2 s of
+    settling, the planner's log showing every answer). So the clients settle for 5 s, and the
+    requests unanswered after 15 s (each answer takes milliseconds) are sent again, up to 3
+    times."""
     node = start_node(COMMAND, ros_domain, "planner-storm")
     ros.wait_for_service(PlanHoming, PLAN_HOMING, process=node)
     expected = _library_steps()
@@ -51,32 +65,31 @@ def test_twenty_concurrent_requests_are_all_answered_with_the_librarys_plans(ros
     clients = [ros.node.create_client(PlanHoming, PLAN_HOMING) for _ in goals]
     for c in clients:
         assert c.wait_for_service(timeout_sec=30)
-    time.sleep(2.0)    # wait_for_service sees the request side; the node must discover the response side too
+    time.sleep(5.0)    # wait_for_service sees the request side; the node must discover the response side too
     requests = [homing_request(PENTAGON, g, None, (0.0, 0.0), types) for g in goals]
     futures = [c.call_async(r) for c, r in zip(clients, requests)]
-    for c, g, r, f in zip(clients, goals, requests, futures):
-        try:
-            response = ros.result(f, timeout=60)
-        except AssertionError:
-            c.remove_pending_request(f)
-            response = ros.result(c.call_async(r), timeout=60)
+    responses: dict[int, object] = {}
+    for attempt in range(4):
+        for k, (c, r) in enumerate(zip(clients, requests)):
+            if attempt and k not in responses:    # every unanswered request sent again, together
+                c.remove_pending_request(futures[k])
+                futures[k] = c.call_async(r)
+        deadline = time.monotonic() + 15.0
+        for k, f in enumerate(futures):
+            if k not in responses:
+                try:
+                    responses[k] = ros.result(f, max(deadline - time.monotonic(), 0.01))
+                except AssertionError:
+                    pass
+    assert len(responses) == len(goals), f"{len(goals) - len(responses)} of {len(goals)} unanswered after 4 sends"
+    for k, g in enumerate(goals):
+        response = responses[k]
         assert response.success, response.message
         assert json.loads(response.plan_json)["steps"] == expected[g]
     for c in clients:
         ros.node.destroy_client(c)
     assert node.stop(signal.SIGINT) == 0
     assert "Traceback" not in node.output()
-
-
-def _call_until_answered(ros, PlanHoming, request, attempts: int, timeout: float):
-    """Send again after `timeout` s without an answer: the way a client survives a restart."""
-    for _ in range(attempts):
-        future = ros.call_async(PlanHoming, PLAN_HOMING, request)
-        try:
-            return ros.result(future, timeout)
-        except AssertionError:
-            ros.client(PlanHoming, PLAN_HOMING).remove_pending_request(future)
-    raise AssertionError(f"no answer to {attempts} attempts of {timeout:g} s")
 
 
 def test_client_waiting_through_a_planner_restart_gets_an_answer(ros, ros_domain, start_node, PlanHoming, types):
@@ -95,7 +108,7 @@ def test_client_waiting_through_a_planner_restart_gets_an_answer(ros, ros_domain
     second = start_node(COMMAND, ros_domain, "planner-second")
     try:
         ros.wait_for_service(PlanHoming, PLAN_HOMING, timeout=30, process=second)
-        response = _call_until_answered(ros, PlanHoming, request, attempts=4, timeout=20.0)
+        response = _call_until_answered(ros, ros.client(PlanHoming, PLAN_HOMING), request, attempts=4, timeout=20.0)
         assert response.status == PlanHoming.Response.STATUS_NO_PLAN and not response.success, response.message
         model = json.loads(response.plan_json)["model"]
         assert (model["mu_min"], model["mu_max"]) == (0.6, 0.65)
