@@ -89,6 +89,15 @@ class PlannerCache:
         return len(self._entries)
 
 
+@dataclass
+class _InFlight:
+    """A request being answered, for equal requests that arrive meanwhile."""
+
+    done: threading.Event = field(default_factory=threading.Event)
+    reply: Reply | None = None
+    error: BaseException | None = None
+
+
 class HomingService:
     """Answers PlanHoming requests with the node's settings; a request may set the friction.
 
@@ -96,7 +105,11 @@ class HomingService:
     (larger requests are refused before any work), and `settings.search_time_budget` seconds
     for building the motion library and searching together (answered "timed out ..."). The
     library build cannot be interrupted: a request whose build overruns is answered when it
-    ends, and the library stays cached for the next request."""
+    ends, and the library stays cached for the next request.
+
+    A request equal to one still being answered waits for that answer instead of planning again:
+    clients send a request again when its response seems lost (Fast DDS drops a response sent
+    before the client's response reader is discovered), and a friction plan takes seconds."""
 
     def __init__(self, settings: PlannerSettings, cache_size: int = 8, max_vertices: int = 64,
                  max_states: int = 128):
@@ -107,9 +120,37 @@ class HomingService:
         self.cache = PlannerCache(cache_size)
         self.max_vertices = max_vertices
         self.max_states = max_states
+        self._in_flight: dict[str, _InFlight] = {}
+        self._in_flight_lock = threading.Lock()
 
     def handle(self, req: Any, types: MessageTypes) -> Reply:
-        """A reply for every request: bad ones get BAD_REQUEST and the reason in one line."""
+        """A reply for every request: bad ones get BAD_REQUEST and the reason in one line. Equal
+        requests at the same time share one answer (a message's repr names all its fields)."""
+        key = repr(req)
+        with self._in_flight_lock:
+            shared = self._in_flight.get(key)
+            if shared is None:
+                shared = self._in_flight[key] = _InFlight()
+                owner = True
+            else:
+                owner = False
+        if not owner:
+            shared.done.wait()
+            if shared.error is not None:
+                raise shared.error
+            return shared.reply
+        try:
+            shared.reply = self._answer(req, types)
+            return shared.reply
+        except BaseException as e:
+            shared.error = e
+            raise
+        finally:
+            with self._in_flight_lock:
+                del self._in_flight[key]
+            shared.done.set()
+
+    def _answer(self, req: Any, types: MessageTypes) -> Reply:
         try:
             if len(req.vertices) > self.max_vertices:
                 raise PalmInputError(f"request: {len(req.vertices)} vertices, more than the "

@@ -65,3 +65,40 @@ def test_bounds_must_be_positive_integers(bound):
         HomingService(FRICTIONLESS, max_vertices=bound)
     with pytest.raises(PalmInputError, match="must be a positive integer"):
         HomingService(FRICTIONLESS, max_states=bound)
+
+
+def test_equal_requests_at_the_same_time_share_one_answer(monkeypatch):
+    """A client that sends again (its response lost) does not make the planner plan twice."""
+    import threading
+    import time
+
+    service = HomingService(FRICTIONLESS)
+    answered, release = [], threading.Event()
+    real = service._answer
+
+    def slow(req, types):
+        answered.append(req.goal.edge)
+        release.wait(10.0)
+        return real(req, types)
+
+    monkeypatch.setattr(service, "_answer", slow)
+    requests = [_request(goal=9), _request(goal=9), _request(goal=9), _request(goal=2)]
+    replies: list = [None] * len(requests)
+
+    def ask(k: int) -> None:
+        replies[k] = service.handle(requests[k], TYPES)
+
+    threads = [threading.Thread(target=ask, args=(k,)) for k in range(len(requests))]
+    for t in threads:
+        t.start()
+    deadline = time.monotonic() + 10.0
+    while len(answered) < 2 and time.monotonic() < deadline:
+        time.sleep(0.01)
+    time.sleep(0.2)                      # time for a third answer to begin, were there one
+    release.set()
+    for t in threads:
+        t.join(10.0)
+    assert sorted(answered) == [2, 4]    # one answer per distinct request (goal 9 is 4:right)
+    assert replies[0] is replies[1] is replies[2] and replies[0].status == PLANNED
+    assert replies[3].status == PLANNED and replies[3] is not replies[0]
+    assert service.handle(_request(goal=9), TYPES).status == PLANNED and answered.count(4) == 2   # answered anew later
