@@ -81,7 +81,9 @@ def ros_node(ros_args: list[str], name: str = "palm_client") -> Iterator[Any]:
         rclpy.try_shutdown(context=context)
 
 
-POLL_S = 0.5    # how often a pending call looks at the graph for its server
+POLL_S = 0.5      # how often a pending call looks at the graph for its server
+RESEND_S = 10.0   # first wait before a request seemingly lost is sent again (then 2x, 4x ...)
+RESENDS = 2       # ... at most this often: the planner holds a thread for each copy until it answers
 
 
 def call_service(node: Any, srv_type: Any, name: str, request: Any, wait: float, timeout: float) -> Any:
@@ -90,8 +92,13 @@ def call_service(node: Any, srv_type: Any, name: str, request: Any, wait: float,
     Waits up to `wait` s for the service. While the answer is pending, a server that leaves the
     graph (killed: once its discovery lease runs out) is waited for again, up to `wait` s, and
     the request sent again; so is a server that joins (a restarted node seen before the killed
-    one has left). Only for idempotent requests (a plan request is): the first answer counts.
-    `timeout` bounds the whole call from the first request."""
+    one has left). A request unanswered after RESEND_S, then twice and four times as long, is
+    sent again too (at most RESENDS times): Fast DDS drops a response sent before the server has
+    discovered the client's response reader, which a client that sends right after
+    wait_for_service meets on a loaded machine (the planner answers an equal request still in
+    progress with that one's answer, so a slow plan is not planned twice). Only for idempotent
+    requests (a plan request is; a reset with a seed is): the first answer counts. `timeout`
+    bounds the whole call from the first request."""
     client = node.create_client(srv_type, name)
     if not client.wait_for_service(timeout_sec=wait):
         raise ServiceError(f"no service {name} after {wait:g} s (is the node running, "
@@ -101,11 +108,13 @@ def call_service(node: Any, srv_type: Any, name: str, request: Any, wait: float,
     try:
         deadline = time.monotonic() + timeout
         future, servers, sent = client.call_async(request), node.count_services(name), 1
+        resend_in, resend_at, resends = RESEND_S, time.monotonic() + RESEND_S, 0
         while not future.done():
             left = deadline - time.monotonic()
             if left <= 0:
                 raise ServiceError(f"{name} did not answer within {timeout:g} s"
-                                   + (f" ({sent} requests: its server went away or was replaced)" if sent > 1 else ""))
+                                   + (f" ({sent} requests: sent again when unanswered or when its server went away or "
+                                      "was replaced)" if sent > 1 else ""))
             executor.spin_until_future_complete(future, timeout_sec=min(POLL_S, left))
             if future.done():
                 break
@@ -116,9 +125,13 @@ def call_service(node: Any, srv_type: Any, name: str, request: Any, wait: float,
                                        f"within {wait:g} s")
             elif now_servers <= servers:
                 servers = now_servers
-                continue
+                if time.monotonic() < resend_at or resends >= RESENDS:
+                    continue
+                resends += 1
+                resend_in *= 2
             client.remove_pending_request(future)
             future, servers, sent = client.call_async(request), node.count_services(name), sent + 1
+            resend_at = time.monotonic() + resend_in
     finally:
         executor.shutdown()
     if future.exception() is not None:
