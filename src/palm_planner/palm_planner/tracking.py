@@ -113,9 +113,13 @@ class Fall:
 class Tracker:
     """Tracks states of one part in one device and friction range."""
 
-    def __init__(self, mech: ConeMechanics, friction: FrictionRange):
+    def __init__(self, mech: ConeMechanics, friction: FrictionRange, fall_lag: float = 0.0):
         self.mech = mech
         self.friction = friction
+        # tilt (rad) the palms may cover between a state's loss and the landing during a pure
+        # tilt: the part leaves its balance from rest and takes time to fall while the palms
+        # turn on (docs/agreement.md: the simulator's falls at 30 deg/s, 90 % within 13 deg)
+        self.fall_lag = fall_lag
         self.rolls = [roll_of(mech, q) for q in range(mech.n_states)]
         self.roll_kind = [roll_possibility(r, friction) for r in self.rolls]
         self.regions = lru_cache(maxsize=65536)(self._regions)
@@ -207,26 +211,39 @@ class Tracker:
         raise RuntimeError("the part found no rest at a valid pose")
 
     def frictionless_tilt(self, q: int, phi: float, beta_a: float, beta_b: float) -> Outcome:
-        """The deterministic frictionless chain of a pure tilt: leave at the region's end,
-        fall to the first minimum of U, repeat (the general tracker with mu_max = 0 gives the
-        same; this is its fast path)."""
+        """The frictionless chain of a pure tilt: leave at the region's end, fall to a minimum
+        of U, repeat (the general tracker with mu_max = 0 gives the same; this is its fast
+        path). Without a fall lag it is deterministic: the first minimum at the exit pose. With
+        one, the part may land on any kink that holds somewhere within fall_lag of tilt after
+        the exit (the fall takes that long); every such landing is followed."""
         reg = self.regions(phi)
         lo, hi = reg.zero
         up = beta_b > beta_a
-        beta = beta_a
         n = len(reg.ring)
-        for _ in range(4 * n):
+        ends: set[int] = set()
+        seen: set[tuple[int, float]] = set()
+        work = [(q, beta_a)]
+        while work:
+            q, beta = work.pop()
+            if (q, beta) in seen:
+                continue
+            seen.add((q, beta))
+            if len(seen) > 4 * n * n:
+                raise RuntimeError("frictionless tracking did not settle")
             if reg.cfg.reach[q] > self.mech.palm_length:
                 return Outcome(frozenset(), "a contact would leave the palm")
             inside = lo[q] <= beta <= hi[q]
             exit_beta = (hi[q] if up else lo[q]) if inside else beta
             if (exit_beta >= beta_b) if up else (exit_beta <= beta_b):
-                return Outcome(frozenset([q]))
+                ends.add(q)
+                continue
             twin = next((t for t in reg.twins[q] if _twin_part([(exit_beta, exit_beta)], lo[t], hi[t],
                                                               1.0 if up else -1.0)), None)
             if twin is not None:       # flush on both palms: the other label holds, nothing moves
-                q, beta = twin, min(max(exit_beta, lo[twin]), hi[twin])
+                work.append((twin, min(max(exit_beta, lo[twin]), hi[twin])))
                 continue
+            late = min(exit_beta + self.fall_lag, beta_b) if up else max(exit_beta - self.fall_lag, beta_b)
+            falling = [(min(exit_beta, late), max(exit_beta, late))]
             d = self.mech.pivot_direction(q, phi, exit_beta)
             p = int(reg.ring_pos[q])
             for k in range(1, n + 1):
@@ -235,10 +252,14 @@ class Tracker:
                     continue
                 if reg.cfg.reach[t] > self.mech.palm_length:
                     return Outcome(frozenset(), "a contact would leave the palm")
-                if lo[t] <= exit_beta <= hi[t]:
+                for a, b in _intersect(falling, lo[t], hi[t]):
+                    work.append((t, a if up else b))     # its first pose along the tilt
+                falling = _subtract(falling, lo[t], hi[t])
+                if not falling:
                     break
-            q, beta = t, exit_beta
-        raise RuntimeError("frictionless tracking did not settle")
+            else:
+                raise RuntimeError("frictionless tracking found no rest at a valid pose")
+        return Outcome(frozenset(ends))
 
     # --- tracking ------------------------------------------------------------------------
     def track(self, q: int, path: list[Pose], deadline: float = math.inf) -> Outcome:
@@ -304,13 +325,15 @@ class Tracker:
                 phi, b0 = seg.pose(u0)
                 b1 = seg.pose(u1)[1]
                 d = sense or self.mech.pivot_direction(t, phi, 0.5 * (b0 + b1))
-                result = self.fall(t, phi, (min(b0, b1), max(b0, b1)), d, mu, start, ahead)
+                u_late = seg.late(u1)          # the landing may come up to fall_lag later
+                b_late = seg.pose(u_late)[1]
+                result = self.fall(t, phi, (min(b0, b1, b_late), max(b0, b1, b_late)), d, mu, start, ahead)
                 if result.failure:
                     return Outcome(frozenset(), result.failure)
                 for s, (lo, hi) in result.landings.items():
                     # one entry per landing state, spanning every exit that leads there:
                     # following it from the whole span covers each of them
-                    e0, e1 = seg.u_range(lo, hi, u0, u1)
+                    e0, e1 = seg.u_range(lo, hi, u0, u_late)
                     old = entries.get(s, (e0, e1))
                     entries[s] = (min(old[0], e0), max(old[1], e1))
                 for offset, lo, hi in result.jams:
@@ -398,6 +421,10 @@ class _FixedOpening:
         a, b = sorted((self._u(lo), self._u(hi)))
         return max(a, u0), min(b, u1)
 
+    def late(self, u: float) -> float:
+        """Where the tilt is fall_lag after u (at most its end)."""
+        return u if self.span == 0.0 else min(1.0, u + self.tracker.fall_lag / abs(self.span))
+
 
 class _VaryingOpening:
     """A segment along which the opening changes: events by sign change and bisection."""
@@ -465,6 +492,10 @@ class _VaryingOpening:
 
     def u_range(self, lo: float, hi: float, u0: float, u1: float) -> tuple[float, float]:
         return u0, u1
+
+    def late(self, u: float) -> float:
+        """Falls while the opening changes are taken at their exit (no fall lag)."""
+        return u
 
     def release(self, lo: float, hi: float, u: float) -> float:
         """Where a jam found at u lets go. While the cone opens, the turning palm moves away

@@ -80,6 +80,42 @@ def test_general_zero_friction_tracker_really_is_the_general_path(monkeypatch):
     general.track(0, [(phi, 0.0), (phi, -half_span(phi))])
 
 
+@PROPERTY
+@given(any_part, tilts(), st.floats(1.0, 25.0))
+def test_a_fall_lag_only_adds_outcomes_and_the_fast_path_still_matches(part, tilt, lag_deg):
+    """With a fall lag the part may also land where a kink holds within that much more tilt:
+    the lag-free outcome stays possible, and the fast path equals the general tracker."""
+    phi, a, b = tilt
+    mech = ConeMechanics(part, PALM)
+    lag = math.radians(lag_deg)
+    plain = Tracker(mech, FrictionRange(0.0, 0.0))
+    fast = Tracker(mech, FrictionRange(0.0, 0.0), lag)
+    general = Tracker(mech, _GeneralZeroFriction(0.0, 0.0), lag)
+    for q in mech.stable_states(phi, a):
+        lagged = fast.track(q, [(phi, a), (phi, b)])
+        assert lagged.failure is None
+        assert plain.track(q, [(phi, a), (phi, b)]).states <= lagged.states
+        assert general.track(q, [(phi, a), (phi, b)]) == lagged, (q, math.degrees(phi), lag_deg)
+        assert all(mech.is_stable(r, phi, b) for r in lagged.states)
+
+
+def test_a_slow_fall_may_land_in_a_well_the_tilt_opens_meanwhile():
+    """The example trapezoid, cw tilt at 147.5 deg from 3:left. At the exit the model's
+    frictionless fall passes 3:right, which holds only a little later in the tilt, and lands
+    on 2:left, then 2:right. The simulated part leaves its balance slowly and meets 3:right
+    about 11 deg of tilt later, where it holds (bench/agreement.py, docs/agreement.md): with a
+    fall lag of a few degrees 3:right is a possible end, with or without friction."""
+    part = make_part([[0, 0], [90, 0], [65, 40], [20, 40]], units="mm")
+    mech = ConeMechanics(part, 0.3)
+    phi = math.radians(147.5)
+    path = [(phi, half_span(phi)), (phi, -half_span(phi))]
+    two_right, three_right = RIGHT * part.edge_count + 2, RIGHT * part.edge_count + 3
+    lag = math.radians(3.0)
+    assert Tracker(mech, FrictionRange()).track(3, path).states == {two_right}
+    assert Tracker(mech, FrictionRange(), lag).track(3, path).states == {two_right, three_right}
+    assert {two_right, three_right} <= Tracker(mech, FrictionRange(0.0, 0.1), lag).track(3, path).states
+
+
 # ---------------------------------------------------------------- friction-aware outcomes
 
 @PROPERTY
