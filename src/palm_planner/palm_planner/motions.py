@@ -15,6 +15,8 @@ the whole range, which finds every map that holds over an interval at least that
 degree grid misses maps that come and go between two of its points), each change located to
 within half a step. Each motion's map is then computed again at its opening with the
 tracker's exact numbers, and an interval whose map there differs from its samples is split.
+With the tracker's fall lag the maps are set-valued; a set of several end states has a code of
+its own (`end_sets`), so maps still compare as arrays.
 """
 from __future__ import annotations
 
@@ -117,6 +119,9 @@ class MotionLibrary:
         start = limits.start
         self.initial_states = tracker.restable(start)
         self._outcomes: dict[int, Outcome] = {}     # shared Outcome values of frictionless maps
+        # with a fall lag, the end sets of several states that frictionless map codes stand for
+        # (code n_states + index; tiltmaps.chain_sets)
+        self.end_sets: list[frozenset[int]] = []
         # per direction, the intervals of openings between two map changes closer than the
         # resolution: not resolved, so no motion there (the full motions and these tile the range)
         self.unresolved: dict[str, list[tuple[float, float]]] = {CW: [], CCW: []}
@@ -219,16 +224,22 @@ class MotionLibrary:
         if beta_start is None:
             h = 0.5 * (math.pi - np.asarray(phis, dtype=float))
             beta_start = -h if up else h
-        return tiltmaps.tilt_codes(mech, cfg, up, beta_start)
+        return tiltmaps.tilt_codes(mech, cfg, up, beta_start, lag=self.tracker.fall_lag, sets=self.end_sets)
 
     def _transitions(self, codes: np.ndarray) -> dict[int, Outcome]:
         out: dict[int, Outcome] = {}
         for q, c in enumerate(codes.tolist()):
             if c == tiltmaps.ABSENT:
                 continue
-            out[q] = self._outcomes.get(c) or self._outcomes.setdefault(
-                c, Outcome(frozenset(), tiltmaps.FAIL_REASON) if c == tiltmaps.FAIL else Outcome(frozenset([c])))
+            out[q] = self._outcomes.get(c) or self._outcomes.setdefault(c, self._outcome(c))
         return out
+
+    def _outcome(self, code: int) -> Outcome:
+        """The outcome a frictionless map code stands for."""
+        n = self.tracker.mech.n_states
+        if code == tiltmaps.FAIL:
+            return Outcome(frozenset(), tiltmaps.FAIL_REASON)
+        return Outcome(frozenset([code]) if code < n else self.end_sets[code - n])
 
     def _both_codes(self, phis: np.ndarray, exact: bool = False) -> dict[str, np.ndarray]:
         """Map codes of full tilts both ways at openings phis (one batch; `_codes` for both)."""
@@ -236,7 +247,7 @@ class MotionLibrary:
         cfg = mech.configure_many(phis) if exact else tiltmaps.fast_configurations(mech, phis)
         if exact:
             self.motion_reach.update(zip(cfg.phi.tolist(), cfg.reach))
-        return dict(zip((CW, CCW), tiltmaps.both_tilt_codes(mech, cfg)))
+        return dict(zip((CW, CCW), tiltmaps.both_tilt_codes(mech, cfg, lag=self.tracker.fall_lag, sets=self.end_sets)))
 
     def _frictionless_full_motions(self) -> dict[str, list[Motion]]:
         """Motions for the maximal runs of equal sampled maps, both directions at once. Between
@@ -311,7 +322,8 @@ class MotionLibrary:
         mech = self.tracker.mech
         cfg = mech.configure_many([phi])
         self.motion_reach[float(phi)] = cfg.reach[0]
-        here = dict(zip((CW, CCW), (c[0] for c in tiltmaps.both_tilt_codes(mech, cfg, [beta], [beta]))))
+        lag, sets = self.tracker.fall_lag, self.end_sets
+        here = dict(zip((CW, CCW), (c[0] for c in tiltmaps.both_tilt_codes(mech, cfg, [beta], [beta], lag, sets))))
         self.codes["half"] = np.array([here[CW], here[CCW]])
         sides = {s_: math.copysign(self._sample_step(), lim - phi)
                  for s_, lim in (("lo", self.limits.phi_min), ("hi", self.limits.phi_max))}
@@ -340,7 +352,7 @@ class MotionLibrary:
             if probes:
                 starts = np.full(len(probes), beta)
                 codes = dict(zip((CW, CCW), tiltmaps.both_tilt_codes(
-                    mech, tiltmaps.fast_configurations(mech, probes), starts, starts)))
+                    mech, tiltmaps.fast_configurations(mech, probes), starts, starts, lag, sets)))
             for d in (CW, CCW):
                 for s_, k in owner:
                     if not open_[(d, s_)]:

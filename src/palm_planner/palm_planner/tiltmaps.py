@@ -9,9 +9,14 @@ reaches the end of the tilt. Every region a chain passes through is entered at a
 it, so where a state is left does not depend on where it was entered: the step from a state
 is a function of the state alone (`step_table`), and a tilt's map is that function iterated.
 
+With a fall lag (`Tracker.fall_lag`) a falling part may land on every state whose region
+meets the tilts from the exit to the lag further, so a step from a state is a set of states
+(`lag_step_table`, still a function of the state alone: every landing is inside its region)
+and a tilt's map sends a state to the set of states its chains may end in (`chain_sets`).
+
 The tables use the numbers of `ConeMechanics.configure_many` (bit for bit those of
 `configure`) and the same comparisons as `frictionless_tilt`, in the same order, so the maps
-are the tracker's (test_tiltmaps checks it on random parts).
+are the tracker's (test_tiltmaps checks it on random parts, with and without a lag).
 """
 from __future__ import annotations
 
@@ -204,21 +209,154 @@ def chain_maps(steps: np.ndarray, starts: np.ndarray) -> np.ndarray:
     return res
 
 
+def lag_step_table(mech: ConeMechanics, cfg: Configurations, up: bool, lag: float,
+                   ring: _Ring | None = None) -> np.ndarray:
+    """(K, S, D) int: `step_table` with a fall lag (`Tracker.frictionless_tilt`'s loop with
+    `fall_lag` > 0): [..., 0] is FAIL or _END or a next state, and [..., 1:] more next
+    states (-1: none). A falling part may land on every state of the ring whose region meets
+    the tilts from the exit to `lag` further (up to the end of the tilt), in ring order, each
+    taking the tilts it holds out of the falling set (a union of closed intervals, kept as
+    pieces per walker, with the tracker's `_intersect` and `_subtract` rules). A landing is
+    inside the state's region, so the step is still a function of the state alone."""
+    k_n, s_n = cfg.lo.shape
+    ring = ring or _Ring(cfg.psi)
+    lo, hi = cfg.lo.ravel(), cfg.hi.ravel()
+    h = 0.5 * (math.pi - cfg.phi)
+    beta_b = (h if up else -h)[:, None]
+    exit_2d = cfg.hi if up else cfg.lo
+    with np.errstate(invalid="ignore"):
+        term = exit_2d >= beta_b if up else exit_2d <= beta_b
+    bad2d = cfg.reach > mech.palm_length
+    first = np.where(bad2d, FAIL, np.where(term, _END, -9)).ravel()
+    todo = np.flatnonzero(first == -9)
+    landed = np.zeros((len(todo), s_n), dtype=bool)      # next states of each todo entry
+    if len(todo):
+        bad = bad2d.ravel()
+        kk, qq = np.divmod(todo, s_n)
+        e = exit_2d.ravel()[todo]
+        walk = np.arange(len(todo))
+        sel = np.flatnonzero(ring.near[kk] >= 0)
+        if len(sel):                                     # a twin takes over, as in step_table
+            rows = ring.close[ring.near[kk[sel]], qq[sel]]
+            lt, ht = cfg.lo[kk[sel]], cfg.hi[kk[sel]]
+            tol = COINCIDENT_TOL
+            top = ht - tol if up else ht + tol
+            bottom = lt - tol if up else lt + tol
+            ee = e[sel][:, None]
+            with np.errstate(invalid="ignore"):
+                ok = rows & (lt <= ht) & (bottom <= ee) & (ee <= top)
+            has = ok.any(axis=1)
+            landed[sel[has], np.argmax(ok[has], axis=1)] = True
+            walk = np.flatnonzero(~landed.any(axis=1))
+        coef = cfg.margin_coef.reshape(-1, 4)[todo[walk]]
+        sw, cw = np.sin(e[walk]), np.cos(e[walk])
+        with np.errstate(invalid="ignore"):
+            sense = np.where(coef[:, 0] * sw + coef[:, 1] * cw < coef[:, 2] * sw + coef[:, 3] * cw, 1, -1)
+        ew = e[walk]
+        late = np.minimum(ew + lag, beta_b[kk[walk], 0]) if up else np.maximum(ew - lag, beta_b[kk[walk], 0])
+        a_, b_ = np.minimum(ew, late)[:, None], np.maximum(ew, late)[:, None]     # falling pieces
+        ring_flat = ring.ring.ravel()
+        base = kk[walk] * s_n
+        pos = ring.pos.ravel()[todo[walk]]
+        for k in range(1, s_n + 1):
+            if not len(walk):
+                break
+            t = ring_flat[base + (pos + sense * k) % s_n]
+            ft = base + t
+            skip = ring.twin(kk[walk], qq[walk], t)
+            bt = bad[ft] & ~skip
+            lt, ht = lo[ft][:, None], hi[ft][:, None]
+            with np.errstate(invalid="ignore"):
+                region = ~skip[:, None] & (lt <= ht)
+                meets = (region & (np.maximum(a_, lt) <= np.minimum(b_, ht))).any(axis=1)
+                left, right = region & (a_ < lt), region & (b_ > ht)
+            landed[walk[meets & ~bt], t[meets & ~bt]] = True
+            stay = ~region & ~np.isnan(a_)
+            pa = np.concatenate([np.where(stay, a_, np.nan), np.where(left, a_, np.nan),
+                                 np.where(right, np.maximum(a_, ht), np.nan)], axis=1)
+            pb = np.concatenate([np.where(stay, b_, np.nan), np.where(left, np.minimum(b_, lt), np.nan),
+                                 np.where(right, b_, np.nan)], axis=1)
+            valid = ~np.isnan(pa)
+            count = valid.sum(axis=1)
+            done = bt | (count == 0)
+            if k == s_n and not done.all():
+                raise RuntimeError("frictionless tracking found no rest at a valid pose")
+            first[todo[walk[bt]]] = FAIL
+            keep = ~done
+            order = np.argsort(~valid[keep], axis=1, kind="stable")[:, :max(1, int(count[keep].max(initial=0)))]
+            a_ = np.take_along_axis(pa[keep], order, axis=1)
+            b_ = np.take_along_axis(pb[keep], order, axis=1)
+            walk, pos, sense, base = walk[keep], pos[keep], sense[keep], base[keep]
+    extra = int(landed.sum(axis=1).max(initial=1))
+    out = np.full((k_n * s_n, extra), -1)
+    out[:, 0] = first
+    live = first[todo] != FAIL
+    rows, cols = np.nonzero(landed[live])
+    rank = np.arange(len(rows)) - np.searchsorted(rows, rows)    # cols come sorted per row
+    out[todo[live][rows], rank] = cols
+    return out.reshape(k_n, s_n, extra)
+
+
+def chain_sets(steps: np.ndarray, starts: np.ndarray, sets: list[frozenset[int]]) -> np.ndarray:
+    """(K, S) int: `chain_maps` of a set-valued step table (`lag_step_table`): the states
+    every chain may end in, FAIL where some chain fails, ABSENT off `starts`. One end state is
+    its own code; a set of several is S + its index in `sets` (appended when first met, so
+    the codes of one library compare equal exactly when the outcomes do)."""
+    k_n, s_n, _ = steps.shape
+    res = np.full((k_n, s_n), ABSENT)
+    kk, q0 = np.nonzero(starts)
+    n = len(kk)
+    reach = np.zeros((n, s_n), dtype=bool)
+    reach[np.arange(n), q0] = True
+    ends = np.zeros((n, s_n), dtype=bool)
+    fail = np.zeros(n, dtype=bool)
+    front_n, front_s = np.arange(n), q0
+    while len(front_n):
+        nxt = steps[kk[front_n], front_s]                      # (F, D)
+        ends[front_n[nxt[:, 0] == _END], front_s[nxt[:, 0] == _END]] = True
+        fail[front_n[nxt[:, 0] == FAIL]] = True
+        r, c = np.nonzero(nxt >= 0)
+        cand_n, cand_s = front_n[r], nxt[r, c]
+        new = ~reach[cand_n, cand_s]
+        cand_n, cand_s = cand_n[new], cand_s[new]
+        reach[cand_n, cand_s] = True
+        key = np.unique(cand_n * s_n + cand_s)
+        front_n, front_s = np.divmod(key, s_n)
+    index = {v: i for i, v in enumerate(sets)}
+    codes = np.full(n, FAIL)
+    count = ends.sum(axis=1)
+    one = ~fail & (count == 1)
+    codes[one] = np.argmax(ends[one], axis=1)
+    for i in np.flatnonzero(~fail & (count > 1)):
+        v = frozenset(np.flatnonzero(ends[i]).tolist())
+        if v not in index:
+            index[v] = len(sets)
+            sets.append(v)
+        codes[i] = s_n + index[v]
+    res[kk, q0] = codes
+    return res
+
+
 def tilt_codes(mech: ConeMechanics, cfg: Configurations, up: bool, beta_start: np.ndarray,
-               ring: _Ring | None = None) -> np.ndarray:
+               ring: _Ring | None = None, lag: float = 0.0, sets: list[frozenset[int]] | None = None) -> np.ndarray:
     """(K, S) int: frictionless map of the tilt at each opening from beta_start (K,) to the
     end of the valid range (up: +h, ccw; else -h, cw): the end state of every state that can
-    rest at the start (`Tracker.restable`), FAIL or ABSENT."""
+    rest at the start (`Tracker.restable`), FAIL or ABSENT. With a fall `lag` (rad), a set of
+    several end states is coded as in `chain_sets` (into `sets`)."""
     b = np.asarray(beta_start, dtype=float)[:, None]
     with np.errstate(invalid="ignore"):
         starts = (cfg.lo <= b) & (b <= cfg.hi) & (cfg.reach <= mech.palm_length)
+    if lag > 0:
+        return chain_sets(lag_step_table(mech, cfg, up, lag, ring), starts, [] if sets is None else sets)
     return chain_maps(step_table(mech, cfg, up, ring), starts)
 
 
-def both_tilt_codes(mech: ConeMechanics, cfg: Configurations, beta_cw=None, beta_ccw=None):
+def both_tilt_codes(mech: ConeMechanics, cfg: Configurations, beta_cw=None, beta_ccw=None,
+                    lag: float = 0.0, sets: list[frozenset[int]] | None = None):
     """`tilt_codes` of cw and ccw tilts at the same openings (default starts: one palm
-    horizontal), sharing the ring."""
+    horizontal), sharing the ring (and the code list of end sets)."""
     ring = _Ring(cfg.psi)
     h = 0.5 * (math.pi - cfg.phi)
-    return (tilt_codes(mech, cfg, False, h if beta_cw is None else beta_cw, ring),
-            tilt_codes(mech, cfg, True, -h if beta_ccw is None else beta_ccw, ring))
+    sets = [] if sets is None else sets
+    return (tilt_codes(mech, cfg, False, h if beta_cw is None else beta_cw, ring, lag, sets),
+            tilt_codes(mech, cfg, True, -h if beta_ccw is None else beta_ccw, ring, lag, sets))

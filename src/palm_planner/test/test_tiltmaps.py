@@ -1,8 +1,9 @@
 """Frictionless maps as array operations (tiltmaps.py, ConeMechanics.configure_many) and the
 frictionless motion library built from them (motions.py): the batched configuration is the
-per-opening one bit for bit, the array maps are the tracker's, the fast sampling
-configuration agrees up to rounding, and the library holds every map a fine scan finds and
-every map the grid-and-bisection library (the general path) finds."""
+per-opening one bit for bit, the array maps are the tracker's (with and without a fall lag,
+where they are set-valued), the fast sampling configuration agrees up to rounding, and the
+library holds every map a fine scan finds and every map the grid-and-bisection library (the
+general path) finds."""
 from __future__ import annotations
 
 import math
@@ -27,6 +28,8 @@ PROPERTY = settings(max_examples=50, deadline=None, derandomize=True,
                     suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 # palm lengths: one that never matters and short ones (contacts leave the palm at small openings)
 PALMS = st.sampled_from([10.0, 0.0713, 0.0471])
+LAGS = st.sampled_from([0.0, math.radians(3.0), math.radians(12.0)])    # fall lags (rad)
+LAG = math.radians(12.0)              # planner.yaml's fall_time_s at device.yaml's tilt speed
 openings = st.lists(st.floats(20.0, 160.0), min_size=1, max_size=12).map(
     lambda xs: np.radians(np.array(xs + [90.0])))
 
@@ -55,29 +58,63 @@ def _tracker_map(tracker: Tracker, phi: float, beta_a: float, beta_b: float) -> 
     out = {}
     for q in tracker.restable(a):
         o = tracker.track(q, [a, b])
-        out[q] = FAIL if o.failure else next(iter(o.states))
+        out[q] = FAIL if o.failure else o.states
     return out
+
+
+def _decoded(code: int, n: int, sets: list) -> int | frozenset:
+    """A map code as `_tracker_map` has it: FAIL, or the end states."""
+    return FAIL if code == FAIL else frozenset([code]) if code < n else sets[code - n]
 
 
 @PROPERTY
 @given(any_part, openings, PALMS)
 def test_array_maps_are_the_trackers_maps(part, phis, palm):
     """Full tilts both ways, and tilts from beta = 0 (the half tilts' start)."""
-    mech = ConeMechanics(part, palm)
-    tracker = Tracker(mech, FrictionRange(0.0, 0.0))
-    cfg = mech.configure_many(phis)
-    h = 0.5 * (math.pi - phis)
-    for up, start in ((False, h), (True, -h), (False, 0 * h), (True, 0 * h)):
-        codes = tilt_codes(mech, cfg, up, start)
-        for k, phi in enumerate(phis):
-            want = _tracker_map(tracker, float(phi), float(start[k]), half_span(phi) if up else -half_span(phi))
-            got = {q: int(c) for q, c in enumerate(codes[k]) if c != ABSENT}
-            assert got == want, (math.degrees(phi), up)
+    _check_array_maps(part, phis, palm, 0.0)
 
 
 @PROPERTY
-@given(any_part, st.lists(st.floats(20.0, 160.0), min_size=1, max_size=12), PALMS)
-def test_fast_configurations_agree_up_to_rounding(part, phis_deg, palm):
+@given(any_part, openings, PALMS, st.sampled_from([math.radians(3.0), math.radians(12.0)]))
+def test_array_maps_with_a_fall_lag_are_the_trackers_set_valued_maps(part, phis, palm, lag):
+    _check_array_maps(part, phis, palm, lag)
+
+
+def _check_array_maps(part, phis, palm, lag: float) -> None:
+    mech = ConeMechanics(part, palm)
+    tracker = Tracker(mech, FrictionRange(0.0, 0.0), lag)
+    cfg = mech.configure_many(phis)
+    h = 0.5 * (math.pi - phis)
+    sets: list = []
+    for up, start in ((False, h), (True, -h), (False, 0 * h), (True, 0 * h)):
+        codes = tilt_codes(mech, cfg, up, start, lag=lag, sets=sets)
+        for k, phi in enumerate(phis):
+            want = _tracker_map(tracker, float(phi), float(start[k]), half_span(phi) if up else -half_span(phi))
+            got = {q: _decoded(int(c), mech.n_states, sets) for q, c in enumerate(codes[k]) if c != ABSENT}
+            assert got == want, (math.degrees(phi), up)
+            if lag == 0:
+                assert all(c < mech.n_states for c in codes[k])
+
+
+def test_a_fall_lag_makes_the_trapezoids_147_5_degree_tilt_set_valued():
+    """The trapezoid's cw tilt at 147.5 deg from 3:left (test_tracking: the simulated part meets
+    3:right, which holds only later in the tilt): 2:right alone without a lag, 2:right or
+    3:right with planner.yaml's, in the array maps as in the tracker."""
+    part = load_part(CONFIG / "parts" / "trapezoid.yaml")
+    mech = ConeMechanics(part, 0.3)
+    m = part.edge_count
+    phis = np.radians([147.5])
+    cfg = mech.configure_many(phis)
+    h = 0.5 * (math.pi - phis)
+    sets: list = []
+    assert tilt_codes(mech, cfg, False, h)[0, 3] == m + 2
+    code = int(tilt_codes(mech, cfg, False, h, lag=LAG, sets=sets)[0, 3])
+    assert _decoded(code, mech.n_states, sets) == {m + 2, m + 3}
+
+
+@PROPERTY
+@given(any_part, st.lists(st.floats(20.0, 160.0), min_size=1, max_size=12), PALMS, LAGS)
+def test_fast_configurations_agree_up_to_rounding(part, phis_deg, palm, lag):
     """At random openings (no edge flush on a palm, where the two may pick different support
     vertices of the same flush rest), the same regions up to rounding and the same maps."""
     phis = np.radians(np.array(phis_deg))
@@ -90,24 +127,27 @@ def test_fast_configurations_agree_up_to_rounding(part, phis_deg, palm):
         assert np.allclose(a[ok], b[ok], rtol=0, atol=1e-9), name
     h = 0.5 * (math.pi - phis)
     for up, start in ((False, h), (True, -h)):
-        assert np.array_equal(tilt_codes(mech, exact, up, start), tilt_codes(mech, fast, up, start))
+        sets: list = []
+        assert np.array_equal(tilt_codes(mech, exact, up, start, lag=lag, sets=sets),
+                              tilt_codes(mech, fast, up, start, lag=lag, sets=sets))
 
 
 # ---------------------------------------------------------------- the library
 
-def _library(name: str, general: bool = False, palm: float | None = None) -> MotionLibrary:
+def _library(name: str, general: bool = False, palm: float | None = None, lag: float = 0.0) -> MotionLibrary:
     settings_ = load_planner_settings(CONFIG, mu_max=0.0)
     friction = _GeneralZeroFriction(0.0, 0.0) if general else FrictionRange(0.0, 0.0)
     mech = ConeMechanics(load_part(CONFIG / "parts" / f"{name}.yaml"), palm or settings_.limits.palm_length)
-    return MotionLibrary(Tracker(mech, friction), settings_.limits, settings_.resolution)
+    return MotionLibrary(Tracker(mech, friction, lag), settings_.limits, settings_.resolution)
 
 
 PART_NAMES = ["pentagon", "trapezoid", "l_bracket", "rectangle", "square", "right_triangle"]
 
 
+@pytest.mark.parametrize("lag", [0.0, LAG])
 @pytest.mark.parametrize("name", PART_NAMES)
-def test_library_motions_are_the_trackers_maps_and_tile_the_range(name):
-    lib = _library(name)
+def test_library_motions_are_the_trackers_maps_and_tile_the_range(name, lag):
+    lib = _library(name, lag=lag)
     for d in (CW, CCW):
         motions = lib.full[d]
         # the motions' intervals and the unresolved ones (narrower than the resolution) tile the range
@@ -127,13 +167,14 @@ def test_library_motions_are_the_trackers_maps_and_tile_the_range(name):
         assert mo.transitions == lib.half_map(mo.direction, mo.phi)
 
 
+@pytest.mark.parametrize("lag", [0.0, LAG])
 @pytest.mark.parametrize("name", ["pentagon", "trapezoid", "right_triangle", "l_bracket"])
-def test_library_has_every_map_of_a_fine_scan(name):
+def test_library_has_every_map_of_a_fine_scan(name, lag):
     """Maps on a 0.01 degree scan (exact numbers): each one that holds at two neighbouring
     scan points (over at least 0.01 degrees) is in the library, and each scan point's map is
     that of the motion covering it, except within the location tolerance of a cut and inside
     the unresolved intervals (two changes closer than the resolution: no motion there)."""
-    lib = _library(name)
+    lib = _library(name, lag=lag)
     lo, hi = lib.limits.phi_min, lib.limits.phi_max
     scan = np.linspace(lo, hi, int(round(math.degrees(hi - lo) / 0.01)) + 1)
     tol = math.radians(0.05) / 2
@@ -155,9 +196,10 @@ def test_library_has_every_map_of_a_fine_scan(name):
         assert maps
 
 
+@pytest.mark.parametrize("lag", [0.0, LAG])
 @pytest.mark.parametrize("name", ["pentagon", "trapezoid", "rectangle"])
-def test_library_has_every_map_of_the_grid_and_bisection_library(name):
-    new, old = _library(name), _library(name, general=True)
+def test_library_has_every_map_of_the_grid_and_bisection_library(name, lag):
+    new, old = _library(name, lag=lag), _library(name, general=True, lag=lag)
     for d in (CW, CCW):
         have = [m_.transitions for m_ in new.full[d]]
         for m_ in old.full[d]:
