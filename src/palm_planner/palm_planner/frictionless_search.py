@@ -1,8 +1,10 @@
-"""Homing search when every tilt is a function on states: frictionless, with every state the
-search can meet unmoved by the change of opening before a tilt (a statically stable edge on
-the horizontal palm whose contacts stay on the palms). Then a search node is a belief on one
-palm, a bitset over that palm's edges, and a tilt maps it through a table per byte of the
-bitset; the device alternates palms (a cw tilt starts on the left palm and ends on the right).
+"""Homing search when every tilt maps states to states on the other palm: frictionless, with
+every state the search can meet unmoved by the change of opening before a tilt (a statically
+stable edge on the horizontal palm whose contacts stay on the palms). Then a search node is a
+belief on one palm, a bitset over that palm's edges, and a tilt maps it through a table per
+byte of the bitset; the device alternates palms (a cw tilt starts on the left palm and ends
+on the right). Without a fall lag each image is one state (a function); with one it may be
+several, which the tables handle alike, but pair merging below needs functions.
 
 Two methods, decided by size:
 
@@ -47,13 +49,18 @@ _BYTE_HAS = [np.flatnonzero((np.arange(256) >> b) & 1) for b in range(8)]   # by
 
 @dataclass
 class Automaton:
-    """The tilts as functions: for each palm P (0 left, 1 right), the full tilts that start
-    with P horizontal (cw from the left), and `f[P][j, e]`, the edge (on the other palm) that
-    tilt j takes edge e on P to, or -1 if the tilt must not be used from it."""
+    """The tilts as maps from edges to sets of edges: for each palm P (0 left, 1 right), the
+    full tilts that start with P horizontal (cw from the left), and `bits[P][j, e]`, the
+    edges (a bitset, on the other palm) that tilt j may take edge e on P to, or the FAIL bit
+    if the tilt must not be used from it. Without a fall lag every image is one edge, and
+    `f[P][j, e]` is that edge (-1: not allowed); with one, an image may hold several edges
+    and `f` is None (the breadth-first search needs only the bitsets, greedy pair merging
+    needs functions)."""
 
     m: int
     moves: list[list[Motion]]
-    f: list[np.ndarray]
+    bits: list[np.ndarray]
+    f: list[np.ndarray] | None
     margins: list[np.ndarray]
     half: list[Motion]
     alive: list[np.ndarray]          # per palm: edges a belief on it can hold
@@ -61,24 +68,25 @@ class Automaton:
 
     @staticmethod
     def build(library, invariant: tuple[int, int]) -> "Automaton | None":
-        """The automaton of a frictionless library, or None when some tilt's outcome is not
-        one state on the palm it ends on, or that state is moved by changes of opening."""
+        """The automaton of a frictionless library, or None when some tilt may end on the
+        palm it started on, or in a state that changes of opening move."""
         mech = library.tracker.mech
         m = mech.m
         if not library.tracker.friction.frictionless or m > MAX_BITS:
             return None
-        moves, fs, margins = [], [], []
+        moves, bits, margins = [], [], []
         alive = [np.zeros(m, dtype=bool), np.zeros(m, dtype=bool)]
 
         def target(out, palm) -> int | None:
+            """The outcome as a bitset of edges on `palm` (_FAIL: not allowed), or None."""
             if out.failure:
-                return -1
-            if len(out.states) != 1:
-                return None
-            r = next(iter(out.states))
-            if r // m != palm or not (invariant[palm] >> r) & 1:
-                return None
-            return r % m
+                return int(_FAIL)
+            mask = 0
+            for r in out.states:
+                if r // m != palm or not (invariant[palm] >> r) & 1:
+                    return None
+                mask |= 1 << (r % m)
+            return mask
 
         codes = getattr(library, "codes", {})
         for palm in (LEFT, RIGHT):
@@ -88,35 +96,42 @@ class Automaton:
             if c is not None and len(c) == len(motions):
                 # the library's maps as arrays (tiltmaps codes): the same test, vectorised
                 # (states on the other palm never are in a belief before this tilt: ignored)
+                n = mech.n_states
                 mine = c[:, palm * m:(palm + 1) * m]
-                ends = mine[mine >= 0]
-                inv = np.array([(invariant[1 - palm] >> r) & 1 for r in range(2 * m)], dtype=bool)
+                inv = np.array([(invariant[1 - palm] >> r) & 1 for r in range(n)], dtype=bool)
+                single = (mine >= 0) & (mine < n)
+                ends = mine[single]
                 if ((ends // m) != 1 - palm).any() or not inv[ends].all():
                     return None
-                f = np.where(mine >= 0, mine % m, -1).astype(np.int64)
+                b = np.where(single, np.left_shift(np.uint64(1), (np.maximum(mine, 0) % m).astype(np.uint64)), _FAIL)
+                for code in np.unique(mine[mine >= n]).tolist():     # sets of several end states
+                    mask = target(library._outcome(code), 1 - palm)
+                    if mask is None:
+                        return None
+                    b[mine == code] = np.uint64(mask)
             else:
-                f = np.full((len(motions), m), -1, dtype=np.int64)
+                b = np.full((len(motions), m), _FAIL, dtype=np.uint64)
                 for j, mo in enumerate(motions):
                     for q, out in mo.transitions.items():
                         if q // m != palm:
                             continue
-                        r = target(out, 1 - palm)
-                        if r is None:
+                        mask = target(out, 1 - palm)
+                        if mask is None:
                             return None
-                        f[j, q % m] = r
+                        b[j, q % m] = np.uint64(mask)
             moves.append(motions)
-            fs.append(f)
+            bits.append(b)
             margins.append(np.array([mo.margin for mo in motions], dtype=float))
-            good = f[f >= 0]
-            alive[1 - palm][good] = True
+            good = np.bitwise_or.reduce(b[(b & _FAIL) == 0]) if ((b & _FAIL) == 0).any() else 0
+            alive[1 - palm][_bits_of(int(good))] = True
         for mo in library.half:
             for out in mo.transitions.values():
-                r = target(out, landing_palm(mo.direction))
-                if r is None:
+                mask = target(out, landing_palm(mo.direction))
+                if mask is None:
                     return None
-                if r >= 0:
-                    alive[landing_palm(mo.direction)][r] = True
-        return Automaton(m, moves, fs, margins, list(library.half), alive)
+                if not mask & int(_FAIL):
+                    alive[landing_palm(mo.direction)][_bits_of(mask)] = True
+        return Automaton(m, moves, bits, _functions(bits), margins, list(library.half), alive)
 
     def belief_bound(self) -> int:
         """Beliefs the search could meet: every non-empty set of edges one palm may hold."""
@@ -128,9 +143,8 @@ class Automaton:
         if not self.tables:
             chunks = (self.m + 7) // 8
             for palm in (LEFT, RIGHT):
-                f = self.f[palm]
-                img = np.where(f >= 0, np.left_shift(np.uint64(1), np.maximum(f, 0).astype(np.uint64)), _FAIL)
-                t = np.zeros((len(f), chunks, 256), dtype=np.uint64)
+                img = self.bits[palm]
+                t = np.zeros((len(img), chunks, 256), dtype=np.uint64)
                 for e in range(self.m):
                     c, b = divmod(e, 8)
                     t[:, c, _BYTE_HAS[b]] |= img[:, e:e + 1]
@@ -141,9 +155,8 @@ class Automaton:
         """(tilts, n) image bitsets of beliefs `masks` on `palm` (FAIL bit: not allowed): by
         the byte tables, or for a few beliefs (before the tables exist) state by state."""
         if not self.tables and len(masks) <= 256:
-            f = self.f[palm]
-            bit = np.where(f >= 0, np.left_shift(np.uint64(1), np.maximum(f, 0).astype(np.uint64)), _FAIL)
-            out = np.zeros((len(f), len(masks)), dtype=np.uint64)
+            bit = self.bits[palm]
+            out = np.zeros((len(bit), len(masks)), dtype=np.uint64)
             for i, mask in enumerate(masks.tolist()):
                 out[:, i] = np.bitwise_or.reduce(bit[:, _bits_of(mask)], axis=1)
             return out
@@ -155,8 +168,8 @@ class Automaton:
 
     def apply(self, palm: int, j: int, states: np.ndarray) -> np.ndarray | None:
         """Edges after tilt j from `palm` of the belief `states` (edges), or None."""
-        img = self.f[palm][j, states]
-        return None if (img < 0).any() else np.unique(img)
+        img = np.bitwise_or.reduce(self.bits[palm][j, states])
+        return None if img & _FAIL else np.array(_bits_of(int(img)), dtype=np.int64)
 
 
 @dataclass
@@ -178,6 +191,18 @@ class BfsResult:
 
 def _bits_of(mask: int) -> list[int]:
     return [k for k in range(mask.bit_length()) if (mask >> k) & 1]
+
+
+def _functions(bits: list[np.ndarray]) -> list[np.ndarray] | None:
+    """The image edge of each (tilt, edge), -1 where not allowed, when every image is one
+    edge; else None."""
+    out = []
+    for b in bits:
+        ok = (b & _FAIL) == 0
+        if (ok & ((b & (b - np.uint64(1))) != 0)).any():
+            return None
+        out.append(np.where(ok, np.log2(np.where(ok, b, 1).astype(float)).astype(np.int64), -1))
+    return out
 
 
 class FrictionlessSearch:
@@ -459,8 +484,7 @@ class FrictionlessSearch:
         onehot = (classes[:, None] == np.unique(classes)[None, :]).astype(float)
         order_of_symmetry = int(np.bincount(classes).max())
         weights = np.left_shift(np.uint64(1), np.arange(m, dtype=np.uint64))
-        bitf = [np.where(f >= 0, np.left_shift(np.uint64(1), np.maximum(f, 0).astype(np.uint64)), _FAIL)
-                for f in auto.f]
+        bitf = auto.bits
         beam = [sum(1 << int(e) for e in edges)]       # beliefs as bitsets
         visited = [set(), set()]
         visited[palm].add(beam[0])

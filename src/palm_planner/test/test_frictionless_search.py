@@ -2,15 +2,19 @@
 vectorised breadth-first search gives exactly the general search's plans; the pair-merging
 fallback gives valid plans (replayed by the tracker from every initial state along their
 waypoints) that are never shorter than the shortest; a fallback that finds nothing says the
-search stopped, never that no plan exists."""
+search stopped, never that no plan exists. With a fall lag (planner.yaml's) the tilts map a
+state to a set of states: the breadth-first search still gives the general search's plans,
+and pair merging, which needs functions, is left to the general greedy search."""
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from palm_planner import frictionless_search as fs
 from palm_planner.config import load_planner_settings
@@ -20,11 +24,12 @@ from palm_planner.planning import Planner
 from part_strategies import convex_parts  # this folder is on sys.path (conftest.py)
 
 CONFIG = Path(__file__).resolve().parents[3] / "config"
-SETTINGS = load_planner_settings(CONFIG, mu_max=0.0)
+SETTINGS = load_planner_settings(CONFIG, mu_max=0.0)             # with planner.yaml's fall lag
+LAGS = [0.0, SETTINGS.fall_lag]
 
 
-def _planner(part) -> Planner:
-    return Planner(part, SETTINGS)
+def _planner(part, lag: float = 0.0) -> Planner:
+    return Planner(part, dataclasses.replace(SETTINGS, fall_lag=lag))
 
 
 def _steps_key(steps):
@@ -81,9 +86,10 @@ def test_the_square_uses_the_fast_search():
     assert all(p.steps is not None for p in planner.plan_goals(planner.goal_states))
 
 
+@pytest.mark.parametrize("lag", LAGS)
 @pytest.mark.parametrize("name", NAMES)
-def test_fast_search_gives_the_general_searchs_plans(name):
-    planner = _planner(load_part(CONFIG / "parts" / f"{name}.yaml"))
+def test_fast_search_gives_the_general_searchs_plans(name, lag):
+    planner = _planner(load_part(CONFIG / "parts" / f"{name}.yaml"), lag)
     assert planner.search.automaton is not None
     fast, slow = _both(planner)
     assert fast.exhausted and slow.exhausted and fast.nodes == slow.nodes
@@ -97,9 +103,9 @@ def test_fast_search_gives_the_general_searchs_plans(name):
 
 @settings(max_examples=12, deadline=None, derandomize=True,
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
-@given(convex_parts())
-def test_fast_search_gives_the_general_searchs_plans_on_random_parts(part):
-    planner = _planner(part)
+@given(convex_parts(), st.sampled_from(LAGS))
+def test_fast_search_gives_the_general_searchs_plans_on_random_parts(part, lag):
+    planner = _planner(part, lag)
     if planner.search.automaton is None:      # (a state the search meets is moved by opening changes)
         return
     fast, slow = _both(planner)
