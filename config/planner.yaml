@@ -6,3 +6,4 @@ palm_planner:
     mu_max: 0.2                 # highest friction coefficient the plan must work for
     phi_resolution_deg: 0.05    # how finely critical openings are located, deg
     search_time_budget_s: 60.0  # the node: one request (motion library + search) gets this long; palm-plan: one search, s
+    fall_time_s: 0.4            # a falling part lands within this long while the palms turn on (12 deg at device.yaml's 30 deg/s), s

@@ -63,15 +63,17 @@ class PlannerSettings:
     friction: FrictionRange
     resolution: float
     search_time_budget: float = 60.0   # seconds one search may take before it gives up
+    # tilt (rad) the palms may cover while a part that lost its state falls (0: it lands at once)
+    fall_lag: float = 0.0
 
 
 # The planner's parameters by name, with the defaults used where the files leave one out:
 # device.yaml's keys (start_pose's two dotted, as a ROS parameter file names nested keys) and
 # planner.yaml's. The planner node declares exactly these as its ROS parameters.
 DEVICE_PARAM_DEFAULTS = {"palm_length": 0.3, "phi_min_deg": 20.0, "phi_max_deg": 160.0,
-                         "start_pose.phi_deg": 90.0, "start_pose.beta_deg": 0.0}
+                         "start_pose.phi_deg": 90.0, "start_pose.beta_deg": 0.0, "tilt_speed_deg_s": 30.0}
 PLANNER_PARAM_DEFAULTS = {"mu_min": 0.0, "mu_max": 0.2, "phi_resolution_deg": 0.05,
-                          "search_time_budget_s": 60.0}
+                          "search_time_budget_s": 60.0, "fall_time_s": 0.0}
 
 
 def planner_params(config_dir: Path | None = None) -> dict[str, float]:
@@ -112,7 +114,16 @@ def settings_from_params(values: dict[str, Any], source: str = "parameter") -> P
     budget = get("search_time_budget_s")
     if not budget > 0:
         raise PalmInputError(f"{source}: search_time_budget_s must be positive")
-    return PlannerSettings(limits, friction, resolution, budget)
+    # a part that loses its state during a tilt lands within fall_time_s, while the palms turn
+    # on at up to the tilt speed limit (the simulator's falls: docs/agreement.md)
+    fall_time = get("fall_time_s")
+    if not fall_time >= 0:
+        raise PalmInputError(f"{source}: fall_time_s must be zero or positive, got {fall_time:g}")
+    tilt_speed = get("tilt_speed_deg_s")
+    if not tilt_speed > 0:
+        raise PalmInputError(f"{source}: tilt_speed_deg_s must be positive, got {tilt_speed:g} "
+                             "(device.yaml's tilt speed limit: with fall_time_s it gives the fall lag)")
+    return PlannerSettings(limits, friction, resolution, budget, math.radians(fall_time * tilt_speed))
 
 
 def load_planner_settings(config_dir: Path | None = None, mu_min: float | None = None,

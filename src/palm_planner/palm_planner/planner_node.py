@@ -42,6 +42,8 @@ _DESCRIPTIONS = {
     "mu_max": "highest friction coefficient a plan must work for (requests with use_node_friction)",
     "phi_resolution_deg": "how finely critical openings are located, deg",
     "search_time_budget_s": "one request (motion library and search) gives up after this long, s",
+    "tilt_speed_deg_s": "tilt (beta) joint speed limit, deg/s (the tilt a fall may take, with fall_time_s)",
+    "fall_time_s": "a part that loses its state during a tilt lands within this long, s",
 }
 
 

@@ -22,7 +22,7 @@ class Planner:
         self.part = part
         self.settings = settings
         self.mechanics = ConeMechanics(part, settings.limits.palm_length)
-        self.tracker = Tracker(self.mechanics, settings.friction)
+        self.tracker = Tracker(self.mechanics, settings.friction, settings.fall_lag)
         self.library = MotionLibrary(self.tracker, settings.limits, settings.resolution)
         self.search = HomingSearch(self.library)
         m = part.edge_count
@@ -35,7 +35,8 @@ class Planner:
                 "phi_min_deg": round(math.degrees(s.limits.phi_min), 9),
                 "phi_max_deg": round(math.degrees(s.limits.phi_max), 9),
                 "palm_length": s.limits.palm_length,
-                "phi_resolution_deg": round(math.degrees(s.resolution), 9)}
+                "phi_resolution_deg": round(math.degrees(s.resolution), 9),
+                "fall_lag_deg": round(math.degrees(s.fall_lag), 9)}
 
     def goal_class(self, goal: int) -> list[int]:
         """States that look the same as the goal (rotational symmetry of hull and com)."""

@@ -250,7 +250,8 @@ def test_concurrent_requests_build_one_library(monkeypatch):
 def test_parameters_give_the_files_settings():
     values = planner_params(CONFIG)
     assert set(values) == {"palm_length", "phi_min_deg", "phi_max_deg", "start_pose.phi_deg",
-                           "start_pose.beta_deg", "mu_min", "mu_max", "phi_resolution_deg", "search_time_budget_s"}
+                           "start_pose.beta_deg", "tilt_speed_deg_s", "mu_min", "mu_max", "phi_resolution_deg",
+                           "search_time_budget_s", "fall_time_s"}
     assert settings_from_params(values) == load_planner_settings(CONFIG)
     values.update(mu_max=0, phi_max_deg=150)          # integers where floats are meant
     s = settings_from_params(values)
@@ -263,6 +264,8 @@ def test_parameters_give_the_files_settings():
     ("phi_resolution_deg", 0.0, "parameter: phi_resolution_deg must be positive"),
     ("start_pose.beta_deg", 80.0, "start pose must be a valid pose"),
     ("mu_min", 0.5, "mu_min (0.5) is greater than mu_max"),
+    ("fall_time_s", -1.0, "parameter: fall_time_s must be zero or positive"),
+    ("tilt_speed_deg_s", 0.0, "parameter: tilt_speed_deg_s must be positive"),
 ])
 def test_bad_parameters(key, value, words):
     values = planner_params(CONFIG)

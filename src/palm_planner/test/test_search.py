@@ -17,6 +17,7 @@ import networkx as nx
 import pytest
 
 from palm_planner.config import PlannerSettings, load_planner_settings
+from palm_planner.errors import PalmInputError
 from palm_planner.friction import FrictionRange
 from palm_planner.mechanics import LEFT, RIGHT, ConeMechanics
 from palm_planner.motions import CCW, CW, MotionLibrary, landing_palm, tilt_end, tilt_start
@@ -452,7 +453,7 @@ def test_explicit_zero_friction_range_gives_the_same_plans_as_the_default_fricti
     part = load_part(PARTS / "pentagon.yaml")
     explicit = load_planner_settings(CONFIG, mu_min=0.0, mu_max=0.0)
     base = load_planner_settings(CONFIG)
-    default = PlannerSettings(base.limits, FrictionRange(), base.resolution)
+    default = PlannerSettings(base.limits, FrictionRange(), base.resolution, fall_lag=base.fall_lag)
     a = Planner(part, explicit)
     b = Planner(part, default)
     docs_a = [plan_document(p) for p in a.plan_goals(a.goal_states)]
@@ -460,6 +461,31 @@ def test_explicit_zero_friction_range_gives_the_same_plans_as_the_default_fricti
     assert docs_a == docs_b
     # and friction changes the plans themselves: the comparison can fail
     assert [d["steps"] for d in _goals_document(0.1)["plans"]] != [d["steps"] for d in docs_a]
+
+
+def test_the_fall_lag_is_the_tilt_covered_in_the_fall_time(tmp_path):
+    """planner.yaml's fall_time_s at device.yaml's tilt speed limit; none: no lag."""
+    assert math.degrees(load_planner_settings(CONFIG).fall_lag) == pytest.approx(12.0)
+    (tmp_path / "device.yaml").write_text("tilt_speed_deg_s: 20.0\n")
+    (tmp_path / "planner.yaml").write_text("palm_planner:\n  ros__parameters:\n    fall_time_s: 0.5\n")
+    assert math.degrees(load_planner_settings(tmp_path).fall_lag) == pytest.approx(10.0)
+    (tmp_path / "planner.yaml").write_text("palm_planner:\n  ros__parameters:\n    mu_max: 0.1\n")
+    assert load_planner_settings(tmp_path).fall_lag == 0.0
+
+
+@pytest.mark.parametrize("device, planner, words", [
+    ("", "fall_time_s: -0.1", "planner.yaml: fall_time_s must be zero or positive"),
+    ("", "fall_time_s: fast", "planner.yaml: fall_time_s must be a finite number"),
+    ("", "fall_time_s: .nan", "planner.yaml: fall_time_s must be a finite number"),
+    ("tilt_speed_deg_s: 0", "fall_time_s: 0.4", "planner.yaml: tilt_speed_deg_s must be positive"),
+    ("tilt_speed_deg_s: [30]", "fall_time_s: 0.4", "device.yaml: tilt_speed_deg_s must be a finite number"),
+])
+def test_bad_fall_time_settings_are_input_errors(tmp_path, device, planner, words):
+    (tmp_path / "device.yaml").write_text(device + "\n")
+    (tmp_path / "planner.yaml").write_text(f"palm_planner:\n  ros__parameters:\n    {planner}\n")
+    with pytest.raises(PalmInputError) as e:
+        load_planner_settings(tmp_path)
+    assert words in str(e.value)
 
 
 # ---------------------------------------------------------------- the greedy fallback
