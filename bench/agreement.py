@@ -135,7 +135,8 @@ def library_cases(part: Part, label: str, friction: FrictionRange, mus: list[flo
     lag = getattr(settings, "fall_lag", 0.0)          # a model without fall lag: 0 (none)
     tracker = Tracker(mech, friction, lag) if lag else Tracker(mech, friction)
     t0 = time.perf_counter()
-    lib = MotionLibrary(tracker, settings.limits, settings.resolution)
+    # the planner's library: without the full tilts it leaves out next to map changes
+    lib = MotionLibrary(tracker, settings.limits, settings.resolution, min_margin=settings.min_margin)
     info = {"build_s": time.perf_counter() - t0, "resolution_deg": math.degrees(settings.resolution),
             "motions": {d: len(lib.full[d]) for d in (CW, CCW)}, "fall_lag_deg": math.degrees(lag)}
     home_phi = settings.limits.start[0]

@@ -65,6 +65,8 @@ class PlannerSettings:
     search_time_budget: float = 60.0   # seconds one search may take before it gives up
     # tilt (rad) the palms may cover while a part that lost its state falls (0: it lands at once)
     fall_lag: float = 0.0
+    # full tilts at openings closer than this (rad) to a change of their map are not used
+    min_margin: float = 0.0
 
 
 # The planner's parameters by name, with the defaults used where the files leave one out:
@@ -73,7 +75,7 @@ class PlannerSettings:
 DEVICE_PARAM_DEFAULTS = {"palm_length": 0.3, "phi_min_deg": 20.0, "phi_max_deg": 160.0,
                          "start_pose.phi_deg": 90.0, "start_pose.beta_deg": 0.0, "tilt_speed_deg_s": 30.0}
 PLANNER_PARAM_DEFAULTS = {"mu_min": 0.0, "mu_max": 0.2, "phi_resolution_deg": 0.05,
-                          "search_time_budget_s": 60.0, "fall_time_s": 0.0}
+                          "search_time_budget_s": 60.0, "fall_time_s": 0.0, "min_phi_margin_deg": 0.0}
 
 
 def planner_params(config_dir: Path | None = None) -> dict[str, float]:
@@ -123,7 +125,11 @@ def settings_from_params(values: dict[str, Any], source: str = "parameter") -> P
     if not tilt_speed > 0:
         raise PalmInputError(f"{source}: tilt_speed_deg_s must be positive, got {tilt_speed:g} "
                              "(device.yaml's tilt speed limit: with fall_time_s it gives the fall lag)")
-    return PlannerSettings(limits, friction, resolution, budget, math.radians(fall_time * tilt_speed))
+    min_margin = get("min_phi_margin_deg")
+    if not min_margin >= 0:
+        raise PalmInputError(f"{source}: min_phi_margin_deg must be zero or positive, got {min_margin:g}")
+    return PlannerSettings(limits, friction, resolution, budget, math.radians(fall_time * tilt_speed),
+                           math.radians(min_margin))
 
 
 def load_planner_settings(config_dir: Path | None = None, mu_min: float | None = None,

@@ -109,11 +109,17 @@ class MotionLibrary:
     """Every motion the search may use, for one part, device and friction range."""
 
     def __init__(self, tracker: Tracker, limits: DeviceLimits, resolution: float = math.radians(0.05),
-                 grid_step: float = math.radians(1.0)):
+                 grid_step: float = math.radians(1.0), min_margin: float = 0.0):
         self.tracker = tracker
         self.limits = limits
         self.resolution = resolution
         self.grid_step = grid_step
+        # full tilts whose opening is closer than this to a map change are left out: next to a
+        # critical opening the simulated part disagreed with the model (the rectangle's ccw
+        # 20.625, margin 0.047 deg, failed 48 trials); the half tilts start where the device is
+        self.min_margin = min_margin
+        # per direction, the intervals of openings left out for that (too narrow)
+        self.narrow: dict[str, list[tuple[float, float]]] = {CW: [], CCW: []}
         self._legs: dict[tuple[int, int, float, float], Outcome] = {}
         self._tails: dict[tuple[int, int, float, float], Outcome] = {}
         start = limits.start
@@ -193,6 +199,9 @@ class MotionLibrary:
                 # cannot aim at it; the simulator disagreed with half of such motions
                 continue
             mid = 0.5 * (a + b)
+            if min(mid - a, b - mid) < self.min_margin:
+                self.narrow[direction].append((a, b))
+                continue
             motions.append(Motion("full", direction, mid, a, b, self.tilt_map(direction, mid)))
         return motions
 
@@ -296,6 +305,10 @@ class MotionLibrary:
             # as in `_critical_motions`: no motion between two changes closer than the resolution
             keep = b - a >= self.resolution
             self.unresolved[d] = [(float(x), float(y)) for x, y in zip(a[~keep], b[~keep])]
+            mid = middles[d]
+            wide = np.minimum(mid - a, b - mid) >= self.min_margin
+            self.narrow[d] = [(float(x), float(y)) for x, y in zip(a[keep & ~wide], b[keep & ~wide])]
+            keep &= wide
             self.codes[d] = exact[d][keep]
             out[d] = [Motion("full", d, float(m_), float(x), float(y), self._transitions(c))
                       for m_, x, y, c in zip(middles[d][keep], a[keep], b[keep], exact[d][keep])]

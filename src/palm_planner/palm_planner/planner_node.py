@@ -44,6 +44,7 @@ _DESCRIPTIONS = {
     "search_time_budget_s": "one request (motion library and search) gives up after this long, s",
     "tilt_speed_deg_s": "tilt (beta) joint speed limit, deg/s (the tilt a fall may take, with fall_time_s)",
     "fall_time_s": "a part that loses its state during a tilt lands within this long, s",
+    "min_phi_margin_deg": "full tilts closer than this to a change of their transition map are not used, deg",
 }
 
 

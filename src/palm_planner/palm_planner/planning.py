@@ -23,7 +23,8 @@ class Planner:
         self.settings = settings
         self.mechanics = ConeMechanics(part, settings.limits.palm_length)
         self.tracker = Tracker(self.mechanics, settings.friction, settings.fall_lag)
-        self.library = MotionLibrary(self.tracker, settings.limits, settings.resolution)
+        self.library = MotionLibrary(self.tracker, settings.limits, settings.resolution,
+                                     min_margin=settings.min_margin)
         self.search = HomingSearch(self.library)
         m = part.edge_count
         self.goal_states = [p * m + e for p in (0, 1) for e in part.stable_edges]
@@ -36,7 +37,8 @@ class Planner:
                 "phi_max_deg": round(math.degrees(s.limits.phi_max), 9),
                 "palm_length": s.limits.palm_length,
                 "phi_resolution_deg": round(math.degrees(s.resolution), 9),
-                "fall_lag_deg": round(math.degrees(s.fall_lag), 9)}
+                "fall_lag_deg": round(math.degrees(s.fall_lag), 9),
+                "min_phi_margin_deg": round(math.degrees(s.min_margin), 9)}
 
     def goal_class(self, goal: int) -> list[int]:
         """States that look the same as the goal (rotational symmetry of hull and com)."""

@@ -473,12 +473,19 @@ def test_the_fall_lag_is_the_tilt_covered_in_the_fall_time(tmp_path):
     assert load_planner_settings(tmp_path).fall_lag == 0.0
 
 
+def test_the_minimum_margin_comes_from_planner_yaml(tmp_path):
+    assert math.degrees(load_planner_settings(CONFIG).min_margin) == pytest.approx(0.25)
+    (tmp_path / "planner.yaml").write_text("palm_planner:\n  ros__parameters:\n    mu_max: 0.1\n")
+    assert load_planner_settings(tmp_path).min_margin == 0.0
+
+
 @pytest.mark.parametrize("device, planner, words", [
     ("", "fall_time_s: -0.1", "planner.yaml: fall_time_s must be zero or positive"),
     ("", "fall_time_s: fast", "planner.yaml: fall_time_s must be a finite number"),
     ("", "fall_time_s: .nan", "planner.yaml: fall_time_s must be a finite number"),
     ("tilt_speed_deg_s: 0", "fall_time_s: 0.4", "planner.yaml: tilt_speed_deg_s must be positive"),
     ("tilt_speed_deg_s: [30]", "fall_time_s: 0.4", "device.yaml: tilt_speed_deg_s must be a finite number"),
+    ("", "min_phi_margin_deg: -1", "planner.yaml: min_phi_margin_deg must be zero or positive"),
 ])
 def test_bad_fall_time_settings_are_input_errors(tmp_path, device, planner, words):
     (tmp_path / "device.yaml").write_text(device + "\n")

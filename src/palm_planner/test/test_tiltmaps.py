@@ -209,6 +209,23 @@ def test_library_has_every_map_of_the_grid_and_bisection_library(name, lag):
         assert abs(a.phi_lo - b.phi_lo) <= new.resolution and abs(a.phi_hi - b.phi_hi) <= new.resolution
 
 
+@pytest.mark.parametrize("general", [False, True], ids=["arrays", "grid-and-bisection"])
+def test_a_minimum_margin_leaves_out_the_narrow_motions_only(general):
+    """With min_margin every full motion keeps at least that margin; the motions, the
+    unresolved intervals and the narrow ones left out tile the range, and the motions kept
+    are those of the library without a minimum."""
+    base = _library("pentagon", general=general)
+    lib = MotionLibrary(base.tracker, base.limits, base.resolution, min_margin=math.radians(0.5))
+    assert any(lib.narrow.values()) and not any(base.narrow.values())
+    for d in (CW, CCW):
+        assert all(mo.margin >= lib.min_margin for mo in lib.full[d])
+        assert [mo.transitions for mo in lib.full[d]] == [
+            mo.transitions for mo in base.full[d] if mo.margin >= lib.min_margin]
+        tiles = sorted([(mo.phi_lo, mo.phi_hi) for mo in lib.full[d]] + lib.unresolved[d] + lib.narrow[d])
+        assert tiles[0][0] == lib.limits.phi_min and tiles[-1][1] == lib.limits.phi_max
+        assert all(a_hi == b_lo for (_, a_hi), (b_lo, _) in zip(tiles, tiles[1:]))
+
+
 def test_library_with_contacts_leaving_short_palms():
     """Short palms: some tilts are not allowed from some states (FAIL), and the library says so
     exactly as the tracker does."""
