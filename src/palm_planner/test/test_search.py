@@ -453,7 +453,8 @@ def test_explicit_zero_friction_range_gives_the_same_plans_as_the_default_fricti
     part = load_part(PARTS / "pentagon.yaml")
     explicit = load_planner_settings(CONFIG, mu_min=0.0, mu_max=0.0)
     base = load_planner_settings(CONFIG)
-    default = PlannerSettings(base.limits, FrictionRange(), base.resolution, fall_lag=base.fall_lag)
+    default = PlannerSettings(base.limits, FrictionRange(), base.resolution, fall_lag=base.fall_lag,
+                              min_margin=base.min_margin)
     a = Planner(part, explicit)
     b = Planner(part, default)
     docs_a = [plan_document(p) for p in a.plan_goals(a.goal_states)]
