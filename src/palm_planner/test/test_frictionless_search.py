@@ -143,6 +143,26 @@ def test_pair_merging_plans_are_valid_and_never_shorter(name, monkeypatch):
         _replay(planner, init, g, steps)
 
 
+@pytest.mark.parametrize("name", ["pentagon", "trapezoid"])
+def test_with_set_valued_tilts_the_goals_the_bfs_leaves_go_to_the_general_greedy_search(name, monkeypatch):
+    """With planner.yaml's fall lag some tilts map a state to several (no functions, so no pair
+    merging): a breadth-first search stopped after its first layer says so without a fallback,
+    and the planner's general greedy search gives valid plans."""
+    planner = _planner(load_part(CONFIG / "parts" / f"{name}.yaml"), SETTINGS.fall_lag)
+    assert planner.search.automaton is not None and planner.search.automaton.f is None
+    monkeypatch.setattr(fs, "EXACT_BELIEFS", 0)
+    monkeypatch.setattr(fs, "PREFIX_BELIEFS", 2)
+    monkeypatch.setattr(fs, "PREFIX_IMAGES", 0)
+    init = planner.initial_belief(None)
+    res = planner.search.search(init, {g: planner.goal_class(g) for g in planner.goal_states})
+    assert not res.exhausted and not res.fallback
+    plans = planner.plan_goals(planner.goal_states)
+    assert all(p.steps is not None for p in plans)
+    greedy = planner.search.greedy(init, {g: planner.goal_class(g) for g in planner.goal_states}, 30.0)
+    for g, steps in greedy.items():
+        _replay(planner, init, g, steps)
+
+
 def test_a_24_gon_gets_a_valid_plan_for_every_goal():
     """Too big for the whole breadth-first search; pair merging plans every goal."""
     planner = _planner(_polygon(24, 7))
