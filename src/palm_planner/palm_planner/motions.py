@@ -15,6 +15,8 @@ the whole range, which finds every map that holds over an interval at least that
 degree grid misses maps that come and go between two of its points), each change located to
 within half a step. Each motion's map is then computed again at its opening with the
 tracker's exact numbers, and an interval whose map there differs from its samples is split.
+With the tracker's fall lag the maps are set-valued; a set of several end states has a code of
+its own (`end_sets`), so maps still compare as arrays.
 """
 from __future__ import annotations
 
@@ -107,16 +109,25 @@ class MotionLibrary:
     """Every motion the search may use, for one part, device and friction range."""
 
     def __init__(self, tracker: Tracker, limits: DeviceLimits, resolution: float = math.radians(0.05),
-                 grid_step: float = math.radians(1.0)):
+                 grid_step: float = math.radians(1.0), min_margin: float = 0.0):
         self.tracker = tracker
         self.limits = limits
         self.resolution = resolution
         self.grid_step = grid_step
+        # full tilts whose opening is closer than this to a map change are left out: next to a
+        # critical opening the simulated part disagreed with the model (the rectangle's ccw
+        # 20.625, margin 0.047 deg, failed 48 trials); the half tilts start where the device is
+        self.min_margin = min_margin
+        # per direction, the intervals of openings left out for that (too narrow)
+        self.narrow: dict[str, list[tuple[float, float]]] = {CW: [], CCW: []}
         self._legs: dict[tuple[int, int, float, float], Outcome] = {}
         self._tails: dict[tuple[int, int, float, float], Outcome] = {}
         start = limits.start
         self.initial_states = tracker.restable(start)
         self._outcomes: dict[int, Outcome] = {}     # shared Outcome values of frictionless maps
+        # with a fall lag, the end sets of several states that frictionless map codes stand for
+        # (code n_states + index; tiltmaps.chain_sets)
+        self.end_sets: list[frozenset[int]] = []
         # per direction, the intervals of openings between two map changes closer than the
         # resolution: not resolved, so no motion there (the full motions and these tile the range)
         self.unresolved: dict[str, list[tuple[float, float]]] = {CW: [], CCW: []}
@@ -188,6 +199,9 @@ class MotionLibrary:
                 # cannot aim at it; the simulator disagreed with half of such motions
                 continue
             mid = 0.5 * (a + b)
+            if min(mid - a, b - mid) < self.min_margin:
+                self.narrow[direction].append((a, b))
+                continue
             motions.append(Motion("full", direction, mid, a, b, self.tilt_map(direction, mid)))
         return motions
 
@@ -219,16 +233,22 @@ class MotionLibrary:
         if beta_start is None:
             h = 0.5 * (math.pi - np.asarray(phis, dtype=float))
             beta_start = -h if up else h
-        return tiltmaps.tilt_codes(mech, cfg, up, beta_start)
+        return tiltmaps.tilt_codes(mech, cfg, up, beta_start, lag=self.tracker.fall_lag, sets=self.end_sets)
 
     def _transitions(self, codes: np.ndarray) -> dict[int, Outcome]:
         out: dict[int, Outcome] = {}
         for q, c in enumerate(codes.tolist()):
             if c == tiltmaps.ABSENT:
                 continue
-            out[q] = self._outcomes.get(c) or self._outcomes.setdefault(
-                c, Outcome(frozenset(), tiltmaps.FAIL_REASON) if c == tiltmaps.FAIL else Outcome(frozenset([c])))
+            out[q] = self._outcomes.get(c) or self._outcomes.setdefault(c, self._outcome(c))
         return out
+
+    def _outcome(self, code: int) -> Outcome:
+        """The outcome a frictionless map code stands for."""
+        n = self.tracker.mech.n_states
+        if code == tiltmaps.FAIL:
+            return Outcome(frozenset(), tiltmaps.FAIL_REASON)
+        return Outcome(frozenset([code]) if code < n else self.end_sets[code - n])
 
     def _both_codes(self, phis: np.ndarray, exact: bool = False) -> dict[str, np.ndarray]:
         """Map codes of full tilts both ways at openings phis (one batch; `_codes` for both)."""
@@ -236,7 +256,7 @@ class MotionLibrary:
         cfg = mech.configure_many(phis) if exact else tiltmaps.fast_configurations(mech, phis)
         if exact:
             self.motion_reach.update(zip(cfg.phi.tolist(), cfg.reach))
-        return dict(zip((CW, CCW), tiltmaps.both_tilt_codes(mech, cfg)))
+        return dict(zip((CW, CCW), tiltmaps.both_tilt_codes(mech, cfg, lag=self.tracker.fall_lag, sets=self.end_sets)))
 
     def _frictionless_full_motions(self) -> dict[str, list[Motion]]:
         """Motions for the maximal runs of equal sampled maps, both directions at once. Between
@@ -285,6 +305,10 @@ class MotionLibrary:
             # as in `_critical_motions`: no motion between two changes closer than the resolution
             keep = b - a >= self.resolution
             self.unresolved[d] = [(float(x), float(y)) for x, y in zip(a[~keep], b[~keep])]
+            mid = middles[d]
+            wide = np.minimum(mid - a, b - mid) >= self.min_margin
+            self.narrow[d] = [(float(x), float(y)) for x, y in zip(a[keep & ~wide], b[keep & ~wide])]
+            keep &= wide
             self.codes[d] = exact[d][keep]
             out[d] = [Motion("full", d, float(m_), float(x), float(y), self._transitions(c))
                       for m_, x, y, c in zip(middles[d][keep], a[keep], b[keep], exact[d][keep])]
@@ -311,7 +335,8 @@ class MotionLibrary:
         mech = self.tracker.mech
         cfg = mech.configure_many([phi])
         self.motion_reach[float(phi)] = cfg.reach[0]
-        here = dict(zip((CW, CCW), (c[0] for c in tiltmaps.both_tilt_codes(mech, cfg, [beta], [beta]))))
+        lag, sets = self.tracker.fall_lag, self.end_sets
+        here = dict(zip((CW, CCW), (c[0] for c in tiltmaps.both_tilt_codes(mech, cfg, [beta], [beta], lag, sets))))
         self.codes["half"] = np.array([here[CW], here[CCW]])
         sides = {s_: math.copysign(self._sample_step(), lim - phi)
                  for s_, lim in (("lo", self.limits.phi_min), ("hi", self.limits.phi_max))}
@@ -340,7 +365,7 @@ class MotionLibrary:
             if probes:
                 starts = np.full(len(probes), beta)
                 codes = dict(zip((CW, CCW), tiltmaps.both_tilt_codes(
-                    mech, tiltmaps.fast_configurations(mech, probes), starts, starts)))
+                    mech, tiltmaps.fast_configurations(mech, probes), starts, starts, lag, sets)))
             for d in (CW, CCW):
                 for s_, k in owner:
                     if not open_[(d, s_)]:
