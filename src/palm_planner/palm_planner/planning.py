@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import replace
 
 from palm_planner.config import PlannerSettings
 from palm_planner.errors import PalmInputError
@@ -16,11 +17,17 @@ from palm_planner.tracking import Tracker
 
 
 class Planner:
-    """Builds the motion library of one part once; plans any goal from it."""
+    """Builds the motion library of one part once; plans any goal from it.
+
+    With a smallest margin (settings.min_margin) the library leaves out the tilts whose map
+    holds over a narrow interval of openings only; a goal that then provably has no plan is
+    planned again with every distinct map (the paper's complete library, built once when first
+    needed), so the margin never costs a goal its plan: that plan's model says margin 0."""
 
     def __init__(self, part: Part, settings: PlannerSettings):
         self.part = part
         self.settings = settings
+        self._complete: Planner | None = None
         self.mechanics = ConeMechanics(part, settings.limits.palm_length)
         self.tracker = Tracker(self.mechanics, settings.friction, settings.fall_lag)
         self.library = MotionLibrary(self.tracker, settings.limits, settings.resolution,
@@ -83,11 +90,19 @@ class Planner:
         if missing and not result.exhausted and not result.fallback:
             left = max(1.0, budget - (time.monotonic() - started))
             found.update({g: p for g, p in self.search.greedy(belief, missing, left).items() if p})
+        complete: dict[int, Plan] = {}
+        if missing and result.exhausted and self.settings.min_margin > 0:
+            if self._complete is None:
+                self._complete = Planner(self.part, replace(self.settings, min_margin=0.0))
+            left = max(1.0, budget - (time.monotonic() - started))
+            complete = {p.goal: p for p in self._complete.plan_goals(list(missing), initial, left)}
         plans = []
         for g in goals:
             steps = found[g]
             cls = classes[g] if self.part.symmetry_order > 1 else None
-            if steps is None:
+            if g in complete:
+                plans.append(complete[g])
+            elif steps is None:
                 why = ("no homing sequence reaches this goal" if result.exhausted
                        else f"search stopped: {result.note}" if result.note
                        else f"search stopped at its limit ({budget:g} s or "

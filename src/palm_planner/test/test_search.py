@@ -474,6 +474,24 @@ def test_the_fall_lag_is_the_tilt_covered_in_the_fall_time(tmp_path):
     assert load_planner_settings(tmp_path).fall_lag == 0.0
 
 
+def test_a_goal_without_a_plan_under_the_margin_is_planned_with_every_map():
+    """The smallest margin leaves narrow tilts out; where that leaves a goal provably without a
+    plan, the complete library (every distinct map, the paper's condition) plans it."""
+    from dataclasses import replace
+
+    part = load_part(PARTS / "pentagon.yaml")
+    base = load_planner_settings(CONFIG, 0.0, 0.0)
+    wide = Planner(part, replace(base, min_margin=math.radians(20.0)))   # leaves every goal without a plan
+    complete = Planner(part, replace(base, min_margin=0.0))
+    plans = wide.plan_goals(wide.goal_states)
+    expected = complete.plan_goals(complete.goal_states)
+    assert [plan_document(p) for p in plans] == [plan_document(p) for p in expected]
+    assert all(p.steps is not None and p.model["min_phi_margin_deg"] == 0.0 for p in plans)
+    # the filtered search alone finds none: the plans above are the fallback's
+    assert all(steps is None for steps in dict(wide.search.search(
+        wide.initial_belief(None), {g: [g] for g in wide.goal_states}, 60.0).plans).values())
+
+
 def test_the_minimum_margin_comes_from_planner_yaml(tmp_path):
     assert math.degrees(load_planner_settings(CONFIG).min_margin) == pytest.approx(0.25)
     (tmp_path / "planner.yaml").write_text("palm_planner:\n  ros__parameters:\n    mu_max: 0.1\n")
