@@ -11,9 +11,9 @@ does not; 2 for bad input or a node that does not answer.
 Friction: the plan is made for friction exactly `--mu` (default 0, frictionless) and the
 simulator runs at that friction. Frictionless planning takes well under a second; a friction
 range such as [0, 0.1] takes tens of seconds on a loaded machine (README, the pentagon table),
-too long for a demonstration that also runs several executions. The default goal, 2:left, is one of
-the two whose frictionless plans have the widest margins (0.70 deg; 4:right's is 0.09 deg, and one of two
-drops missed it in the simulator node). Simulated time runs at 2x: at 3x, delays of the setpoint
+too long for a demonstration that also runs several executions. The default goal is 2:left,
+whose frictionless plan's full tilts keep at least 0.71 deg from a critical opening. Simulated
+time runs at 2x: at 3x, delays of the setpoint
 stream on this shared 2-core machine are three times longer in simulated time, the palms
 move less smoothly and one drop in three ended elsewhere; at 2x three of three reach the goal.
 """
