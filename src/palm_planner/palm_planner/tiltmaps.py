@@ -123,6 +123,35 @@ class _Ring:
         return out
 
 
+def _twins_taking_over(cfg: Configurations, ring: _Ring, kk: np.ndarray, qq: np.ndarray, e: np.ndarray,
+                       up: bool) -> tuple[np.ndarray, np.ndarray]:
+    """Where state qq[i] at opening kk[i] leaves its region at tilt e[i] and a twin (flush on
+    both palms) whose region goes on takes over: those indices i, and the twin (the first in
+    state order, as `reg.twins[q]` lists them)."""
+    sel = np.flatnonzero(ring.near[kk] >= 0)
+    if not len(sel):
+        return sel, sel
+    rows = ring.close[ring.near[kk[sel]], qq[sel]]                  # (n, S)
+    lt, ht = cfg.lo[kk[sel]], cfg.hi[kk[sel]]
+    tol = COINCIDENT_TOL
+    top = ht - tol if up else ht + tol
+    bottom = lt - tol if up else lt + tol
+    ee = e[sel][:, None]
+    with np.errstate(invalid="ignore"):
+        ok = rows & (lt <= ht) & (bottom <= ee) & (ee <= top)
+    has = ok.any(axis=1)
+    return sel[has], np.argmax(ok[has], axis=1)
+
+
+def _pivot_sense(cfg: Configurations, flat: np.ndarray, e: np.ndarray) -> np.ndarray:
+    """The sense the part turns in when it leaves state at flat index k*S + q at tilt e
+    (pivot_direction: about the start vertex, +1, when m0 < m1; else -1)."""
+    coef = cfg.margin_coef.reshape(-1, 4)[flat]
+    sw, cw = np.sin(e), np.cos(e)
+    with np.errstate(invalid="ignore"):
+        return np.where(coef[:, 0] * sw + coef[:, 1] * cw < coef[:, 2] * sw + coef[:, 3] * cw, 1, -1)
+
+
 def step_table(mech: ConeMechanics, cfg: Configurations, up: bool, ring: _Ring | None = None) -> np.ndarray:
     """(K, S) int: what one pass of `frictionless_tilt`'s loop does from each state during a
     tilt whose beta rises (`up`, ccw) or falls (cw) to the end of the valid range: FAIL, _END
@@ -144,27 +173,12 @@ def step_table(mech: ConeMechanics, cfg: Configurations, up: bool, ring: _Ring |
     kk, qq = np.divmod(todo, s_n)
     e = exit_2d.ravel()[todo]
     nxt = np.full(len(todo), -1)
-    walk = np.arange(len(todo))
-    # a twin whose region goes on takes over (first in state order, as `reg.twins[q]` lists them)
-    sel = np.flatnonzero(ring.near[kk] >= 0)
-    if len(sel):
-        rows = ring.close[ring.near[kk[sel]], qq[sel]]                  # (n, S)
-        lt, ht = cfg.lo[kk[sel]], cfg.hi[kk[sel]]
-        tol = COINCIDENT_TOL
-        top = ht - tol if up else ht + tol
-        bottom = lt - tol if up else lt + tol
-        ee = e[sel][:, None]
-        with np.errstate(invalid="ignore"):
-            ok = rows & (lt <= ht) & (bottom <= ee) & (ee <= top)
-        has = ok.any(axis=1)
-        nxt[sel[has]] = np.argmax(ok[has], axis=1)
-        walk = np.flatnonzero(nxt < 0)
-    # pivot sense at the exit (pivot_direction: start vertex when m0 < m1), then the first
-    # state of the ring whose region holds the exit; a contact off the palm on the way fails
-    coef = cfg.margin_coef.reshape(-1, 4)[todo[walk]]
-    sw, cw = np.sin(e[walk]), np.cos(e[walk])
-    with np.errstate(invalid="ignore"):
-        sense = np.where(coef[:, 0] * sw + coef[:, 1] * cw < coef[:, 2] * sw + coef[:, 3] * cw, 1, -1)
+    at, twin = _twins_taking_over(cfg, ring, kk, qq, e, up)
+    nxt[at] = twin
+    walk = np.flatnonzero(nxt < 0)
+    # pivot sense at the exit, then the first state of the ring whose region holds the exit;
+    # a contact off the palm on the way fails
+    sense = _pivot_sense(cfg, todo[walk], e[walk])
     ring_flat = ring.ring.ravel()
     base = kk[walk] * s_n
     pos = ring.pos.ravel()[todo[walk]]
@@ -234,24 +248,10 @@ def lag_step_table(mech: ConeMechanics, cfg: Configurations, up: bool, lag: floa
         bad = bad2d.ravel()
         kk, qq = np.divmod(todo, s_n)
         e = exit_2d.ravel()[todo]
-        walk = np.arange(len(todo))
-        sel = np.flatnonzero(ring.near[kk] >= 0)
-        if len(sel):                                     # a twin takes over, as in step_table
-            rows = ring.close[ring.near[kk[sel]], qq[sel]]
-            lt, ht = cfg.lo[kk[sel]], cfg.hi[kk[sel]]
-            tol = COINCIDENT_TOL
-            top = ht - tol if up else ht + tol
-            bottom = lt - tol if up else lt + tol
-            ee = e[sel][:, None]
-            with np.errstate(invalid="ignore"):
-                ok = rows & (lt <= ht) & (bottom <= ee) & (ee <= top)
-            has = ok.any(axis=1)
-            landed[sel[has], np.argmax(ok[has], axis=1)] = True
-            walk = np.flatnonzero(~landed.any(axis=1))
-        coef = cfg.margin_coef.reshape(-1, 4)[todo[walk]]
-        sw, cw = np.sin(e[walk]), np.cos(e[walk])
-        with np.errstate(invalid="ignore"):
-            sense = np.where(coef[:, 0] * sw + coef[:, 1] * cw < coef[:, 2] * sw + coef[:, 3] * cw, 1, -1)
+        at, twin = _twins_taking_over(cfg, ring, kk, qq, e, up)    # as in step_table
+        landed[at, twin] = True
+        walk = np.flatnonzero(~landed.any(axis=1))
+        sense = _pivot_sense(cfg, todo[walk], e[walk])
         ew = e[walk]
         late = np.minimum(ew + lag, beta_b[kk[walk], 0]) if up else np.maximum(ew - lag, beta_b[kk[walk], 0])
         a_, b_ = np.minimum(ew, late)[:, None], np.maximum(ew, late)[:, None]     # falling pieces
