@@ -11,7 +11,8 @@ written); execute: 0 the plan was executed, 1 the driver aborted it (or it was c
 2 bad input or usage, or no answer from the node (one line on stderr, nothing written).
 --wait bounds each wait for the node to be there: at the start, and (plan) when the planner has
 left the graph with a request unanswered; a plan request is sent again to a planner that comes
-back (or replaces it), within --timeout in all. A driver that leaves the graph during an
+back (or replaces it), and when it is unanswered after 10 s and 20 s more (a response Fast DDS
+lost), within --timeout in all. A driver that leaves the graph during an
 execution ends the command at once (exit 2): its goal is not sent again.
 Each subcommand is a parser (`add_*`) and a `run_*(args, ros_args)` function.
 """
