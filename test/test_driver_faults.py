@@ -150,7 +150,10 @@ def driver(session, domain, start_node, msgs, device, request):
                       domain, "driver-faults")
     client = ActionClient(session.node, msgs[0], EXECUTE_PLAN)
     assert client.wait_for_server(timeout_sec=20.0), node.describe()
-    time.sleep(1.0)    # the driver must have heard the fake device's joint states (start pose) too
+    # the driver must have heard the fake device's joint states (start pose) too, and have discovered
+    # the client's response readers: a goal response sent before that is lost (a fresh-clone run
+    # waited 20 s in vain for one after 1 s of this)
+    time.sleep(3.0)
     yield node, client
     client.destroy()
     if node.alive:
