@@ -83,7 +83,7 @@ def ros_node(ros_args: list[str], name: str = "palm_client") -> Iterator[Any]:
 
 
 POLL_S = 0.5      # how often a pending call looks at the graph for its server
-RESEND_S = 10.0   # first wait before a request seemingly lost is sent again (then 2x, 4x ...)
+RESEND_S = 10.0   # first wait before a request seemingly lost is sent again (each next wait twice as long)
 RESENDS = 2       # ... at most this often: the planner holds a thread for each copy until it answers
 
 
@@ -93,7 +93,7 @@ def call_service(node: Any, srv_type: Any, name: str, request: Any, wait: float,
     Waits up to `wait` s for the service. While the answer is pending, a server that leaves the
     graph (killed: once its discovery lease runs out) is waited for again, up to `wait` s, and
     the request sent again; so is a server that joins (a restarted node seen before the killed
-    one has left). A request unanswered after RESEND_S, then twice and four times as long, is
+    one has left). A request unanswered after RESEND_S, and again after twice that more, is
     sent again too (at most RESENDS times): Fast DDS drops a response sent before the server has
     discovered the client's response reader, which a client that sends right after
     wait_for_service meets on a loaded machine (the planner answers an equal request still in
