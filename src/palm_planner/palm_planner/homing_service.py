@@ -129,11 +129,9 @@ class HomingService:
         key = repr(req)
         with self._in_flight_lock:
             shared = self._in_flight.get(key)
-            if shared is None:
+            owner = shared is None
+            if owner:
                 shared = self._in_flight[key] = _InFlight()
-                owner = True
-            else:
-                owner = False
         if not owner:
             shared.done.wait()
             if shared.error is not None:
