@@ -13,7 +13,6 @@ import sys
 from typing import Callable
 
 import rclpy
-from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import Executor, ExternalShutdownException
 from rclpy.node import Node
 
@@ -46,10 +45,12 @@ def run_node(program: str, make_node: Callable[[], PalmNode], make_executor: Cal
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except RCLError:
+    except RuntimeError:   # RCLError, or pybind11's conversion error, from a context shut down under it
         if rclpy.ok():
             raise
         # the signal handler shut the context down while the executor was building its wait set
+        # (RCLError) or taking a message (RuntimeError "Unable to convert call argument", seen once
+        # in the driver on SIGTERM in a fresh-clone run)
     abandon = node.stop()
     executor.shutdown(timeout_sec=0 if abandon else 1.0)
     node.destroy_node()
