@@ -102,11 +102,15 @@ def _angular_hull(angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return lo, hi
 
 
-def held_regions(cfg: Configuration, mu: float) -> tuple[np.ndarray, np.ndarray]:
+def held_regions(cfg: Configuration, mu) -> tuple[np.ndarray, np.ndarray]:
     """For every state at this opening: the beta interval where it is held with friction mu
     (the part touching the other palm or not), clipped to valid poses. mu = 0 gives the
-    frictionless equivalence regions."""
-    lo, hi = feasible_reactions(cfg.contacts, cfg.contact_normals, mu)
+    frictionless equivalence regions. mu may be an array of L levels: (L, 2m) intervals from
+    one vectorised step, each row the same numbers as that level alone."""
+    mu = np.asarray(mu, dtype=float)
+    levels = mu.reshape(mu.shape + (1, 1, 1))
+    shape = mu.shape + cfg.contacts.shape
+    lo, hi = feasible_reactions(np.broadcast_to(cfg.contacts, shape), np.broadcast_to(cfg.contact_normals, shape), levels)
     return clip_to_limits(lo, hi, cfg.phi)
 
 

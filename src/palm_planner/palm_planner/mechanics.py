@@ -132,6 +132,7 @@ class Configurations:
     margin_coef: np.ndarray    # (K, 2m, 2, 2)
     lo: np.ndarray             # (K, 2m)
     hi: np.ndarray
+    contact_normals: np.ndarray | None = None   # (K, 2m, 3, 2)
 
 
 class ConeMechanics:
@@ -237,7 +238,8 @@ class ConeMechanics:
         if len(phis) > per:
             parts = [self._configure_many(phis[i:i + per]) for i in range(0, len(phis), per)]
             return Configurations(phis, *(np.concatenate([getattr(p, f) for p in parts])
-                                          for f in ("psi", "contacts", "reach", "margin_coef", "lo", "hi")))
+                                          for f in ("psi", "contacts", "reach", "margin_coef", "lo", "hi",
+                                                    "contact_normals")))
         return self._configure_many(phis)
 
     def _configure_many(self, phis: np.ndarray) -> "Configurations":
@@ -269,6 +271,7 @@ class ConeMechanics:
         j = np.where(left, jr, jl)
         r0, r1, rj = r[kk, ss, i0[None, :]], r[kk, ss, i1[None, :]], r[kk, ss, j]
         contacts = np.stack([r0, r1, rj], 2)                         # (K, S, 3, 2)
+        normals = np.stack([n_p, n_p, n_q], 2)
         reach = np.linalg.norm(contacts + com[:, :, None, :], axis=3).max(axis=2)
         k0, k1, kj = _cross(r0, n_p), _cross(r1, n_p), _cross(rj, n_q)
         d = _cross(n_p, n_q)
@@ -282,7 +285,7 @@ class ConeMechanics:
         hi = np.min(c + 0.5 * math.pi, axis=2)
         lo, hi = _keep_other_palm_end_inside(lo, hi, h[:, None], left[None, :])
         lo, hi = _clip_to_half_span(lo, hi, h[:, None])
-        return Configurations(phis, psi, contacts, reach, coef, lo, hi)
+        return Configurations(phis, psi, contacts, reach, coef, lo, hi, normals)
 
     @staticmethod
     def _region_from_margins(coef: np.ndarray, phi: float, on_left: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -28,7 +28,8 @@ import numpy as np
 from palm_planner import tiltmaps
 from palm_planner.errors import PalmInputError
 from palm_planner.mechanics import LEFT, RIGHT, half_span
-from palm_planner.tracking import SAMPLE_STEP, Outcome, Pose, Tracker
+from palm_planner.opening_changes import OpeningChanges
+from palm_planner.tracking import Outcome, Pose, Tracker
 
 CW, CCW = "cw", "ccw"
 
@@ -120,8 +121,7 @@ class MotionLibrary:
         self.min_margin = min_margin
         # per direction, the intervals of openings left out for that (too narrow)
         self.narrow: dict[str, list[tuple[float, float]]] = {CW: [], CCW: []}
-        self._legs: dict[tuple[int, int, float, float], Outcome] = {}
-        self._tails: dict[tuple[int, int, float, float], Outcome] = {}
+        self.opening_changes = OpeningChanges(tracker, limits.phi_min, limits.phi_max)
         start = limits.start
         self.initial_states = tracker.restable(start)
         self._outcomes: dict[int, Outcome] = {}     # shared Outcome values of frictionless maps
@@ -383,59 +383,6 @@ class MotionLibrary:
 
     def opening_change(self, q: int, side: int, phi_from: float, phi_to: float,
                        deadline: float = math.inf) -> Outcome:
-        """Outcome of changing the opening with palm `side` kept horizontal. The change is
-        tracked leg by leg between the openings of the tracker's sample grid (where it samples
-        anyway; the part rests at the end of each leg in the quasi-static model, so this is
-        the same outcome as one long segment). Each leg is tracked once per state, and the
-        outcome from every (state, grid opening) on to phi_to is kept: the search asks for
-        changes to each library opening from many others, which share those tails. OutOfTime
-        once time.monotonic() passes `deadline` (what is kept is complete)."""
-        lo, hi = sorted((phi_from, phi_to))
-        inner = [k * SAMPLE_STEP for k in range(math.floor(lo / SAMPLE_STEP) + 1, math.ceil(hi / SAMPLE_STEP))]
-        stops = [phi_from, *(inner if phi_to > phi_from else inner[::-1]), phi_to]
-        tails = self._tails
-        # forward: the states the part may be in at each stop, until every one's tail is known
-        layers: list[set[int]] = [{q}]
-        for k in range(len(stops) - 1):
-            ahead: set[int] = set()
-            for s in layers[k]:
-                if (s, side, stops[k], phi_to) in tails:
-                    continue
-                leg = self._opening_leg(s, side, stops[k], stops[k + 1], deadline)
-                if leg.failure:
-                    tails[(q, side, phi_from, phi_to)] = leg
-                    return leg
-                ahead |= leg.states
-            if not ahead:
-                break
-            layers.append(ahead)
-        # backward: each state's outcome from its stop on
-        for k in range(len(layers) - 1, -1, -1):
-            for s in layers[k]:
-                key = (s, side, stops[k], phi_to)
-                if key in tails:
-                    continue
-                if k == len(stops) - 1:
-                    tails[key] = Outcome(frozenset([s]))
-                    continue
-                ends: set[int] = set()
-                failure = None
-                for t in self._opening_leg(s, side, stops[k], stops[k + 1]).states:
-                    out = tails[(t, side, stops[k + 1], phi_to)]
-                    if out.failure:
-                        failure = out
-                        break
-                    ends |= out.states
-                tails[key] = failure or Outcome(frozenset(ends))
-        return tails[(q, side, phi_from, phi_to)]
-
-    def _opening_leg(self, q: int, side: int, phi_from: float, phi_to: float,
-                     deadline: float = math.inf) -> Outcome:
-        key = (q, side, phi_from, phi_to)
-        out = self._legs.get(key)
-        if out is None:
-            h0, h1 = half_span(phi_from), half_span(phi_to)
-            a = (phi_from, h0 if side == LEFT else -h0)
-            b = (phi_to, h1 if side == LEFT else -h1)
-            out = self._legs[key] = self.tracker.track(q, [a, b], deadline)
-        return out
+        """Outcome of changing the opening with palm `side` kept horizontal (opening_changes);
+        OutOfTime once time.monotonic() passes `deadline`."""
+        return self.opening_changes.change(q, side, phi_from, phi_to, deadline)

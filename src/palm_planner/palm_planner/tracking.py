@@ -19,8 +19,8 @@ from functools import lru_cache
 import numpy as np
 
 from palm_planner.friction import FrictionRange, feasible_reactions, held_regions, roll_of, roll_possibility
-from palm_planner.mechanics import (COINCIDENT_TOL, ConeMechanics, Configuration, clip_to_limits, half_span,
-                                    palm_normals)
+from palm_planner.mechanics import (COINCIDENT_TOL, ConeMechanics, Configuration, _clip_to_half_span, clip_to_limits,
+                                    half_span, palm_normals)
 
 Pose = tuple[float, float]   # (phi, beta), radians
 SAMPLE_STEP = math.radians(0.25)   # sign-change search step along segments whose opening varies
@@ -130,7 +130,9 @@ class Tracker:
 
     def _regions(self, phi: float) -> Regions:
         cfg = self.mech.configure(phi)
-        bounds = [(cfg.lo, cfg.hi) if mu == 0 else held_regions(cfg, mu) for mu in self.levels]
+        lo, hi = held_regions(cfg, np.array(self.levels))     # every level in one step
+        frictionless = np.array(self.levels) == 0.0
+        lo[frictionless], hi[frictionless] = cfg.lo, cfg.hi
         psi = np.mod(cfg.psi, 2.0 * math.pi)
         ring = np.argsort(psi, kind="stable")
         ring_psi = psi[ring]
@@ -139,9 +141,36 @@ class Tracker:
         ring_pos = np.empty_like(ring)
         ring_pos[ring] = np.arange(len(ring))
         twins = self.mech.twins(phi)
-        return Regions(cfg, (cfg.lo, cfg.hi), self.levels,
-                       np.array([b[0] for b in bounds]), np.array([b[1] for b in bounds]),
-                       ring, ring_pos, ring_psi, jam_psi, twins=twins)
+        return Regions(cfg, (cfg.lo, cfg.hi), self.levels, lo, hi, ring, ring_pos, ring_psi, jam_psi, twins=twins)
+
+    def extreme_regions(self, phis) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Held regions at the smallest and the largest friction level, and the reach, at many
+        openings in one vectorised step: lo, hi (K, 2, 2m) and reach (K, 2m), the same numbers
+        as `regions(phi)`'s levels 0 and -1 and reach, bit for bit."""
+        cfg = self.mech.configure_many(phis)
+        h = 0.5 * (math.pi - cfg.phi)[:, None]
+        bounds = []
+        for mu in (self.levels[0], self.levels[-1]):
+            if mu == 0.0:
+                bounds.append((cfg.lo, cfg.hi))
+            else:
+                lo, hi = feasible_reactions(cfg.contacts, cfg.contact_normals, mu)
+                bounds.append(_clip_to_half_span(lo, hi, h))
+        return (np.stack([b[0] for b in bounds], 1), np.stack([b[1] for b in bounds], 1), cfg.reach)
+
+    def stays(self, q: int, a: Pose, b: Pose) -> bool:
+        """Whether tracking q along a segment whose opening changes surely ends in q alone:
+        held at every sample at the smallest and the largest friction level, contacts on the
+        palms there, no roll on the way. The general event loop then finds nothing, so this
+        is its shortcut (and what `opening_changes` checks for whole grids at once)."""
+        seg = _VaryingOpening(self, a, b)
+        limit = self.mech.palm_length
+        for u in seg.samples:
+            phi, beta = seg.pose(u)
+            reg = self.regions(phi)
+            if not (reg.held(0, q, beta) and reg.held(-1, q, beta)) or (u > 0.0 and reg.cfg.reach[q] > limit):
+                return False
+        return self.roll_kind[q] == "none" or seg.roll(q, 0.0) == math.inf
 
     # --- what can rest where -----------------------------------------------------------
     def restable(self, pose: Pose) -> list[int]:
@@ -279,6 +308,12 @@ class Tracker:
     def _track_segment(self, q: int, a: Pose, b: Pose, deadline: float = math.inf) -> Outcome:
         if self.friction.frictionless and a[0] == b[0]:
             return self.frictionless_tilt(q, a[0], a[1], b[1])
+        if a[0] != b[0] and self.stays(q, a, b):
+            return Outcome(frozenset([q]))
+        return self._events(q, a, b, deadline)
+
+    def _events(self, q: int, a: Pose, b: Pose, deadline: float = math.inf) -> Outcome:
+        """The general event loop of `_track_segment`: exits, falls, rolls, jams."""
         seg = _FixedOpening(self, a, b) if a[0] == b[0] else _VaryingOpening(self, a, b)
         # the sense beta moves in, for the fall's twin rule (where the opening changes, the
         # fall is taken just past the exit, so the state left no longer holds: either sense)

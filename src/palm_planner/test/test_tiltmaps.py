@@ -49,7 +49,7 @@ def test_configure_many_is_configure_bit_for_bit(part, phis):
     many = mech.configure_many(phis, chunk_elements=64)       # several chunks
     for k, phi in enumerate(phis):
         one = mech.configure(float(phi))
-        for name in ("psi", "contacts", "reach", "margin_coef", "lo", "hi"):
+        for name in ("psi", "contacts", "contact_normals", "reach", "margin_coef", "lo", "hi"):
             assert np.array_equal(getattr(one, name), getattr(many, name)[k], equal_nan=True), name
 
 

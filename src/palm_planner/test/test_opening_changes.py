@@ -1,0 +1,125 @@
+"""Changes of opening (opening_changes.py): the legs jumped over are exactly those the tracker
+would keep the state over, and a change is the same as tracking every leg of it."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, example, given, settings
+from hypothesis import strategies as st
+
+from palm_planner.friction import FrictionRange
+from palm_planner.geometry import make_part
+from palm_planner.mechanics import LEFT, RIGHT, ConeMechanics, half_span
+from palm_planner.opening_changes import OpeningChanges
+from palm_planner.tracking import SAMPLE_STEP, Outcome, Tracker
+from part_strategies import any_part  # this folder is on sys.path (conftest.py)
+
+PALM = 10.0
+PROPERTY = settings(max_examples=25, deadline=None, derandomize=True,
+                    suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+PENTAGON = [[0, 30], [27, 0], [69, 16], [56, 61], [29, 77]]
+TALL = [[0, 0], [12, 0], [12, 60], [0, 60]]    # mu_crit 0.2 standing: rolls within [0, 0.2]
+frictions = st.sampled_from([FrictionRange(0.0, 0.2), FrictionRange(0.05, 0.2), FrictionRange(0.1, 0.1), FrictionRange(0.0, 0.6)])
+openings = st.lists(st.floats(math.radians(20.0), math.radians(160.0)), min_size=1, max_size=12)
+
+
+@PROPERTY
+@given(any_part, frictions, openings)
+def test_extreme_regions_are_the_regions_of_the_smallest_and_largest_friction_bit_for_bit(part, friction, phis):
+    tracker = Tracker(ConeMechanics(part, PALM), friction)
+    lo, hi, reach = tracker.extreme_regions(phis)
+    for k, phi in enumerate(phis):
+        reg = tracker.regions(phi)
+        assert np.array_equal(lo[k], reg.lo[[0, -1]], equal_nan=True)
+        assert np.array_equal(hi[k], reg.hi[[0, -1]], equal_nan=True)
+        assert np.array_equal(reach[k], reg.cfg.reach)
+
+
+def _poses(side: int, phi_a: float, phi_b: float):
+    sign = 1.0 if side == LEFT else -1.0
+    return (phi_a, sign * half_span(phi_a)), (phi_b, sign * half_span(phi_b))
+
+
+@PROPERTY
+@given(any_part, frictions, st.sampled_from([LEFT, RIGHT]))
+@example(make_part(TALL, units="mm"), FrictionRange(0.0, 0.25), RIGHT)
+def test_the_grid_of_legs_states_stay_over_is_the_trackers_stays_leg_by_leg(part, friction, side):
+    tracker = Tracker(ConeMechanics(part, PALM), friction)
+    changes = OpeningChanges(tracker, math.radians(60.0), math.radians(75.0))
+    for up in (True, False):
+        moving = changes._moving_legs(side, up)
+        for k in range(changes.k0, changes.k1):
+            a, b = k * SAMPLE_STEP, (k + 1) * SAMPLE_STEP
+            for q in range(tracker.mech.n_states):
+                stays = tracker.stays(q, *_poses(side, *((a, b) if up else (b, a))))
+                assert stays == (k not in moving[q]), (q, k, up)
+
+
+@PROPERTY
+@given(any_part, frictions, st.floats(math.radians(20.0), math.radians(159.0)),
+       st.floats(math.radians(0.01), math.radians(3.0)), st.sampled_from([1.0, -1.0]), st.sampled_from([LEFT, RIGHT]))
+def test_a_state_the_tracker_says_stays_is_kept_by_the_general_event_loop(part, friction, phi, step, sense, side):
+    tracker = Tracker(ConeMechanics(part, PALM), friction)
+    a, b = _poses(side, phi, phi + sense * step)
+    for q in range(tracker.mech.n_states):
+        if tracker.stays(q, a, b):
+            assert tracker._events(q, a, b) == Outcome(frozenset([q]))
+
+
+def _leg_by_leg(tracker: Tracker, q: int, side: int, phi_from: float, phi_to: float,
+                moving: set | None = None) -> Outcome:
+    """The reference: every leg between the grid openings tracked by the general event loop,
+    nothing jumped over; `moving` collects the legs (state, side, from, to) a state reached may
+    leave (those `Tracker.stays` does not vouch for)."""
+    lo, hi = sorted((phi_from, phi_to))
+    inner = [k * SAMPLE_STEP for k in range(math.floor(lo / SAMPLE_STEP) + 1, math.ceil(hi / SAMPLE_STEP))]
+    stops = [phi_from, *(inner if phi_to > phi_from else inner[::-1]), phi_to]
+    current = {q}
+    for a, b in zip(stops[:-1], stops[1:]):
+        ends: set[int] = set()
+        for s in current:
+            poses = _poses(side, a, b)
+            if moving is not None and not tracker.stays(s, *poses):
+                moving.add((s, side, a, b))
+            out = tracker._events(s, *poses)
+            if out.failure:
+                return out
+            ends |= out.states
+        current = ends
+    return Outcome(frozenset(current))
+
+
+CHANGES_DEG = [(90.0, 40.0), (40.0, 90.0), (30.0, 150.0), (150.0, 30.0), (70.3, 71.1), (71.1, 70.3), (22.0, 158.0)]
+
+
+@pytest.mark.parametrize("outline", [PENTAGON, TALL], ids=["pentagon", "tall"])
+@pytest.mark.parametrize("friction", [FrictionRange(0.0, 0.2), FrictionRange(0.05, 0.2), FrictionRange(0.1, 0.1)], ids=str)
+@pytest.mark.parametrize("side", [LEFT, RIGHT])
+def test_a_change_of_opening_is_every_leg_of_it_tracked(outline, friction, side):
+    tracker = Tracker(ConeMechanics(make_part(outline, units="mm"), PALM), friction)
+    changes = OpeningChanges(tracker, math.radians(20.0), math.radians(160.0))
+    for phi_from, phi_to in (tuple(map(math.radians, c)) for c in CHANGES_DEG):
+        for q in tracker.restable(_poses(side, phi_from, phi_from)[0]):
+            one = OpeningChanges(tracker, math.radians(20.0), math.radians(160.0))
+            moving: set = set()
+            got, want = one.change(q, side, phi_from, phi_to), _leg_by_leg(tracker, q, side, phi_from, phi_to, moving)
+            assert (got.failure is None) == (want.failure is None), (q, got, want)
+            if want.failure is None:
+                assert got.states == want.states, q
+                assert set(one._legs) == moving, q      # exactly the legs that may move were tracked
+            assert changes.change(q, side, phi_from, phi_to) == got    # the same with tails shared
+
+
+def test_a_leaning_pentagon_is_moved_by_a_change_of_opening():
+    """Not every change is the identity: a state held by friction alone may fall on the way
+    (the case the jumps must not skip)."""
+    tracker = Tracker(ConeMechanics(make_part(PENTAGON, name="pentagon", units="mm"), PALM), FrictionRange(0.0, 0.2))
+    changes = OpeningChanges(tracker, math.radians(20.0), math.radians(160.0))
+    phi_from, phi_to = math.radians(90.0), math.radians(40.0)
+    moved = {q: changes.change(q, RIGHT, phi_from, phi_to) for q in tracker.restable(_poses(RIGHT, phi_from, phi_from)[0])}
+    assert any(o.failure or o.states != {q} for q, o in moved.items())
+    for q, out in moved.items():
+        want = _leg_by_leg(tracker, q, RIGHT, phi_from, phi_to)
+        assert out.states == want.states and (out.failure is None) == (want.failure is None)
