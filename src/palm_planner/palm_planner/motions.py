@@ -6,8 +6,8 @@ A full tilt at opening phi starts with one palm horizontal (cw: the left palm, b
 ccw: the right, beta = -h, h = (pi - phi)/2) and turns the cone until the other palm is
 horizontal. Before it the device changes its opening with the horizontal palm kept
 horizontal. Transition maps are piecewise constant in phi; the library samples them on a grid
-and bisects every change down to `resolution`, then keeps the middle of each interval and
-its half-width as the margin.
+and bisects every change down to `resolution` (with friction, each changing state on its
+own), then keeps the middle of each interval and its half-width as the margin.
 
 Frictionless, the maps of every opening are array operations (tiltmaps), so the library
 samples them far more densely instead: at every `resolution` (or `grid_step` if finer) over
@@ -96,6 +96,7 @@ class Motion:
 
 
 FINE_DIVISIONS = 4   # frictionless: changes are bisected down to the sample step / this
+MAX_ROUNDS = 4       # times the cuts are redone after a middle's map differed from its samples
 
 
 def _merge_samples(phis: np.ndarray, codes: np.ndarray, new_phis: np.ndarray, new_codes: np.ndarray):
@@ -178,43 +179,72 @@ class MotionLibrary:
         return {q: self.tracker.track(q, [a, b]) for q in self.tracker.restable(a)}
 
     def _critical_motions(self, direction: str) -> list[Motion]:
+        """Motions for the intervals of openings between map changes (the general tracker).
+
+        Full maps are sampled on the grid. Where a state's outcome differs at two neighbouring
+        openings it is known at, it is bisected on its own down to the resolution (the other
+        states need not be tracked at the midpoints) and the change is cut in the middle of
+        its last bracket. Each interval's map is the full map at its middle; where a state's
+        outcome there differs from its outcome at an opening it is known at inside the
+        interval, the middle is a sample like the others and the cuts are redone."""
         lo, hi = self.limits.phi_min, self.limits.phi_max
         if hi - lo <= self.resolution:
             mid = 0.5 * (lo + hi)
             return [Motion("full", direction, mid, lo, hi, self.tilt_map(direction, mid))]
         n = max(1, math.ceil((hi - lo) / self.grid_step))
         grid = [lo + (hi - lo) * k / n for k in range(n + 1)]
-        maps = [self.tilt_map(direction, p) for p in grid]
-        cuts = [lo]
-        for (p0, m0), (p1, m1) in zip(zip(grid, maps), zip(grid[1:], maps[1:])):
-            cuts += self._changes(direction, p0, m0, p1, m1)
-        cuts.append(hi)
-        motions = []
-        for a, b in zip(cuts[:-1], cuts[1:]):
-            if b - a < self.resolution:
-                self.unresolved[direction].append((a, b))
-                # changes closer together than the resolution (each cut is only known to half
-                # of it): the map between is not resolved and may not exist, e.g. at an opening
-                # where the part balances on a vertex (a square at 45 degrees), and a device
-                # cannot aim at it; the simulator disagreed with half of such motions
-                continue
-            mid = 0.5 * (a + b)
-            if min(mid - a, b - mid) < self.min_margin:
-                self.narrow[direction].append((a, b))
-                continue
-            motions.append(Motion("full", direction, mid, a, b, self.tilt_map(direction, mid)))
-        return motions
+        # per state: opening -> its outcome there (None: it cannot rest at the tilt's start)
+        known: list[dict[float, Outcome | None]] = [{} for _ in range(self.tracker.mech.n_states)]
+        maps: dict[float, dict[int, Outcome]] = {}
 
-    def _changes(self, direction: str, p0: float, m0: dict, p1: float, m1: dict) -> list[float]:
-        """Openings in (p0, p1) where the transition map changes, each located to within the
-        resolution (the middle of the last bracket)."""
-        if m0 == m1:
+        def full_map(phi: float) -> dict[int, Outcome]:
+            if phi not in maps:
+                maps[phi] = self.tilt_map(direction, phi)
+                for q, seen in enumerate(known):
+                    seen[phi] = maps[phi].get(q)
+            return maps[phi]
+
+        for p in grid:
+            full_map(p)
+        for rounds in range(1, MAX_ROUNDS + 1):
+            cuts = {lo, hi}
+            for q, seen in enumerate(known):
+                ps = sorted(seen)
+                for p0, p1 in zip(ps[:-1], ps[1:]):
+                    if seen[p0] != seen[p1]:
+                        cuts.update(0.5 * (a + b) for a, b in self._state_changes(direction, q, p0, p1, seen))
+            ends = sorted(cuts)
+            intervals = list(zip(ends[:-1], ends[1:]))
+            kept = [(a, b) for a, b in intervals if b - a >= self.resolution and 0.5 * (b - a) >= self.min_margin]
+            consistent = True
+            for a, b in kept:
+                here = full_map(0.5 * (a + b))
+                consistent &= all(seen[p] == here.get(q) for q, seen in enumerate(known) for p in seen if a < p < b)
+            if consistent:
+                break
+        self.unresolved[direction] = [(a, b) for a, b in intervals if b - a < self.resolution]
+        self.narrow[direction] = [(a, b) for a, b in intervals if (a, b) not in kept and b - a >= self.resolution]
+        return [Motion("full", direction, 0.5 * (a + b), a, b, maps[0.5 * (a + b)]) for a, b in kept]
+
+    def _state_changes(self, direction: str, q: int, p0: float, p1: float,
+                       seen: dict[float, Outcome | None]) -> list[tuple[float, float]]:
+        """The last brackets (no wider than the resolution) of the openings in (p0, p1) where
+        state q's outcome changes, found by bisection; every outcome found goes in `seen`."""
+        if seen[p0] == seen[p1]:
             return []
         if p1 - p0 <= self.resolution:
-            return [0.5 * (p0 + p1)]
+            return [(p0, p1)]
         mid = 0.5 * (p0 + p1)
-        mm = self.tilt_map(direction, mid)
-        return self._changes(direction, p0, m0, mid, mm) + self._changes(direction, mid, mm, p1, m1)
+        if mid not in seen:
+            seen[mid] = self._state_outcome(direction, q, mid)
+        return self._state_changes(direction, q, p0, mid, seen) + self._state_changes(direction, q, mid, p1, seen)
+
+    def _state_outcome(self, direction: str, q: int, phi: float) -> Outcome | None:
+        """One state's entry of tilt_map(direction, phi) (None: it cannot rest at the start)."""
+        a = tilt_start(direction, phi)
+        if not self.tracker.can_rest(q, a):
+            return None
+        return self.tracker.track(q, [a, tilt_end(direction, phi)])
 
     # --- frictionless: maps as arrays over many openings (tiltmaps) ---------------------
     def _sample_step(self) -> float:
@@ -276,8 +306,7 @@ class MotionLibrary:
         first = self._both_codes(grid)
         samples = {d: (grid, first[d]) for d in (CW, CCW)}
         fine = self._sample_step() / FINE_DIVISIONS
-        rounds = 4
-        for r in range(rounds):
+        for r in range(MAX_ROUNDS):
             for _ in range(64):
                 mids = {}
                 for d, (phis, codes) in samples.items():
@@ -295,7 +324,7 @@ class MotionLibrary:
                 middles[d] = 0.5 * (cuts[:-1] + cuts[1:])
             exact = self._codes_at(middles, exact=True)
             wrong = {d: np.flatnonzero((exact[d] != samples[d][1][intervals[d][2]]).any(axis=1)) for d in samples}
-            if not any(len(w) for w in wrong.values()) or r == rounds - 1:
+            if not any(len(w) for w in wrong.values()) or r == MAX_ROUNDS - 1:
                 break
             for d in samples:
                 samples[d] = _merge_samples(*samples[d], middles[d][wrong[d]], exact[d][wrong[d]])

@@ -32,6 +32,7 @@ class OpeningChanges:
         self.k1 = math.floor(phi_max / SAMPLE_STEP)
         self._legs: dict[tuple[int, int, float, float], Outcome] = {}
         self._tails: dict[tuple[int, int, float, float], Outcome] = {}
+        self._stay: dict[tuple[int, int, float, float], bool] = {}
         # per (side, opening up?): per state, the sorted lower grid indices of the legs it may
         # leave (built when a side is first needed)
         self._moving: dict[tuple[int, bool], list[list[int]]] = {}
@@ -90,22 +91,32 @@ class OpeningChanges:
         (what is kept is complete)."""
         if phi_from == phi_to:
             return self._leg(q, side, phi_from, phi_to, deadline)
+        tails = self._tails
+        if (q, side, phi_from, phi_to) in tails:
+            return tails[(q, side, phi_from, phi_to)]
         lo, hi = sorted((phi_from, phi_to))
+        # the stops: phi_from, the grid openings k * SAMPLE_STEP strictly between (k = ka ..
+        # kb - 1, in the order passed), phi_to
         ka, kb = math.floor(lo / SAMPLE_STEP) + 1, math.ceil(hi / SAMPLE_STEP)
         up = phi_to > phi_from
-        inner = [k * SAMPLE_STEP for k in range(ka, kb)]
-        stops = [phi_from, *(inner if up else inner[::-1]), phi_to]
-        # the grid index (lower end) of the leg from stops[j] to stops[j + 1], 1 <= j <= n - 1
+        last = kb - ka + 1
+
+        def stop(j: int) -> float:
+            if j == 0:
+                return phi_from
+            if j == last:
+                return phi_to
+            return (ka + j - 1 if up else kb - j) * SAMPLE_STEP
+
+        # the grid index (lower end) of the leg from stop j to stop j + 1, 1 <= j <= last - 2
         leg_index = (lambda j: ka + j - 1) if up else (lambda j: kb - j - 1)
         moving = self._moving_legs(side, up)
-        last = len(stops) - 1
-        tails = self._tails
         in_table = self.k0 <= ka and kb - 1 <= self.k1   # every grid leg's stays are known
 
         def next_move(s: int, j: int) -> int:
-            """The first leg from stops[j] on that s may leave (`last`: none)."""
+            """The first leg from stop j on that s may leave (`last`: none)."""
             if j == 0:
-                if not self._stays(s, side, stops[0], stops[1]):
+                if not self._stays(s, side, phi_from, stop(1)):
                     return 0
                 j = 1
             if j < last - 1:               # grid legs j .. last - 2
@@ -120,7 +131,7 @@ class OpeningChanges:
                     jj = kb - 1 - legs[p] if p >= 0 else last
                 if jj < last - 1:
                     return jj
-            if j <= last - 1 and not self._stays(s, side, stops[last - 1], stops[last]):
+            if j <= last - 1 and not self._stays(s, side, stop(last - 1), phi_to):
                 return last - 1
             return last
 
@@ -129,7 +140,7 @@ class OpeningChanges:
         stack = [(q, 0)]
         while stack:
             s, j = stack[-1]
-            key = (s, side, stops[j], phi_to)
+            key = (s, side, stop(j), phi_to)
             if key in tails:
                 stack.pop()
                 continue
@@ -138,24 +149,25 @@ class OpeningChanges:
                 tails[key] = Outcome(frozenset([s]))
                 stack.pop()
                 continue
-            leg = self._leg(s, side, stops[jj], stops[jj + 1], deadline)
+            here, there = stop(jj), stop(jj + 1)
+            leg = self._leg(s, side, here, there, deadline)
             if leg.failure:
                 tails[key] = leg
                 stack.pop()
                 continue
-            pending = [(t, jj + 1) for t in leg.states if (t, side, stops[jj + 1], phi_to) not in tails]
+            pending = [(t, jj + 1) for t in leg.states if (t, side, there, phi_to) not in tails]
             if pending:
                 stack.extend(pending)
                 continue
             ends: set[int] = set()
             out = None
             for t in leg.states:
-                tail = tails[(t, side, stops[jj + 1], phi_to)]
+                tail = tails[(t, side, there, phi_to)]
                 if tail.failure:
                     out = tail
                     break
                 ends |= tail.states
-            tails[key] = tails[(s, side, stops[jj], phi_to)] = out or Outcome(frozenset(ends))
+            tails[key] = tails[(s, side, here, phi_to)] = out or Outcome(frozenset(ends))
             stack.pop()
         return tails[(q, side, phi_from, phi_to)]
 
@@ -164,7 +176,12 @@ class OpeningChanges:
         return ((phi_from, h0 if side == LEFT else -h0), (phi_to, h1 if side == LEFT else -h1))
 
     def _stays(self, q: int, side: int, phi_from: float, phi_to: float) -> bool:
-        return self.tracker.stays(q, *self._poses(side, phi_from, phi_to))
+        """Tracker.stays over one leg off the grid (from or to a library opening), kept."""
+        key = (q, side, phi_from, phi_to)
+        out = self._stay.get(key)
+        if out is None:
+            out = self._stay[key] = self.tracker.stays(q, *self._poses(side, phi_from, phi_to))
+        return out
 
     def _leg(self, q: int, side: int, phi_from: float, phi_to: float, deadline: float = math.inf) -> Outcome:
         key = (q, side, phi_from, phi_to)

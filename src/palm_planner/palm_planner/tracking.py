@@ -175,9 +175,11 @@ class Tracker:
     # --- what can rest where -----------------------------------------------------------
     def restable(self, pose: Pose) -> list[int]:
         """States the part can rest in at a pose for some friction in the range."""
+        return [q for q in range(self.mech.n_states) if self.can_rest(q, pose)]
+
+    def can_rest(self, q: int, pose: Pose) -> bool:
         reg = self.regions(pose[0])
-        return [q for q in range(self.mech.n_states)
-                if reg.held(-1, q, pose[1]) and reg.cfg.reach[q] <= self.mech.palm_length]
+        return reg.held(-1, q, pose[1]) and bool(reg.cfg.reach[q] <= self.mech.palm_length)
 
     # --- the fall ------------------------------------------------------------------------
     def fall(self, q: int, phi: float, betas: tuple[float, float], direction: int, mu: float,

@@ -347,6 +347,24 @@ def test_library_motions_lie_in_resolved_intervals(name):
             assert motion.margin >= 0.5 * lib.resolution, math.degrees(motion.phi)
 
 
+def test_a_friction_library_map_holds_wherever_it_was_sampled_in_its_interval():
+    """The general library bisects each changing state on its own; every map it keeps is the
+    map at each grid opening inside its interval, and the intervals tile the range with the
+    unresolved and narrow ones (none overlap, none is left out)."""
+    lib = planner_for("pentagon", 0.2).library
+    lo, hi = lib.limits.phi_min, lib.limits.phi_max
+    n = math.ceil((hi - lo) / lib.grid_step)
+    grid = [lo + (hi - lo) * k / n for k in range(n + 1)]
+    for direction in (CW, CCW):
+        for motion in lib.full[direction]:
+            for p in (p for p in grid if motion.phi_lo < p < motion.phi_hi):
+                assert lib.tilt_map(direction, p) == motion.transitions, (direction, math.degrees(p))
+        spans = sorted([(m.phi_lo, m.phi_hi) for m in lib.full[direction]]
+                       + lib.unresolved[direction] + lib.narrow[direction])
+        assert spans[0][0] == lo and spans[-1][1] == hi
+        assert all(b == c for (_, b), (c, _) in zip(spans[:-1], spans[1:]))
+
+
 @pytest.mark.parametrize("name", ["pentagon", "trapezoid"])
 def test_transition_graph(name):
     mu_max = 0.0
