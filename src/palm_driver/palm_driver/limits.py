@@ -87,6 +87,8 @@ class DriverSettings:
             _positive(name, getattr(self, name))
         if not 0 < self.speed_scale <= 1:
             raise PalmInputError(f"speed_scale must be in (0, 1], got {self.speed_scale!r}")
+        if not (math.isfinite(self.settle_dwell_s) and self.settle_dwell_s >= 0):
+            raise PalmInputError(f"settle_dwell_s must be >= 0, got {self.settle_dwell_s!r}")
 
     @property
     def motion_limits(self) -> DeviceLimits:
@@ -94,8 +96,6 @@ class DriverSettings:
         k, lim = self.speed_scale, self.limits
         return replace(lim, hinge_speed_deg_s=k * lim.hinge_speed_deg_s, tilt_speed_deg_s=k * lim.tilt_speed_deg_s,
                        hinge_accel_deg_s2=k * lim.hinge_accel_deg_s2, tilt_accel_deg_s2=k * lim.tilt_accel_deg_s2)
-        if not (math.isfinite(self.settle_dwell_s) and self.settle_dwell_s >= 0):
-            raise PalmInputError(f"settle_dwell_s must be >= 0, got {self.settle_dwell_s!r}")
 
 
 LIMIT_KEYS = ("phi_min_deg", "phi_max_deg", "hinge_speed_deg_s", "tilt_speed_deg_s", "hinge_accel_deg_s2",
