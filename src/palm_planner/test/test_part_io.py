@@ -254,7 +254,7 @@ def _dump(doc: object) -> str:
         return repr(doc)
 
 
-@settings(max_examples=300, derandomize=True, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=1000, derandomize=True, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.one_of(st.text(max_size=60),
                  st.builds(_dump, _near_valid),
                  st.builds(lambda a, b: a + b, st.sampled_from([GOOD, "units: mm\n", "- "]), st.text(max_size=20))))
