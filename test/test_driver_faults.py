@@ -10,9 +10,13 @@ chooses. Deterministic where the simulator is not: nothing else publishes joint 
   the goal once that step is done (after the first step, or after the second when the first's
   belief holds the observation), and no setpoint of the next step is sent;
 - `palm-client execute` ends with exit status 2 soon after the driver is killed mid-plan (not
-  after its --timeout).
+  after its --timeout);
+- an e-stop mid-step, with the driver on a /clock the test publishes: held between two control
+  cycles, the e-stop aborts the goal, and once the clock runs on at most one setpoint follows
+  (none was seen); /diagnostics says so (e-stop engaged, then the stop as the last one).
 
-The driver runs on the wall clock (no use_sim_time) in a ROS domain of this module's own."""
+The driver runs on the wall clock (no use_sim_time, but for the e-stop test) in a ROS domain of this
+module's own."""
 from __future__ import annotations
 
 import math
@@ -127,6 +131,81 @@ class FakeDevice:
         self._thread.join(timeout=2.0)
         node.destroy_publisher(self._pub)
         node.destroy_subscription(self._sub)
+
+
+class SimClock:
+    """/clock from the test, for a driver with use_sim_time: while running it advances 10 ms every
+    10 ms of wall time (one control cycle at 100 Hz); paused, it stands still and the driver's
+    control timer does not fire."""
+
+    def __init__(self, node):
+        from rosgraph_msgs.msg import Clock
+        self._Clock = Clock
+        self._pub = node.create_publisher(Clock, "/clock", 10)
+        self._ns = 1_000_000_000
+        self._running = threading.Event()
+        self._running.set()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        from builtin_interfaces.msg import Time
+        while not self._stop.wait(0.01):
+            if self._running.is_set():
+                self._ns += 10_000_000
+                self._pub.publish(self._Clock(clock=Time(sec=self._ns // 10**9, nanosec=self._ns % 10**9)))
+
+    def pause(self) -> None:
+        self._running.clear()
+
+    def run(self) -> None:
+        self._running.set()
+
+    def close(self, node) -> None:
+        self._stop.set()
+        self._thread.join(timeout=2.0)
+        node.destroy_publisher(self._pub)
+
+
+@pytest.fixture
+def sim_clock(session):
+    c = SimClock(session.node)
+    yield c
+    c.close(session.node)
+
+
+class Diagnostics:
+    """The newest status of the driver's execution on /diagnostics (published at 1 Hz)."""
+
+    def __init__(self, node):
+        from diagnostic_msgs.msg import DiagnosticArray
+        self.lock = threading.Lock()
+        self.status = None
+        self.sub = node.create_subscription(DiagnosticArray, "/diagnostics", self._on, 10)
+
+    def _on(self, msg) -> None:
+        for status in msg.status:
+            if status.name == "palm_driver: execution":
+                with self.lock:
+                    self.status = status
+
+    def now(self) -> tuple[bytes, str, dict[str, str]] | None:
+        """(level, message, values) of the newest status, or None before the first."""
+        with self.lock:
+            s = self.status
+        return None if s is None else (s.level, s.message, {kv.key: kv.value for kv in s.values})
+
+
+def wait_until_quiet(device, quiet_s: float, within_s: float) -> int:
+    """Until no setpoint has arrived for `quiet_s`; the count then."""
+    deadline = time.monotonic() + within_s
+    while True:
+        count = device.count()
+        time.sleep(quiet_s)
+        if device.count() == count:
+            return count
+        assert time.monotonic() < deadline, f"setpoints still arriving {within_s:g} s after the clock stopped"
 
 
 def start_pose(plan_steps) -> tuple[float, float]:
@@ -302,3 +381,54 @@ def test_monitor_observed_without_an_observer_refuses_the_plan(session, msgs, pl
     assert res.message == "plan rejected: monitor_observed is on and nothing publishes /palm/observed_state"
     assert device.count() == 0
     assert node.alive
+
+
+@pytest.mark.driver_params("use_sim_time:=true")
+def test_estop_mid_step_stops_the_setpoints_within_one_control_cycle(session, msgs, plan_steps, sim_clock, device,
+                                                                     driver):
+    """The driver's control cycles run on the test's /clock, so the e-stop can arrive between two of
+    them whatever the delivery delays: the clock is held, the setpoints already sent are waited
+    out, the e-stop is published and /diagnostics awaited until it says the driver has it, then
+    the clock runs on (2 s, 200 cycles): the goal ends with "e-stop" and at most one setpoint
+    follows (the issue: none after the next cycle). Before that, holding and running the clock
+    once without an e-stop shows that the clock is what paces the stream."""
+    from diagnostic_msgs.msg import DiagnosticStatus
+    from std_msgs.msg import Bool
+    node, client = driver
+    diagnostics = Diagnostics(session.node)
+    estop = session.node.create_publisher(Bool, "/palm/estop", 10)
+    device.follow()
+    handle = send(session, client, msgs, plan_steps, [])
+    result = handle.get_result_async()
+    wait_for(lambda: device.count() >= 50, 15.0, "50 setpoints of step 0")
+    wait_for(lambda: (diagnostics.now() or (b"", ""))[1].startswith("executing step 0 of"), 5.0,
+             "/diagnostics saying step 0 is executing")
+    # the clock paces the stream: held, the setpoints stop; run again, they go on
+    sim_clock.pause()
+    held = wait_until_quiet(device, 0.5, 10.0)
+    sim_clock.run()
+    wait_for(lambda: device.count() >= held + 10, 5.0, "setpoints once the clock runs again")
+    sim_clock.pause()
+    before = wait_until_quiet(device, 0.5, 10.0)
+    hinge, tilt = device.last()
+    assert math.degrees(tilt) < -2.0, "not yet moving: the test would show nothing"   # step 0 tilts to -45 deg
+    assert not result.done(), f"the goal ended before the e-stop: {result.result().result.message}"
+    try:
+        estop.publish(Bool(data=True))
+        # the driver has it (its 1 Hz wall-clock status says so) before the next control cycle
+        wait_for(lambda: (diagnostics.now() or (b"", ""))[:2] == (DiagnosticStatus.ERROR, "e-stop engaged"), 5.0,
+                 "/diagnostics saying e-stop engaged")
+        sim_clock.run()
+        res = session.result(result, timeout=15.0).result
+        assert not res.success and res.message == "e-stop", res.message
+        time.sleep(2.0)
+        after = device.count() - before
+        assert after <= 1, f"{after} setpoints after the e-stop, over 2 s of control cycles"
+    finally:
+        estop.publish(Bool(data=False))
+    wait_for(lambda: (diagnostics.now() or (b"", ""))[:2] == (DiagnosticStatus.WARN, "idle"), 5.0,
+             "/diagnostics saying idle (warning: the last goal aborted) after the release")
+    assert diagnostics.now()[2]["last stop"] == "aborted: e-stop"
+    assert node.alive
+    session.node.destroy_publisher(estop)
+    session.node.destroy_subscription(diagnostics.sub)
