@@ -1,5 +1,7 @@
 """The driver and simulator nodes as real processes (CONTRACT section 5): a plan executed through
-/palm_driver/execute_plan in simulation ends with the observed state equal to the goal; a bad
+/palm_driver/execute_plan in simulation ends with the observed state equal to the goal (and
+/palm/part_pose showing the goal edge on its palm, /palm/predicted_state giving a subscriber that
+joins afterwards the last belief: it is transient-local); a bad
 plan is refused with the reason; a second goal is refused while one runs; cancel stops the
 setpoints; an e-stop aborts, stops the setpoints and refuses goals until released; a dead simulator (no /joint_states) makes the driver abort within its timeout; both
 nodes exit 0 on SIGINT."""
@@ -67,19 +69,25 @@ class Topics:
     def __init__(self, ros, PalmState):
         from sensor_msgs.msg import JointState
         from std_msgs.msg import Float64MultiArray
+        from geometry_msgs.msg import PoseStamped
         self.observed = None
         self.joints = None
+        self.part_pose = None
         self.commands: list[list[float]] = []
         self.lock = threading.Lock()
         ros.node.create_subscription(PalmState, "/palm/observed_state", self._observed, 10)
         ros.node.create_subscription(JointState, "/joint_states", self._joints, 10)
         ros.node.create_subscription(Float64MultiArray, "/palm_controller/commands", self._command, 100)
+        ros.node.create_subscription(PoseStamped, "/palm/part_pose", self._part_pose, 10)
 
     def _observed(self, msg):
         self.observed = msg
 
     def _joints(self, msg):
         self.joints = list(msg.position)
+
+    def _part_pose(self, msg):
+        self.part_pose = msg
 
     def _command(self, msg):
         with self.lock:
@@ -161,6 +169,36 @@ def test_execution_in_simulation_ends_in_the_goal(ros, action, msgs, plan_steps,
     assert seen is not None and seen.kind == PalmState.KIND_STATE
     assert (seen.edge, seen.palm) == (2, PalmState.LEFT)
     assert math.isclose(seen.normal, float(PENTAGON.normals[2]), abs_tol=1e-9)
+    # /palm/part_pose: the part turned so that edge 2's outward normal points into the left palm
+    pose = topics.part_pose
+    assert pose is not None and pose.header.frame_id == "world"
+    theta = 2 * math.atan2(pose.pose.orientation.z, pose.pose.orientation.w)
+    normal = theta + float(PENTAGON.normals[2])                  # edge 2's outward normal in the world
+    phi, beta = topics.joints                                     # hinge, tilt (rad)
+    left_elevation = (math.pi - phi) / 2 - beta                   # CONTRACT section 1
+    into_left_palm = math.atan2(-math.cos(left_elevation), -math.sin(left_elevation))
+    assert abs(math.remainder(normal - into_left_palm, 2 * math.pi)) < math.radians(1.0), \
+        (math.degrees(normal), math.degrees(into_left_palm))
+    # /palm/predicted_state is transient-local: a subscriber that joins after the run gets the last belief
+    assert_late_subscriber_gets_the_belief(ros, len(plan_steps) - 1, len(plan_steps), {(2, PalmState.LEFT)})
+
+
+def assert_late_subscriber_gets_the_belief(ros, step: int, steps_total: int, states: set) -> None:
+    from palm_interfaces.msg import Belief
+    from rclpy.qos import DurabilityPolicy, QoSProfile
+    got: list = []
+    sub = ros.node.create_subscription(Belief, "/palm/predicted_state", got.append,
+                                       QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    try:
+        deadline = time.monotonic() + 10.0
+        while not got:
+            assert time.monotonic() < deadline, "no belief on /palm/predicted_state for a late subscriber"
+            time.sleep(0.05)
+        belief = got[-1]
+        assert (belief.step, belief.steps_total) == (step, steps_total)
+        assert {(s.edge, s.palm) for s in belief.states} == states
+    finally:
+        ros.node.destroy_subscription(sub)
 
 
 def test_a_bad_plan_is_refused_with_the_reason(ros, action, msgs, plan_steps, topics):
