@@ -1,8 +1,10 @@
 """palm-bringup as a real process: it starts the three nodes, `palm-client execute` runs a plan
 file through the driver in simulation (exit 0), and SIGTERM stops everything with exit status 0
-and no traceback; a SIGKILL takes the nodes with it; bad flags exit 2 before anything starts."""
+and no traceback; so does a terminal's Ctrl-C (SIGINT to bringup's whole process group); a
+SIGKILL takes the nodes with it; bad flags exit 2 before anything starts."""
 from __future__ import annotations
 
+import os
 import signal
 import subprocess
 import time
@@ -84,6 +86,26 @@ def test_no_node_outlives_a_killed_bringup(ros_domain, start_node, ros):
     while any(Path(f"/proc/{p}").exists() and "Z" not in _state(p) for p in nodes):
         assert time.monotonic() < deadline, [p for p in nodes if Path(f"/proc/{p}").exists()]
         time.sleep(0.1)
+
+
+@pytest.mark.e2e
+def test_ctrl_c_stops_every_node_and_exits_0(ros_domain, start_node, ros):
+    """Ctrl-C in a terminal sends SIGINT to the foreground process group: bringup (its group's
+    leader here) forwards it to the nodes, which run in sessions of their own, and every node
+    exits 0 (bringup's status would be 1 otherwise)."""
+    from palm_interfaces.srv import PlanHoming, ResetPart
+    bringup = start_node([VENV_BIN / "palm-bringup", "--mu", "0"], ros_domain, "bringup-ctrl-c")
+    ros.wait_for_service(ResetPart, "/palm_sim/reset", process=bringup)
+    ros.wait_for_service(PlanHoming, "/palm_planner/plan_homing", process=bringup)
+    nodes = _children(bringup.proc.pid)
+    assert len(nodes) == 3, nodes
+    os.killpg(bringup.proc.pid, signal.SIGINT)
+    assert bringup.proc.wait(30.0) == 0, bringup.describe()
+    assert all(_state(p) == "gone" for p in nodes), [(p, _state(p)) for p in nodes]
+    out = bringup.output()
+    assert "Traceback" not in out and "did not stop" not in out, bringup.describe()
+    for name in ("planner", "driver", "sim"):
+        assert f"[{name}] " in out
 
 
 def _state(pid: int) -> str:
