@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import os
 import sys
+import threading
 from typing import Callable
 
 import rclpy
@@ -17,6 +18,8 @@ from rclpy.executors import Executor, ExternalShutdownException
 from rclpy.node import Node
 
 from palm_planner.errors import PalmInputError
+
+SHUTDOWN_POLL_S = 0.1   # how often spin_until_shutdown looks whether the context was shut down
 
 
 class PalmNode(Node):
@@ -26,6 +29,37 @@ class PalmNode(Node):
     def stop(self) -> bool:
         """End the node's own work; True when threads are left that Python would wait for."""
         return False
+
+
+def spin_until_shutdown(executor: Executor) -> None:
+    """`executor.spin()`, ended within SHUTDOWN_POLL_S of its context being shut down.
+
+    rclpy's SIGINT/SIGTERM handler triggers the executors' signal guard condition at once and
+    shuts the context down from a thread of its own, natively: the context's on_shutdown
+    callbacks (executor.wake among them) are not called. An executor that wakes on the guard
+    condition before that shutdown finds the context still ok and waits again, until some entity
+    of its nodes becomes ready: a planner answering one long request then went on to answer it,
+    10 s and more after a SIGTERM (test_signal_in_the_middle_of_a_request_exits_0, 2 runs of 5).
+    A thread watching the context wakes the executor once the context is shut down; the wait then
+    ends in ExternalShutdownException. (SIGINT never showed it, presumably because Python's own
+    handler raises KeyboardInterrupt in the spinning thread as well.)"""
+    context = executor.context
+    done = threading.Event()
+
+    def watch() -> None:
+        while not done.wait(SHUTDOWN_POLL_S):
+            if not context.ok():
+                try:
+                    executor.wake()
+                except Exception:     # the executor is being shut down already: nothing to wake
+                    pass
+                return
+
+    threading.Thread(target=watch, name="shutdown-watch", daemon=True).start()
+    try:
+        executor.spin()
+    finally:
+        done.set()
 
 
 def run_node(program: str, make_node: Callable[[], PalmNode], make_executor: Callable[[PalmNode], Executor],
@@ -42,7 +76,7 @@ def run_node(program: str, make_node: Callable[[], PalmNode], make_executor: Cal
     executor.add_node(node)
     node.start()
     try:
-        executor.spin()
+        spin_until_shutdown(executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except RuntimeError:   # RCLError, or pybind11's conversion error, from a context shut down under it
