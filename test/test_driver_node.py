@@ -1,9 +1,9 @@
 """The driver and simulator nodes as real processes (CONTRACT section 5): a plan executed through
 /palm_driver/execute_plan in simulation ends with the observed state equal to the goal (and
 /palm/part_pose showing the goal edge on its palm, /palm/predicted_state giving a subscriber that
-joins afterwards the last belief: it is transient-local); a bad
-plan is refused with the reason; a second goal is refused while one runs; cancel stops the
-setpoints; an e-stop aborts, stops the setpoints and refuses goals until released; a dead simulator (no /joint_states) makes the driver abort within its timeout; both
+joins afterwards the last belief: it is transient-local); /palm_sim/reset places the part in
+a given state and refuses one the part does not have; a bad plan is refused with the reason; a
+second goal is refused while one runs; cancel stops the setpoints; an e-stop aborts, stops the setpoints and refuses goals until released; a dead simulator (no /joint_states) makes the driver abort within its timeout; both
 nodes exit 0 on SIGINT."""
 from __future__ import annotations
 
@@ -251,6 +251,24 @@ def test_estop_aborts_stops_the_setpoints_and_refuses_goals_until_released(ros, 
     again = send(ros, action, msgs, plan_steps)
     ros.result(again.cancel_goal_async(), timeout=15.0)
     assert "e-stop" not in result(ros, again, 15.0).result.message
+
+
+def test_reset_places_the_part_in_a_given_state_and_refuses_one_it_does_not_have(ros, action, msgs, nodes):
+    """/palm_sim/reset without random_drop: the part placed in the state asked (2:left rests at the
+    start pose), settled and observed there; a state the part does not have is refused with the reason.
+    (`action`: the driver is up too, so that the module's teardown stops a started driver even when
+    this test runs alone.)"""
+    _, PalmState, ResetPart, _ = msgs
+    placed = ros.call(ResetPart, RESET, ResetPart.Request(random_drop=False, state=PalmState(edge=2, palm=PalmState.LEFT)),
+                      timeout=30.0)
+    assert placed.success, placed.message
+    assert (placed.observed.kind, placed.observed.edge, placed.observed.palm) == (PalmState.KIND_STATE, 2, PalmState.LEFT)
+    assert math.isclose(placed.observed.normal, float(PENTAGON.normals[2]), abs_tol=1e-9)
+    for state, words in ((PalmState(edge=7, palm=PalmState.LEFT), "edge 7 does not exist"),
+                         (PalmState(edge=1, palm=2), "must be LEFT (0) or RIGHT (1)")):
+        refused = ros.call(ResetPart, RESET, ResetPart.Request(random_drop=False, state=state), timeout=30.0)
+        assert not refused.success and refused.message.startswith("reset: ") and words in refused.message, \
+            refused.message
 
 
 def test_the_driver_aborts_when_joint_states_stop(ros, action, msgs, plan_steps, nodes, topics):
