@@ -118,21 +118,31 @@ def test_client_waiting_through_a_planner_restart_gets_an_answer(ros, ros_domain
 
 def test_a_request_over_the_time_budget_is_answered_timed_out(start_node, tmp_path, PlanHoming, types):
     """search_time_budget_s 1 s; the pentagon at friction 0-0.2 to 2:left takes a motion library
-    of about 8 s and a search of about 20 s (measured in the library). The first request overruns
-    the budget while the library is built (it cannot be interrupted): FAILED, "timed out before
-    searching". The library is then cached: the same request again runs out in the search,
-    NO_PLAN, "timed out after": the node answered, and goes on answering, within its budget."""
+    of about 3 s and a search of several seconds (measured in the library). The first request is
+    answered at its budget while the library is still being built: FAILED, "timed out before
+    searching". The build goes on; asked again, the node answers each time within its budget
+    (plus the time to answer), and once the library is cached the request runs out in the
+    search: NO_PLAN, "timed out after"."""
     node = None
     with quiet_domain(tmp_path / "log", "palm_test_budget") as (lease, session):
         try:
             node = start_node([*COMMAND, "-p", "search_time_budget_s:=1.0"], lease, "planner-budget")
             session.wait_for_service(PlanHoming, PLAN_HOMING, process=node)
             request = homing_request(PENTAGON, GOAL_SLOW, None, (0.0, 0.2), types)
+            asked = time.monotonic()
             first = session.call(PlanHoming, PLAN_HOMING, request, timeout=120.0)
+            first_s = time.monotonic() - asked
             assert not first.success
-            assert first.message.startswith("timed out before searching for a plan to 2:left"), first.message
+            assert first.message.startswith("timed out before searching for a plan to 2:left: motion library "
+                                            "still being built after 1."), first.message
             assert first.status == PlanHoming.Response.STATUS_FAILED, first.message
-            again = session.call(PlanHoming, PLAN_HOMING, request, timeout=120.0)
+            assert first_s < 10.0, first_s      # not the whole build (or a lost response's resend)
+            again = first
+            deadline = time.monotonic() + 120.0
+            while again.message.startswith("timed out before searching") and time.monotonic() < deadline:
+                asked = time.monotonic()
+                again = session.call(PlanHoming, PLAN_HOMING, request, timeout=120.0)
+                assert time.monotonic() - asked < 10.0, again.message
             assert not again.success
             assert again.message.startswith("timed out after"), again.message
             assert "time budget 1 s per request" in again.message, again.message
@@ -145,7 +155,7 @@ def test_a_request_over_the_time_budget_is_answered_timed_out(start_node, tmp_pa
                 node.kill()
 
 
-SLOW = ["--goal", "2:left", "--mu-min", "0", "--mu-max", "0.2"]    # about 8 s of motion library and 20 s of search
+SLOW = ["--goal", "2:left", "--mu-min", "0", "--mu-max", "0.2"]    # about 3 s of motion library and 3.5 s of search
 
 
 def _palm_client(lease, out, *args: str) -> subprocess.Popen:
@@ -155,13 +165,14 @@ def _palm_client(lease, out, *args: str) -> subprocess.Popen:
 
 
 def _kill_mid_request(session, planner, client: subprocess.Popen) -> None:
-    """Kill the planner 4 s after the client's node shows up (discovery, then its request: the
-    request takes about 28 s, so it is in flight)."""
+    """Kill the planner 2 s after the client's node shows up (discovery, then its request: the
+    request takes about 7 s, so it is in flight, or not sent yet: either way the client must
+    get its answer from the next planner)."""
     deadline = time.monotonic() + 30.0
     while "palm_client" not in session.node.get_node_names():
         assert time.monotonic() < deadline and client.poll() is None, "palm-client did not show up"
         time.sleep(0.1)
-    time.sleep(4.0)
+    time.sleep(2.0)
     assert client.poll() is None, client.communicate()
     planner.kill()
 

@@ -12,6 +12,7 @@ from collections import OrderedDict
 from dataclasses import dataclass, field, replace
 from typing import Any
 
+from palm_planner.background import BackgroundBuild
 from palm_planner.config import PlannerSettings
 from palm_planner.errors import PalmInputError
 from palm_planner.geometry import Part
@@ -47,43 +48,46 @@ class Reply:
         return response
 
 
-@dataclass
-class _Entry:
-    lock: threading.Lock = field(default_factory=threading.Lock)
-    planner: Planner | None = None
-
-
 class PlannerCache:
     """The `size` most recently used Planners (each holds its part's motion library) by part and
-    settings. Requests that need a Planner being built wait for it instead of building another."""
+    settings, each built on a thread of its own (BackgroundBuild): a request waits for its
+    Planner only as long as its time budget allows, the build goes on, and requests that need a
+    Planner being built wait for that build instead of starting another. A build that failed is
+    forgotten, so the next request tries again."""
 
     def __init__(self, size: int):
         if size < 1:
             raise PalmInputError(f"cache_size must be at least 1, got {size}")
         self.size = size
         self._lock = threading.Lock()
-        self._entries: OrderedDict[tuple, _Entry] = OrderedDict()
+        self._entries: OrderedDict[tuple, BackgroundBuild[Planner]] = OrderedDict()
 
     @staticmethod
     def key(part: Part, settings: PlannerSettings) -> tuple:
         return (part.name, part.units, part.vertices.tobytes(), part.com_given,
                 part.center_of_mass.tobytes(), settings)
 
-    def get(self, part: Part, settings: PlannerSettings) -> tuple[Planner, bool]:
-        """(the Planner, whether it was already built)."""
+    def get(self, part: Part, settings: PlannerSettings, timeout: float | None = None) -> tuple[Planner | None, bool]:
+        """(the Planner, or None while it is still being built after `timeout` seconds; whether
+        it was built before this call)."""
         key = self.key(part, settings)
         with self._lock:
-            entry = self._entries.get(key)
-            if entry is None:
-                entry = self._entries[key] = _Entry()
+            build = self._entries.get(key)
+            if build is not None and build.failed:
+                build = None
+            cached = build is not None and build.done
+            if build is None:
+                build = self._entries[key] = BackgroundBuild(lambda: Planner(part, settings), name="planner-build")
                 while len(self._entries) > self.size:
                     self._entries.popitem(last=False)
             self._entries.move_to_end(key)
-        with entry.lock:
-            cached = entry.planner is not None
-            if not cached:
-                entry.planner = Planner(part, settings)
-            return entry.planner, cached
+        if not build.wait(timeout):
+            return None, False
+        if build.failed:
+            with self._lock:
+                if self._entries.get(key) is build:
+                    del self._entries[key]
+        return build.result(), cached
 
     def __len__(self) -> int:
         return len(self._entries)
@@ -103,9 +107,9 @@ class HomingService:
 
     Bounded per request: at most `max_vertices` outline points and `max_states` initial states
     (larger requests are refused before any work), and `settings.search_time_budget` seconds
-    for building the motion library and searching together (answered "timed out ..."). The
-    library build cannot be interrupted: a request whose build overruns is answered when it
-    ends, and the library stays cached for the next request.
+    for building the motion library and searching together (answered "timed out ..."). A
+    library build that overruns goes on in the background and stays cached for the next
+    request.
 
     A request equal to one still being answered waits for that answer instead of planning again:
     clients send a request again when its response seems lost (Fast DDS drops a response sent
@@ -164,10 +168,14 @@ class HomingService:
             return Reply(BAD_REQUEST, str(e))
         started = time.monotonic()
         budget = self.settings.search_time_budget
-        planner, cached = self.cache.get(part, replace(self.settings, friction=friction))
+        planner, cached = self.cache.get(part, replace(self.settings, friction=friction), budget)
         built = time.monotonic()
-        library = "cached" if cached else f"built in {built - started:.2f} s"
         goal_name = State.from_index(goal, part.edge_count)
+        if planner is None:
+            return Reply(FAILED, f"timed out before searching for a plan to {goal_name}: motion library still "
+                                  f"being built after {built - started:.2f} s, time budget {budget:g} s per request "
+                                  "(ask again: the build goes on and is kept)")
+        library = "cached" if cached else f"built in {built - started:.2f} s"
         if built - started >= budget:
             return Reply(FAILED, f"timed out before searching for a plan to {goal_name}: motion library "
                                   f"{library}, time budget {budget:g} s per request (ask again: it is cached)")

@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import math
+import threading
 import time
 from dataclasses import replace
 
+from palm_planner.background import BackgroundBuild
 from palm_planner.config import PlannerSettings
 from palm_planner.errors import PalmInputError
 from palm_planner.geometry import Part
@@ -27,7 +29,9 @@ class Planner:
     def __init__(self, part: Part, settings: PlannerSettings):
         self.part = part
         self.settings = settings
-        self._complete: Planner | None = None
+        # every distinct map, for goals the margin leaves without a plan: built when first needed
+        self._complete: BackgroundBuild[Planner] | None = None
+        self._complete_lock = threading.Lock()
         self.mechanics = ConeMechanics(part, settings.limits.palm_length)
         self.tracker = Tracker(self.mechanics, settings.friction, settings.fall_lag)
         self.library = MotionLibrary(self.tracker, settings.limits, settings.resolution,
@@ -76,7 +80,7 @@ class Planner:
     def plan_goals(self, goals: list[int], initial: list[int] | None = None,
                    time_budget: float | None = None) -> list[Plan]:
         """One search from the initial belief answers every goal, within `time_budget` seconds
-        (default: the settings'; the greedy fallback may add up to 1 s)."""
+        (default: the settings'); a goal left unplanned then says why."""
         budget = self.settings.search_time_budget if time_budget is None else time_budget
         for g in goals:
             self.check_state(g, "goal")
@@ -87,15 +91,23 @@ class Planner:
         result = self.search.search(belief, classes, 0.5 * budget)
         found = dict(result.plans)
         missing = {g: classes[g] for g in goals if found[g] is None}
-        if missing and not result.exhausted and not result.fallback:
-            left = max(1.0, budget - (time.monotonic() - started))
-            found.update({g: p for g, p in self.search.greedy(belief, missing, left).items() if p})
+
+        def left() -> float:
+            return budget - (time.monotonic() - started)
+
+        if missing and not result.exhausted and not result.fallback and left() > 0:
+            found.update({g: p for g, p in self.search.greedy(belief, missing, left()).items() if p})
         complete: dict[int, Plan] = {}
+        every_map_pending = False
         if missing and result.exhausted and self.settings.min_margin > 0:
-            if self._complete is None:
-                self._complete = Planner(self.part, replace(self.settings, min_margin=0.0))
-            left = max(1.0, budget - (time.monotonic() - started))
-            complete = {p.goal: p for p in self._complete.plan_goals(list(missing), initial, left)}
+            with self._complete_lock:
+                if self._complete is None or self._complete.failed:
+                    self._complete = BackgroundBuild(lambda: Planner(self.part, replace(self.settings, min_margin=0.0)),
+                                                     name="complete-library")
+            if self._complete.wait(left()):
+                complete = {p.goal: p for p in self._complete.result().plan_goals(list(missing), initial, max(left(), 0.0))}
+            else:
+                every_map_pending = True
         plans = []
         for g in goals:
             steps = found[g]
@@ -103,7 +115,10 @@ class Planner:
             if g in complete:
                 plans.append(complete[g])
             elif steps is None:
-                why = ("no homing sequence reaches this goal" if result.exhausted
+                why = ("no homing sequence under the smallest margin reaches this goal, and the time budget "
+                       "ran out while the library of every distinct map was built (ask again: the build goes on)"
+                       if every_map_pending
+                       else "no homing sequence reaches this goal" if result.exhausted
                        else f"search stopped: {result.note}" if result.note
                        else f"search stopped at its limit ({budget:g} s or "
                             f"{MAX_NODES} beliefs) before reaching this goal")

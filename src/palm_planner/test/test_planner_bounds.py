@@ -1,9 +1,12 @@
 """Planner bounds per request (issue 6 item 5) in the node's ROS-free core: too many vertices or
-initial states are refused before any work; a request whose motion library alone uses up the
-time budget is answered "timed out ..." and leaves the library cached."""
+initial states are refused before any work; a request whose motion library is still being built
+when its time budget runs out is answered "timed out ..." then, and the build goes on into the
+cache."""
 from __future__ import annotations
 
 import math
+import threading
+import time
 from dataclasses import replace
 from pathlib import Path
 from types import SimpleNamespace as NS
@@ -14,6 +17,7 @@ import pytest
 from palm_planner.config import load_planner_settings
 from palm_planner.errors import PalmInputError
 from palm_planner.geometry import make_part
+from palm_planner import homing_service
 from palm_planner.homing_service import BAD_REQUEST, FAILED, PLANNED, HomingService
 from palm_planner.part_io import load_part
 from palm_planner.ros_convert import MessageTypes, homing_request
@@ -50,13 +54,76 @@ def test_initial_states_beyond_the_bound_are_refused():
     assert reply.message == "request: 3 initial states, more than the 2 this planner accepts (max_states)"
 
 
-def test_motion_library_over_the_time_budget_is_timed_out_and_stays_cached():
-    service = HomingService(replace(FRICTIONLESS, search_time_budget=1e-6))
+def _slow_builds(monkeypatch) -> threading.Event:
+    """Planner builds in homing_service wait for the returned event (then build for real)."""
+    release = threading.Event()
+    real = homing_service.Planner
+
+    def slow(part, settings):
+        release.wait(30.0)
+        return real(part, settings)
+
+    monkeypatch.setattr(homing_service, "Planner", slow)
+    return release
+
+
+def test_a_request_whose_motion_library_is_still_being_built_is_answered_within_its_budget(monkeypatch):
+    """The build goes on in the background: the request is answered "timed out" at its budget,
+    and once the build is done the same request is planned from the cache."""
+    release = _slow_builds(monkeypatch)
+    service = HomingService(replace(FRICTIONLESS, search_time_budget=0.2))
+    started = time.monotonic()
     reply = service.handle(_request(), TYPES)
+    assert time.monotonic() - started < 2.0
     assert reply.status == FAILED and not reply.success and reply.plan_json == "" and reply.steps == []
-    assert reply.message.startswith("timed out before searching for a plan to 4:right: motion library built in ")
-    assert "time budget 1e-06 s per request" in reply.message and "\n" not in reply.message
+    assert reply.message.startswith("timed out before searching for a plan to 4:right: motion library still being "
+                                    "built after 0.2"), reply.message
+    assert "time budget 0.2 s per request" in reply.message and "\n" not in reply.message
+    release.set()
+    deadline = time.monotonic() + 30.0
+    while reply.status == FAILED and time.monotonic() < deadline:   # answered while the build ends
+        reply = service.handle(_request(), TYPES)
+    assert reply.status == PLANNED, reply.message
+    again = service.handle(_request(), TYPES)
+    assert again.status == PLANNED and "motion library cached" in again.message, again.message
     assert len(service.cache) == 1
+
+
+def test_a_motion_library_ready_only_as_the_budget_runs_out_leaves_no_time_to_search(monkeypatch):
+    service = HomingService(replace(FRICTIONLESS, search_time_budget=0.3))
+    planner = homing_service.Planner(PENTAGON, FRICTIONLESS)
+    monkeypatch.setattr(service.cache, "get", lambda part, settings, timeout: (time.sleep(0.35), (planner, False))[1])
+    reply = service.handle(_request(), TYPES)
+    assert reply.status == FAILED
+    assert reply.message.startswith("timed out before searching for a plan to 4:right: motion library built in 0.3"), \
+        reply.message
+
+
+def test_a_failed_build_is_raised_to_every_waiter_and_forgotten(monkeypatch):
+    calls = []
+
+    def broken(part, settings):
+        calls.append(part.name)
+        raise RuntimeError("a planner bug")
+
+    monkeypatch.setattr(homing_service, "Planner", broken)
+    cache = homing_service.PlannerCache(2)
+    for _ in range(2):
+        with pytest.raises(RuntimeError, match="a planner bug"):
+            cache.get(PENTAGON, FRICTIONLESS, timeout=10.0)
+    assert calls == ["pentagon", "pentagon"]          # built again, not the error kept
+    assert len(cache) <= 1
+
+
+def test_requests_for_a_planner_being_built_wait_for_that_build(monkeypatch):
+    release = _slow_builds(monkeypatch)
+    cache = homing_service.PlannerCache(2)
+    assert cache.get(PENTAGON, FRICTIONLESS, timeout=0.05) == (None, False)
+    assert cache.get(PENTAGON, FRICTIONLESS, timeout=0.05) == (None, False)
+    release.set()
+    first, cached = cache.get(PENTAGON, FRICTIONLESS, timeout=30.0)
+    assert first is not None and not cached and len(cache) == 1
+    assert cache.get(PENTAGON, FRICTIONLESS) == (first, True)
 
 
 @pytest.mark.parametrize("bound", [0, -1, 2.5, True])

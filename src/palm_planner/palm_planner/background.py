@@ -1,0 +1,50 @@
+"""A value built once on a thread of its own, so that whoever needs it can wait only as long as
+their time budget allows: building a motion library with friction takes seconds to minutes
+and cannot be interrupted halfway without losing the work, but a request must be answered in
+time. The build goes on when a waiter gives up, and the next one finds it done."""
+from __future__ import annotations
+
+import threading
+from typing import Callable, Generic, TypeVar
+
+T = TypeVar("T")
+
+
+class BackgroundBuild(Generic[T]):
+    """`make()` run once on a daemon thread; `wait` for it, then `result` (its value, or the
+    exception it raised, raised again)."""
+
+    def __init__(self, make: Callable[[], T], name: str = "build"):
+        self._done = threading.Event()
+        self._value: T | None = None
+        self._error: BaseException | None = None
+        self._make = make
+        threading.Thread(target=self._run, name=name, daemon=True).start()
+
+    def _run(self) -> None:
+        try:
+            self._value = self._make()
+        except BaseException as e:    # handed to every caller of result()
+            self._error = e
+        finally:
+            self._make = None         # nothing the build needed is kept alive by it
+            self._done.set()
+
+    @property
+    def done(self) -> bool:
+        return self._done.is_set()
+
+    @property
+    def failed(self) -> bool:
+        return self._done.is_set() and self._error is not None
+
+    def wait(self, timeout: float | None = None) -> bool:
+        """Whether the build has ended, waiting at most `timeout` seconds (None: until it has)."""
+        return self._done.wait(None if timeout is None else max(timeout, 0.0))
+
+    def result(self) -> T:
+        if not self._done.is_set():
+            raise RuntimeError("the build has not ended yet")
+        if self._error is not None:
+            raise self._error
+        return self._value
