@@ -254,6 +254,7 @@ class SectionTimer:
             MotionLibrary._changes = changes
             undo.append((MotionLibrary, "_changes", orig_changes))
         wrap(MotionLibrary, "_changes", phase="full tilts: bisection")
+        wrap(MotionLibrary, "_state_changes", phase="full tilts: bisection")   # one state at a time
         wrap(MotionLibrary, "_half_motion", phase="half tilts")
         wrap(MotionLibrary, "_critical_motions", phase="full tilts: grid maps", before=grid_size)
         wrap(MotionLibrary, "tilt_map", choose=tilt_phase)
