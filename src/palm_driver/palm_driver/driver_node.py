@@ -163,7 +163,7 @@ class DriverNode(PalmNode):
                     raise PlanRejected(f"monitor_observed is on and nothing publishes {OBSERVED}")
                 waypoints = step_waypoints(steps)
                 check_plan(waypoints, self.settings.limits, self._joints, self.settings.start_tolerance_deg)
-                execution = PlanExecution(waypoints, self.settings, *self.tracking)
+                execution = PlanExecution(waypoints, self.settings, *self.tracking, start=self._joints)
                 self._execution, self._goal, self._steps = execution, goal_handle, steps
                 self._done = Future()
                 self._status = f"executing step 0 of {len(steps)}"

@@ -44,7 +44,12 @@ class PlanExecution:
     """One goal's execution; `tick` until it returns an outcome."""
 
     def __init__(self, steps: list[list[Pose]], settings: DriverSettings, tracking_tolerance_deg: float = 5.0,
-                 tracking_window_s: float = 0.5):
+                 tracking_window_s: float = 0.5, start: Pose | None = None):
+        """`start`: where the device is. The plan's first pose may be up to the start tolerance
+        away from it; the first step then moves there first, within the joint limits, instead
+        of commanding that jump in one control cycle."""
+        if start is not None and steps:
+            steps = [[start, *steps[0]], *steps[1:]]
         self.settings = settings
         self.tracking_tolerance_deg = tracking_tolerance_deg
         self.tracking_window_s = tracking_window_s

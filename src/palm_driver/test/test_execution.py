@@ -72,3 +72,28 @@ def test_a_clock_jump_slows_the_motion_instead_of_skipping_ahead():
     first = ex.tick(0.0, PLAN[0][0]).setpoint
     after_jump = ex.tick(5.0, first).setpoint     # e.g. a simulator reset settled the part meanwhile
     assert after_jump[1] - first[1] <= 0.5 * 96.0 * ex.max_tick_s ** 2 + 1e-9   # still accelerating from rest
+
+
+def test_a_device_near_the_plans_first_pose_is_moved_there_within_the_speed_limits():
+    """The plan may start up to start_tolerance_deg (1 deg) from where the device is: the first
+    setpoints go from the device's pose to the plan's, none farther from the one before than
+    the speed limits allow in a cycle, instead of one jump in the first cycle."""
+    device = (89.2, 0.6)
+    lim = SETTINGS.motion_limits
+    setpoints = []
+    ex = PlanExecution(PLAN, SETTINGS, start=device)
+    joints, t = device, 0.0
+    while len(setpoints) < 300:
+        tick = ex.tick(t, joints)
+        assert tick.outcome is None
+        if tick.setpoint is not None:
+            setpoints.append(tick.setpoint)
+            joints = tick.setpoint
+        t += DT
+    for a, b in zip([device, *setpoints], setpoints):
+        assert abs(b[0] - a[0]) <= lim.hinge_speed_deg_s * DT + 1e-9, (a, b)
+        assert abs(b[1] - a[1]) <= lim.tilt_speed_deg_s * DT + 1e-9, (a, b)
+    first = PLAN[0][0]                                   # passed through, within a cycle's motion
+    assert min(max(abs(p[0] - first[0]), abs(p[1] - first[1])) for p in setpoints) <= lim.tilt_speed_deg_s * DT
+    _, done, outcome = run(PlanExecution(PLAN, SETTINGS, start=device))
+    assert outcome.status == SUCCEEDED and done == [0, 1]
