@@ -206,7 +206,7 @@ class MotionLibrary:
 
         for p in grid:
             full_map(p)
-        for rounds in range(1, MAX_ROUNDS + 1):
+        for _ in range(MAX_ROUNDS):
             cuts = {lo, hi}
             for q, seen in enumerate(known):
                 ps = sorted(seen)
@@ -222,6 +222,10 @@ class MotionLibrary:
                 consistent &= all(seen[p] == here.get(q) for q, seen in enumerate(known) for p in seen if a < p < b)
             if consistent:
                 break
+        # changes closer together than the resolution (each cut is only known to half of it):
+        # the map between is not resolved and may not exist, e.g. at an opening where the part
+        # balances on a vertex (a square at 45 degrees), and a device cannot aim at it; the
+        # simulator disagreed with half of such motions
         self.unresolved[direction] = [(a, b) for a, b in intervals if b - a < self.resolution]
         self.narrow[direction] = [(a, b) for a, b in intervals if (a, b) not in kept and b - a >= self.resolution]
         return [Motion("full", direction, 0.5 * (a + b), a, b, maps[0.5 * (a + b)]) for a, b in kept]
