@@ -6,19 +6,20 @@ samples anyway; the part rests at the end of each leg in the quasi-static model,
 the same outcome as one long segment). Along most legs a state just stays (`Tracker.stays`:
 held at both ends at the smallest and the largest friction level, contacts on the palms, its
 palm not rising to its rolling angle). Those legs are found for the whole grid at once, with
-array operations on the very numbers the tracker would use, and jumped over; only the other
-legs are tracked. The outcome from every (state, opening passed) on to a target opening is
-kept: the search asks for changes to each library opening from many others, which share
-those tails.
+array operations on the very numbers the tracker would use; only the other legs are tracked.
+The search asks for changes between every pair of library openings, and they share their grid
+legs: the states after each aligned block of 2**level legs are kept for every state they start
+from (a sparse table, filled as needed by composing the two halves), so a change composes
+about two blocks per level instead of walking leg by leg.
 """
 from __future__ import annotations
 
-import bisect
 import math
 import time
 
 import numpy as np
 
+from palm_planner.bitsets import bits, mask_of
 from palm_planner.mechanics import LEFT, half_span
 from palm_planner.tracking import SAMPLE_STEP, OutOfTime, Outcome, Pose, Tracker
 
@@ -31,18 +32,20 @@ class OpeningChanges:
         self.k0 = math.ceil(phi_min / SAMPLE_STEP)
         self.k1 = math.floor(phi_max / SAMPLE_STEP)
         self._legs: dict[tuple[int, int, float, float], Outcome] = {}
-        self._tails: dict[tuple[int, int, float, float], Outcome] = {}
+        self._changes: dict[tuple[int, int, float, float], Outcome] = {}
+        # per (state, side, opening up?, level, position): the states after 2**level grid legs
+        self._blocks: dict[tuple[int, int, bool, int, int], int | Outcome] = {}
         self._stay: dict[tuple[int, int, float, float], bool] = {}
-        # per (side, opening up?): per state, the sorted lower grid indices of the legs it may
-        # leave (built when a side is first needed)
-        self._moving: dict[tuple[int, bool], list[list[int]]] = {}
+        # per (side, opening up?): per state, the lower grid indices of the legs it may leave
+        # (built when a side is first needed)
+        self._moving: dict[tuple[int, bool], list[set[int]]] = {}
 
     # --- legs over which states stay, for the whole grid ---------------------------------
-    def _moving_legs(self, side: int, up: bool) -> list[list[int]]:
+    def _moving_legs(self, side: int, up: bool) -> list[set[int]]:
         key = (side, up)
         if key not in self._moving:
             if self.k1 - self.k0 < 1:
-                self._moving[key] = [[] for _ in range(self.tracker.mech.n_states)]
+                self._moving[key] = [set() for _ in range(self.tracker.mech.n_states)]
             else:
                 self._build(side)
         return self._moving[key]
@@ -81,7 +84,7 @@ class OpeningChanges:
                 u = (target - ea) / (eb - ea)
             rolls = (eb > ea) & ((ea >= target) | (u <= 1.0))
             stays = held_a & held_e & (reach[ie] <= limit) & ~(can_roll[None, :] & rolls)
-            self._moving[(side, up)] = [(np.flatnonzero(~stays[:, q]) + self.k0).tolist()
+            self._moving[(side, up)] = [set((np.flatnonzero(~stays[:, q]) + self.k0).tolist())
                                         for q in range(stays.shape[1])]
 
     # --- changes -------------------------------------------------------------------------
@@ -91,85 +94,82 @@ class OpeningChanges:
         (what is kept is complete)."""
         if phi_from == phi_to:
             return self._leg(q, side, phi_from, phi_to, deadline)
-        tails = self._tails
-        if (q, side, phi_from, phi_to) in tails:
-            return tails[(q, side, phi_from, phi_to)]
+        key = (q, side, phi_from, phi_to)
+        if key in self._changes:
+            return self._changes[key]
+        if time.monotonic() > deadline:
+            raise OutOfTime
         lo, hi = sorted((phi_from, phi_to))
         # the stops: phi_from, the grid openings k * SAMPLE_STEP strictly between (k = ka ..
         # kb - 1, in the order passed), phi_to
         ka, kb = math.floor(lo / SAMPLE_STEP) + 1, math.ceil(hi / SAMPLE_STEP)
         up = phi_to > phi_from
-        last = kb - ka + 1
+        if kb <= ka:                                       # no grid opening between
+            out = self._leg(q, side, phi_from, phi_to, deadline)
+        else:
+            first, last = (ka, kb - 1) if up else (kb - 1, ka)
+            out = self._leg_mask(q, side, phi_from, first * SAMPLE_STEP, deadline)
+            if not isinstance(out, Outcome):
+                # the grid legs, in positions: up, leg k (from k to k + 1) is at k; down, leg k
+                # (from k + 1 to k) is at -k - 1, so positions grow in the order legs are passed
+                p, end = (ka, kb - 1) if up else (-kb + 1, -ka)
+                while p < end and not isinstance(out, Outcome):
+                    level = 0
+                    while p % (2 << level) == 0 and p + (2 << level) <= end:
+                        level += 1
+                    out = self._apply(out, side, up, level, p, deadline)
+                    p += 1 << level
+            if not isinstance(out, Outcome):
+                states = bits(out)
+                out = 0
+                for s in states:
+                    m = self._leg_mask(s, side, last * SAMPLE_STEP, phi_to, deadline)
+                    if isinstance(m, Outcome):
+                        out = m
+                        break
+                    out |= m
+            if not isinstance(out, Outcome):
+                out = Outcome(frozenset(bits(out)))
+        self._changes[key] = out
+        return out
 
-        def stop(j: int) -> float:
-            if j == 0:
-                return phi_from
-            if j == last:
-                return phi_to
-            return (ka + j - 1 if up else kb - j) * SAMPLE_STEP
+    def _apply(self, mask: int, side: int, up: bool, level: int, p: int, deadline: float) -> int | Outcome:
+        """The states after the block of 2**level grid legs from position p, from `mask`."""
+        out = 0
+        for s in bits(mask):
+            m = self._block(s, side, up, level, p, deadline)
+            if isinstance(m, Outcome):
+                return m
+            out |= m
+        return out
 
-        # the grid index (lower end) of the leg from stop j to stop j + 1, 1 <= j <= last - 2
-        leg_index = (lambda j: ka + j - 1) if up else (lambda j: kb - j - 1)
-        moving = self._moving_legs(side, up)
-        in_table = self.k0 <= ka and kb - 1 <= self.k1   # every grid leg's stays are known
-
-        def next_move(s: int, j: int) -> int:
-            """The first leg from stop j on that s may leave (`last`: none)."""
-            if j == 0:
-                if not self._stays(s, side, phi_from, stop(1)):
-                    return 0
-                j = 1
-            if j < last - 1:               # grid legs j .. last - 2
-                if not in_table:
-                    return j
-                legs, k = moving[s], leg_index(j)
-                if up:
-                    p = bisect.bisect_left(legs, k)
-                    jj = legs[p] - ka + 1 if p < len(legs) else last
+    def _block(self, s: int, side: int, up: bool, level: int, p: int, deadline: float) -> int | Outcome:
+        """States (a bitmask), or the failure, after the 2**level grid legs from position p
+        for a part in state s: two halves composed, kept (a sparse table built as needed)."""
+        key = (s, side, up, level, p)
+        out = self._blocks.get(key)
+        if out is None:
+            if level == 0:
+                k = p if up else -p - 1
+                a, b = (k, k + 1) if up else (k + 1, k)
+                if self.k0 <= k < self.k1:
+                    stays = k not in self._moving_legs(side, up)[s]
                 else:
-                    p = bisect.bisect_right(legs, k) - 1
-                    jj = kb - 1 - legs[p] if p >= 0 else last
-                if jj < last - 1:
-                    return jj
-            if j <= last - 1 and not self._stays(s, side, stop(last - 1), phi_to):
-                return last - 1
-            return last
+                    stays = self._stays(s, side, a * SAMPLE_STEP, b * SAMPLE_STEP)
+                out = 1 << s if stays else self._leg_mask(s, side, a * SAMPLE_STEP, b * SAMPLE_STEP, deadline)
+            else:
+                out = self._block(s, side, up, level - 1, p, deadline)
+                if not isinstance(out, Outcome):
+                    out = self._apply(out, side, up, level - 1, p + (1 << (level - 1)), deadline)
+            self._blocks[key] = out
+        return out
 
-        if (q, side, phi_from, phi_to) not in tails and time.monotonic() > deadline:
-            raise OutOfTime
-        stack = [(q, 0)]
-        while stack:
-            s, j = stack[-1]
-            key = (s, side, stop(j), phi_to)
-            if key in tails:
-                stack.pop()
-                continue
-            jj = next_move(s, j)
-            if jj == last:
-                tails[key] = Outcome(frozenset([s]))
-                stack.pop()
-                continue
-            here, there = stop(jj), stop(jj + 1)
-            leg = self._leg(s, side, here, there, deadline)
-            if leg.failure:
-                tails[key] = leg
-                stack.pop()
-                continue
-            pending = [(t, jj + 1) for t in leg.states if (t, side, there, phi_to) not in tails]
-            if pending:
-                stack.extend(pending)
-                continue
-            ends: set[int] = set()
-            out = None
-            for t in leg.states:
-                tail = tails[(t, side, there, phi_to)]
-                if tail.failure:
-                    out = tail
-                    break
-                ends |= tail.states
-            tails[key] = tails[(s, side, here, phi_to)] = out or Outcome(frozenset(ends))
-            stack.pop()
-        return tails[(q, side, phi_from, phi_to)]
+    def _leg_mask(self, q: int, side: int, phi_from: float, phi_to: float, deadline: float) -> int | Outcome:
+        """One leg's end states as a bitmask, or its failure (Tracker.stays first)."""
+        if self._stays(q, side, phi_from, phi_to):
+            return 1 << q
+        out = self._leg(q, side, phi_from, phi_to, deadline)
+        return out if out.failure else mask_of(out.states)
 
     def _poses(self, side: int, phi_from: float, phi_to: float) -> tuple[Pose, Pose]:
         h0, h1 = half_span(phi_from), half_span(phi_to)
@@ -189,3 +189,4 @@ class OpeningChanges:
         if out is None:
             out = self._legs[key] = self.tracker.track(q, list(self._poses(side, phi_from, phi_to)), deadline)
         return out
+

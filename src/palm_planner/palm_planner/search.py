@@ -18,6 +18,7 @@ import networkx as nx
 import numpy as np
 
 from palm_planner import frictionless_search as fs
+from palm_planner.bitsets import bits, mask_of
 from palm_planner.mechanics import LEFT, PALM_NAMES
 from palm_planner.motions import CCW, CW, Motion, MotionLibrary, landing_palm
 from palm_planner.tiltmaps import fast_configurations
@@ -42,22 +43,6 @@ class SearchResult:
     shortest: frozenset[int] | None = None   # goals whose plan is a shortest one (None: every plan)
     fallback: bool = False                   # the search already tried its own method for goals left
     note: str | None = None                  # how the search stopped, when it did not exhaust
-
-
-def _bits(mask: int) -> list[int]:
-    out = []
-    while mask:
-        low = mask & -mask
-        out.append(low.bit_length() - 1)
-        mask ^= low
-    return out
-
-
-def _mask(states) -> int:
-    m = 0
-    for q in states:
-        m |= 1 << q
-    return m
 
 
 class HomingSearch:
@@ -109,7 +94,7 @@ class HomingSearch:
             masks = []
             for q in range(8 * chunk, 8 * chunk + 8):
                 out = motion.transitions.get(q)
-                masks.append(self._fail if out is None or out.failure else _mask(out.states))
+                masks.append(self._fail if out is None or out.failure else mask_of(out.states))
             table = [0] * 256
             for v in range(1, 256):
                 low = v & -v
@@ -124,7 +109,7 @@ class HomingSearch:
         key = (q, side, phi_from, phi_to)
         if key not in self._changes:
             out = self.library.opening_change(q, side, phi_from, phi_to, deadline)
-            self._changes[key] = None if out.failure else _mask(out.states)
+            self._changes[key] = None if out.failure else mask_of(out.states)
         return self._changes[key]
 
     def image(self, belief: int, side: int | None, phi: float | None, motion: Motion,
@@ -133,7 +118,7 @@ class HomingSearch:
         some state of it; OutOfTime past `deadline`."""
         if motion.kind == "full" and belief & ~self.opening_invariant[side]:
             moved = 0
-            for q in _bits(belief):
+            for q in bits(belief):
                 r = self._opening_change(q, side, phi, motion.phi, deadline)
                 if r is None:
                     return None
@@ -198,7 +183,7 @@ class HomingSearch:
         single state to each goal. Every step is still the model's; plans are valid but not
         always shortest."""
         deadline = time.monotonic() + time_budget
-        node: tuple = (_mask(initial), None, None)
+        node: tuple = (mask_of(initial), None, None)
         path: list[tuple] = []
         while node[0].bit_count() > 1:
             size = node[0].bit_count()
@@ -209,10 +194,10 @@ class HomingSearch:
             node = path[-1][1]
         plans: dict[int, list[PlannedStep] | None] = {}
         for g, cls in goal_classes.items():
-            cm = _mask(cls)
+            cm = mask_of(cls)
             rest = [] if not node[0] & ~cm else self._shortest(node, lambda b: not b & ~cm, max_nodes, deadline)
             plans[g] = None if rest is None or not path + rest else [
-                PlannedStep(mv, frozenset(_bits(n[0]))) for mv, n in path + rest]
+                PlannedStep(mv, frozenset(bits(n[0]))) for mv, n in path + rest]
         return plans
 
     def search(self, initial: list[int], goal_classes: dict[int, list[int]],
@@ -222,8 +207,8 @@ class HomingSearch:
         if self.automaton is not None and all(len({q // self.m for q in c}) == 1 for c in goal_classes.values()):
             return self._search_frictionless(initial, goal_classes, time_budget)
         deadline = time.monotonic() + time_budget
-        class_masks = {g: _mask(c) for g, c in goal_classes.items()}
-        start = (_mask(initial), None, None)
+        class_masks = {g: mask_of(c) for g, c in goal_classes.items()}
+        start = (mask_of(initial), None, None)
         # node -> (bottleneck margin, parent node, motion)
         seen: dict[tuple, tuple[float, tuple | None, Motion | None]] = {start: (math.inf, None, None)}
         best: dict[int, tuple] = {}
@@ -269,10 +254,10 @@ class HomingSearch:
         auto, m = self.automaton, self.m
         engine = fs.FrictionlessSearch(auto)
         plans: dict[int, list[PlannedStep] | None] = {g: None for g in goal_classes}
-        init = _mask(initial)
+        init = mask_of(initial)
         todo: dict[int, tuple[int, int]] = {}
         for g, cls in goal_classes.items():
-            if init and not init & ~_mask(cls):
+            if init and not init & ~mask_of(cls):
                 plans[g] = []
             else:
                 todo[g] = (cls[0] // m, sum(1 << (q % m) for q in cls))
@@ -284,7 +269,7 @@ class HomingSearch:
             res = engine.bfs(layer1, todo, fs.PREFIX_BELIEFS, deadline, layers=[start], max_candidates=fs.PREFIX_IMAGES)
         for g, (depth, idx) in res.found.items():
             plans[g] = self._checked(initial, g, goal_classes[g], [
-                PlannedStep(mo, frozenset(p * m + e for e in _bits(mask))) for mo, p, mask in engine.path(res.layers, depth, idx)])
+                PlannedStep(mo, frozenset(p * m + e for e in bits(mask))) for mo, p, mask in engine.path(res.layers, depth, idx)])
         shortest = frozenset(g for g, p in plans.items() if p is not None)
         if res.exhausted:
             return SearchResult(plans, res.nodes, True, shortest)
@@ -335,7 +320,7 @@ class HomingSearch:
                                   np.array([math.inf]), np.array([-1]), np.array([-1]))
                 res = engine.bfs(first, left, fs.PREFIX_BELIEFS, deadline, max_candidates=fs.PREFIX_IMAGES)
                 for g, (depth, idx) in res.found.items():
-                    steps = head + [PlannedStep(w, frozenset(p * m + e for e in _bits(k)))
+                    steps = head + [PlannedStep(w, frozenset(p * m + e for e in bits(k)))
                                     for w, p, k in engine.path(res.layers, depth, idx)]
                     if g not in best or (len(steps), -_bottleneck(steps)) < (len(best[g]), -_bottleneck(best[g])):
                         best[g] = steps
@@ -346,7 +331,7 @@ class HomingSearch:
         before a full tilt unmoved by the change of opening): a guard on the fast search."""
         belief, side = set(initial), None
         for st in steps:
-            if side is not None and _mask(belief) & ~self.opening_invariant[side]:
+            if side is not None and mask_of(belief) & ~self.opening_invariant[side]:
                 raise RuntimeError(f"frictionless search: plan for goal {goal} moves a state by an opening change")
             img: set[int] = set()
             for q in belief:
@@ -368,7 +353,7 @@ class HomingSearch:
             _, parent, motion = seen[node]
             if parent is None:
                 return steps[::-1]
-            steps.append(PlannedStep(motion, frozenset(_bits(node[0]))))
+            steps.append(PlannedStep(motion, frozenset(bits(node[0]))))
             node = parent
 
 
