@@ -152,11 +152,13 @@ class OpeningChanges:
             if level == 0:
                 k = p if up else -p - 1
                 a, b = (k, k + 1) if up else (k + 1, k)
-                if self.k0 <= k < self.k1:
-                    stays = k not in self._moving_legs(side, up)[s]
+                phi_a, phi_b = a * SAMPLE_STEP, b * SAMPLE_STEP
+                if not self.k0 <= k < self.k1:        # beyond the table: Tracker.stays itself
+                    out = self._leg_mask(s, side, phi_a, phi_b, deadline)
+                elif k in self._moving_legs(side, up)[s]:
+                    out = self._leg_mask(s, side, phi_a, phi_b, deadline, stays=False)
                 else:
-                    stays = self._stays(s, side, a * SAMPLE_STEP, b * SAMPLE_STEP)
-                out = 1 << s if stays else self._leg_mask(s, side, a * SAMPLE_STEP, b * SAMPLE_STEP, deadline)
+                    out = 1 << s
             else:
                 out = self._block(s, side, up, level - 1, p, deadline)
                 if not isinstance(out, Outcome):
@@ -164,9 +166,13 @@ class OpeningChanges:
             self._blocks[key] = out
         return out
 
-    def _leg_mask(self, q: int, side: int, phi_from: float, phi_to: float, deadline: float) -> int | Outcome:
-        """One leg's end states as a bitmask, or its failure (Tracker.stays first)."""
-        if self._stays(q, side, phi_from, phi_to):
+    def _leg_mask(self, q: int, side: int, phi_from: float, phi_to: float, deadline: float,
+                  stays: bool | None = None) -> int | Outcome:
+        """One leg's end states as a bitmask, or its failure; `stays`: Tracker.stays for this
+        leg when the grid table has it already (None: ask it)."""
+        if stays is None:
+            stays = self._stays(q, side, phi_from, phi_to)
+        if stays:
             return 1 << q
         out = self._leg(q, side, phi_from, phi_to, deadline)
         return out if out.failure else mask_of(out.states)
