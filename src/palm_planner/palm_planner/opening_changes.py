@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 import time
+from typing import Callable
 
 import numpy as np
 
@@ -120,14 +121,7 @@ class OpeningChanges:
                     out = self._apply(out, side, up, level, p, deadline)
                     p += 1 << level
             if not isinstance(out, Outcome):
-                states = bits(out)
-                out = 0
-                for s in states:
-                    m = self._leg_mask(s, side, last * SAMPLE_STEP, phi_to, deadline)
-                    if isinstance(m, Outcome):
-                        out = m
-                        break
-                    out |= m
+                out = _image(out, lambda s: self._leg_mask(s, side, last * SAMPLE_STEP, phi_to, deadline))
             if not isinstance(out, Outcome):
                 out = Outcome(frozenset(bits(out)))
         self._changes[key] = out
@@ -135,13 +129,7 @@ class OpeningChanges:
 
     def _apply(self, mask: int, side: int, up: bool, level: int, p: int, deadline: float) -> int | Outcome:
         """The states after the block of 2**level grid legs from position p, from `mask`."""
-        out = 0
-        for s in bits(mask):
-            m = self._block(s, side, up, level, p, deadline)
-            if isinstance(m, Outcome):
-                return m
-            out |= m
-        return out
+        return _image(mask, lambda s: self._block(s, side, up, level, p, deadline))
 
     def _block(self, s: int, side: int, up: bool, level: int, p: int, deadline: float) -> int | Outcome:
         """States (a bitmask), or the failure, after the 2**level grid legs from position p
@@ -196,3 +184,13 @@ class OpeningChanges:
             out = self._legs[key] = self.tracker.track(q, list(self._poses(side, phi_from, phi_to)), deadline)
         return out
 
+
+def _image(mask: int, move: Callable[[int], int | Outcome]) -> int | Outcome:
+    """The union of `move(s)` over the states of `mask`, or the first failure among them."""
+    out = 0
+    for s in bits(mask):
+        m = move(s)
+        if isinstance(m, Outcome):
+            return m
+        out |= m
+    return out
