@@ -158,6 +158,22 @@ class Tracker:
                 bounds.append(_clip_to_half_span(lo, hi, h))
         return (np.stack([b[0] for b in bounds], 1), np.stack([b[1] for b in bounds], 1), cfg.reach)
 
+    def held_at(self, level: int, q: int, phis: np.ndarray, betas: np.ndarray) -> np.ndarray:
+        """`regions(phi).held(level, q, beta)` at many poses in one vectorised step, on the
+        same numbers bit for bit (configure_many, and q's row of held_regions at that level)."""
+        cfg = self.mech.configure_many(phis)
+        mu = self.levels[level]
+        if mu == 0.0:
+            lo, hi = cfg.lo[:, q], cfg.hi[:, q]
+        else:
+            lo, hi = feasible_reactions(cfg.contacts[:, q], cfg.contact_normals[:, q], mu)
+            lo, hi = _clip_to_half_span(lo, hi, 0.5 * (math.pi - cfg.phi))
+        return (lo <= betas) & (betas <= hi)
+
+    def reach_at(self, q: int, phis: np.ndarray) -> np.ndarray:
+        """`regions(phi).cfg.reach[q]` at many openings in one vectorised step."""
+        return self.mech.configure_many(phis).reach[:, q]
+
     def stays(self, q: int, a: Pose, b: Pose) -> bool:
         """Whether tracking q along a segment whose opening changes surely ends in q alone:
         held at every sample at the smallest and the largest friction level, contacts on the
@@ -474,6 +490,7 @@ class _VaryingOpening:
         grid = np.arange(math.ceil(lo / SAMPLE_STEP), math.floor(hi / SAMPLE_STEP) + 1) * SAMPLE_STEP
         us = (grid - a[0]) / (b[0] - a[0])
         self.samples = sorted({0.0, 1.0, *[float(u) for u in us if 0.0 < u < 1.0]})
+        self._exits: dict[tuple[int, int, float], float] = {}
 
     def pose(self, u: float) -> Pose:
         return (self.a[0] + u * (self.b[0] - self.a[0]), self.a[1] + u * (self.b[1] - self.a[1]))
@@ -482,33 +499,51 @@ class _VaryingOpening:
         phi, beta = self.pose(u)
         return self.tracker.regions(phi).held(level, q, beta)
 
+    def _held_many(self, level: int, q: int, us: np.ndarray) -> np.ndarray:
+        return self.tracker.held_at(level, q, self.a[0] + us * (self.b[0] - self.a[0]),
+                                    self.a[1] + us * (self.b[1] - self.a[1]))
+
     def held_over(self, level: int, q: int, ua: float, ub: float) -> bool:
         return self._held(level, q, ua) and self._held(level, q, ub)
 
     def exit(self, level: int, q: int, u: float) -> float:
-        return self._first_false(lambda v: self._held(level, q, v), u)
+        key = (level, q, u)
+        if key not in self._exits:
+            self._exits[key] = self._first_false(lambda v: self._held(level, q, v), u,
+                                                 lambda us: self._held_many(level, q, us))
+        return self._exits[key]
 
     def friction_to_hold(self, q: int, u: float) -> float:
         phi, beta = self.pose(u)
         return self.tracker.regions(phi).friction_to_hold(q, beta)
 
-    def _first_false(self, pred, u: float) -> float:
+    def _first_false(self, pred, u: float, pred_many) -> float:
+        """The first u' > u where `pred` fails: the first failing sample, then 42 halvings of
+        the bracket before it. The halvings go BISECTION_DEPTH at a time: `pred_many` is asked
+        at every midpoint those halvings could visit (the same floats), then the path is
+        followed, so the answer is the one-by-one bisection's, from a few vectorised steps."""
         prev = u
         for s in self.samples:
             if s <= u:
                 continue
             if not pred(s):
                 lo, hi = prev, s
-                for _ in range(42):
-                    mid = 0.5 * (lo + hi)
-                    lo, hi = (mid, hi) if pred(mid) else (lo, mid)
+                for depth in _bisection_rounds(42):
+                    points: list[float] = []
+                    _midpoints(lo, hi, depth, points)
+                    value = dict(zip(points, pred_many(np.array(points)).tolist()))
+                    for _ in range(depth):
+                        mid = 0.5 * (lo + hi)
+                        lo, hi = (mid, hi) if value[mid] else (lo, mid)
                 return hi
             prev = s
         return math.inf
 
     def off_palm(self, q: int, u: float) -> str | None:
         limit = self.tracker.mech.palm_length
-        u_out = self._first_false(lambda v: self.tracker.regions(self.pose(v)[0]).cfg.reach[q] <= limit, u)
+        u_out = self._first_false(
+            lambda v: self.tracker.regions(self.pose(v)[0]).cfg.reach[q] <= limit, u,
+            lambda us: self.tracker.reach_at(q, self.a[0] + us * (self.b[0] - self.a[0])) <= limit)
         stay = self.exit(-1, q, u)
         if u_out <= min(stay, 1.0):
             return "a contact would leave the palm"
@@ -549,6 +584,22 @@ class _VaryingOpening:
         if self.b[0] > self.a[0]:
             return u
         return math.inf
+
+
+BISECTION_DEPTH = 6   # halvings per vectorised step of _VaryingOpening._first_false (63 poses)
+
+
+def _bisection_rounds(steps: int) -> list[int]:
+    return [BISECTION_DEPTH] * (steps // BISECTION_DEPTH) + ([steps % BISECTION_DEPTH] if steps % BISECTION_DEPTH else [])
+
+
+def _midpoints(lo: float, hi: float, depth: int, out: list[float]) -> None:
+    """Every midpoint `depth` halvings of [lo, hi] may visit, computed as bisection does."""
+    if depth:
+        mid = 0.5 * (lo + hi)
+        out.append(mid)
+        _midpoints(lo, mid, depth - 1, out)
+        _midpoints(mid, hi, depth - 1, out)
 
 
 def _elevation(pose: Pose, palm: int) -> float:

@@ -360,3 +360,48 @@ def test_an_opening_leg_with_friction_processes_each_state_once_per_pose(part, k
             tracker.track(q, [a, b], deadline=time.monotonic() + 1.0)
             for i, (s, u) in enumerate(processed):
                 assert not any(s == t and 0.0 < abs(u - v) < 1e-6 for t, v in processed[:i]), (q, processed)
+
+
+# ---------------------------------------------------------------- vectorised probes of exits
+
+@PROPERTY
+@given(any_part, st.floats(20.0, 160.0), st.floats(20.0, 160.0), st.floats(-1.0, 1.0))
+def test_held_and_reach_at_many_poses_are_the_regions_numbers(part, phi0, phi1, s):
+    """Tracker.held_at and reach_at (what bisection asks, many poses at once) agree with
+    regions(phi) pose by pose, at every friction level including a frictionless one."""
+    mech = ConeMechanics(part, PALM)
+    tracker = Tracker(mech, FrictionRange(0.0, 0.2))
+    phis = np.linspace(math.radians(phi0), math.radians(phi1), 17)
+    betas = s * 0.5 * (math.pi - phis)
+    for level in (0, 3, len(tracker.levels) - 1):
+        for q in range(mech.n_states):
+            want = [tracker.regions(float(p)).held(level, q, float(b)) for p, b in zip(phis, betas)]
+            assert tracker.held_at(level, q, phis, betas).tolist() == want
+    for q in range(mech.n_states):
+        assert tracker.reach_at(q, phis).tolist() == [float(tracker.regions(float(p)).cfg.reach[q]) for p in phis]
+
+
+def test_bisection_in_vectorised_rounds_is_one_by_one_bisection():
+    """_first_false halves its bracket BISECTION_DEPTH times per vectorised step; the answer
+    is the float the one-by-one bisection of the same bracket ends on."""
+    tracker = Tracker(ConeMechanics(make_part(PENTAGON), PALM), FrictionRange(0.0, 0.2))
+    seg = tracking._VaryingOpening(tracker, (math.radians(40.0), 0.3), (math.radians(41.0), 0.1))
+    rng = np.random.default_rng(7)
+    for edge in rng.uniform(0.0, 1.0, 50):
+        def pred(v, edge=edge):
+            return v < edge
+
+        def one_by_one(u):
+            prev = u
+            for s in seg.samples:
+                if s > u and not pred(s):
+                    lo, hi = prev, s
+                    for _ in range(42):
+                        mid = 0.5 * (lo + hi)
+                        lo, hi = (mid, hi) if pred(mid) else (lo, mid)
+                    return hi
+                prev = s if s > u else prev
+            return math.inf
+
+        got = seg._first_false(pred, 0.0, lambda us, edge=edge: us < edge)
+        assert got == one_by_one(0.0) and got >= edge and got - edge < 1e-12
