@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
-from functools import lru_cache
+from functools import cached_property, lru_cache
 
 import numpy as np
 
@@ -25,6 +25,7 @@ from palm_planner.mechanics import (COINCIDENT_TOL, ConeMechanics, Configuration
 Pose = tuple[float, float]   # (phi, beta), radians
 SAMPLE_STEP = math.radians(0.25)   # sign-change search step along segments whose opening varies
 MAX_EVENTS = 20000
+TWO_PI = 2.0 * math.pi
 JAM_FRACTIONS = np.array([0.1, 0.3, 0.5, 0.7, 0.9])   # where two-vertex rests are checked in a stretch
 
 
@@ -61,9 +62,15 @@ class Regions:
     jam_psi: np.ndarray      # (2m, J) orientations sampled between ring[g] and ring[g+1]
     jam_tables: dict = field(default_factory=dict, compare=False, repr=False)
     twins: tuple[tuple[int, ...], ...] = ()   # per state: the others with its orientation (flush on both palms)
+    @cached_property
+    def rows(self) -> "_RegionRows":
+        """The same numbers as Python lists, for the event loop (a numpy scalar costs ~10x a float)."""
+        return _RegionRows(self.lo.tolist(), self.hi.tolist(), self.zero[0].tolist(), self.zero[1].tolist(),
+                           self.ring.tolist(), self.ring_pos.tolist(), self.ring_psi.tolist(),
+                           self.jam_psi.tolist(), self.cfg.reach.tolist())
 
     def held(self, level: int, q: int, beta: float) -> bool:
-        return bool(self.lo[level, q] <= beta <= self.hi[level, q])   # nan: an empty region
+        return self.rows.lo[level][q] <= beta <= self.rows.hi[level][q]   # nan: an empty region
 
     def held_frictionless(self, q: int, beta: float) -> bool:
         return bool(self.zero[0][q] <= beta <= self.zero[1][q])
@@ -91,12 +98,36 @@ class Regions:
         lo, hi = self.jam_tables[direction]
         return lo[level], hi[level]
 
+    def jam_rows(self, level: int, direction: int, mech: ConeMechanics) -> tuple[list, list]:
+        """`jams` as nested lists ([gap][sample]), for the fall's loop."""
+        key = ("rows", direction, level)
+        if key not in self.jam_tables:
+            lo, hi = self.jams(level, direction, mech)
+            self.jam_tables[key] = (lo.tolist(), hi.tolist())
+        return self.jam_tables[key]
+
     def friction_to_hold(self, q: int, beta: float) -> float:
         """The smallest friction level that holds q at beta (mu_max when none does)."""
         for k, mu in enumerate(self.levels):
             if self.held(k, q, beta):
                 return mu
         return self.levels[-1]
+
+
+@dataclass(frozen=True)
+class _RegionRows:
+    """A Regions' arrays as lists: lo/hi [level][state], zero_lo/zero_hi [state], the ring,
+    jam orientations [gap][sample] and reach [state]."""
+
+    lo: list
+    hi: list
+    zero_lo: list
+    zero_hi: list
+    ring: list
+    ring_pos: list
+    ring_psi: list
+    jam_psi: list
+    reach: list
 
 
 @dataclass
@@ -198,6 +229,10 @@ class Tracker:
         return reg.held(-1, q, pose[1]) and bool(reg.cfg.reach[q] <= self.mech.palm_length)
 
     # --- the fall ------------------------------------------------------------------------
+    def _level_of(self, mu: float) -> int:
+        """The first friction level at or above mu (the last one if none is)."""
+        return next((k for k, v in enumerate(self.levels) if v >= mu - 1e-12), len(self.levels) - 1)
+
     def fall(self, q: int, phi: float, betas: tuple[float, float], direction: int, mu: float,
              start: float = 0.0, ahead: float = 0.0) -> Fall:
         """Where a part leaving q at opening phi and a tilt in [betas] (turned `start` past q
@@ -208,51 +243,52 @@ class Tracker:
         on both palms) whose region goes on in the sense `ahead` the tilt moves in (0: either)
         takes over first, without any rotation."""
         reg = self.regions(phi)
-        strict = self.friction.mu_min > 0
-        cap = next((k for k, v in enumerate(reg.levels) if v >= mu - 1e-12), len(reg.levels) - 1)
-        n = len(reg.ring)
-        p = int(reg.ring_pos[q])
-        psi_q = reg.ring_psi[p]
+        rows = reg.rows
+        cap = self._level_of(mu)
+        lo_cap, hi_cap = rows.lo[cap], rows.hi[cap]
+        # held for certain: a frictionless minimum, or held by the smallest friction
+        lo_sure, hi_sure = (rows.lo[0], rows.hi[0]) if self.friction.mu_min > 0 else (rows.zero_lo, rows.zero_hi)
+        ring, ring_psi, reach, limit = rows.ring, rows.ring_psi, rows.reach, self.mech.palm_length
+        n = len(ring)
+        p = rows.ring_pos[q]
+        psi_q = ring_psi[p]
         result = Fall()
         falling = [betas]             # tilts at which the part is still falling
         twins = reg.twins[q] if reg.twins else ()
         if start <= 0.0:
             for t in twins:
-                lo, hi = reg.lo[cap, t], reg.hi[cap, t]
+                lo, hi = lo_cap[t], hi_cap[t]
                 landed = _twin_part(falling, lo, hi, ahead)
                 if landed:   # clamped into the region, so tracking t goes on from inside it
                     result.landings[t] = (min(max(landed[0][0], lo), hi), min(max(landed[-1][1], lo), hi))
-                lo, hi = (reg.lo[0, t], reg.hi[0, t]) if strict else (reg.zero[0][t], reg.zero[1][t])
-                for a, b in _twin_part(falling, lo, hi, ahead):
+                for a, b in _twin_part(falling, lo_sure[t], hi_sure[t], ahead):
                     falling = _subtract(falling, a, b)
             if not falling:
                 return result
         for k in range(1, n + 1):
-            t = int(reg.ring[(p + direction * k) % n])
+            t = ring[(p + direction * k) % n]
             gap = (p + k - 1) % n if direction > 0 else (p - k) % n
-            width = np.mod(reg.ring_psi[(gap + 1) % n] - reg.ring_psi[gap], 2.0 * math.pi)
-            if COINCIDENT_TOL < width < 2.0 * math.pi - COINCIDENT_TOL and mu > 0:
+            width = (ring_psi[(gap + 1) % n] - ring_psi[gap]) % TWO_PI
+            if COINCIDENT_TOL < width < TWO_PI - COINCIDENT_TOL and mu > 0:
                 # (a gap of no width lies between two labels of one rest flush on both palms:
                 # the two-vertex rest there is that flush rest itself, not a jam)
-                jam_lo, jam_hi = reg.jams(cap, direction, self.mech)
-                offsets = np.mod((reg.jam_psi[gap] - psi_q) * direction, 2.0 * math.pi)
+                jam_lo, jam_hi = reg.jam_rows(cap, direction, self.mech)
+                jam_lo, jam_hi = jam_lo[gap], jam_hi[gap]
+                offsets = [((x - psi_q) * direction) % TWO_PI for x in rows.jam_psi[gap]]
                 order = range(len(offsets)) if direction > 0 else range(len(offsets) - 1, -1, -1)
                 for j in order:
-                    if offsets[j] > start and _intersect(falling, jam_lo[gap, j], jam_hi[gap, j]):
-                        result.jams.append((float(offsets[j]), float(jam_lo[gap, j]), float(jam_hi[gap, j])))
+                    if offsets[j] > start and _intersect(falling, jam_lo[j], jam_hi[j]):
+                        result.jams.append((offsets[j], jam_lo[j], jam_hi[j]))
                         break
-            if t in twins or np.mod((reg.ring_psi[(p + direction * k) % n] - psi_q) * direction,
-                                    2.0 * math.pi) <= start:
+            if t in twins or ((ring_psi[(p + direction * k) % n] - psi_q) * direction) % TWO_PI <= start:
                 continue
-            if reg.cfg.reach[t] > self.mech.palm_length:
+            if reach[t] > limit:
                 result.failure = "a contact would leave the palm"
                 return result
-            landed = _intersect(falling, reg.lo[cap, t], reg.hi[cap, t])
+            landed = _intersect(falling, lo_cap[t], hi_cap[t])
             if landed:
                 result.landings[t] = (landed[0][0], landed[-1][1])
-            # held for certain: frictionless minimum, or held by the smallest friction
-            lo, hi = (reg.lo[0, t], reg.hi[0, t]) if strict else (reg.zero[0][t], reg.zero[1][t])
-            falling = _subtract(falling, lo, hi)
+            falling = _subtract(falling, lo_sure[t], hi_sure[t])
             if not falling:
                 return result
         raise RuntimeError("the part found no rest at a valid pose")
