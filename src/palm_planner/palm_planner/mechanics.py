@@ -102,6 +102,16 @@ def clip_to_limits(lo: np.ndarray, hi: np.ndarray, phi: float) -> tuple[np.ndarr
     return np.where(empty, np.nan, lo), np.where(empty, np.nan, hi)
 
 
+def clip_interval(lo: float, hi: float, phi: float) -> tuple[float, float]:
+    """clip_to_limits of one interval, in plain floats (the event loop's scalar case)."""
+    h = half_span(phi)
+    lo = -math.inf if lo <= -h + BOUNDARY_TOL else lo
+    hi = math.inf if hi >= h - BOUNDARY_TOL else hi
+    if lo >= hi or lo >= h or hi <= -h:
+        return math.nan, math.nan
+    return lo, hi
+
+
 def _clip_to_half_span(lo: np.ndarray, hi: np.ndarray, h) -> tuple[np.ndarray, np.ndarray]:
     """clip_to_limits with the half span given (an array of them, one per opening)."""
     lo = np.where(lo <= -h + BOUNDARY_TOL, -np.inf, lo)
@@ -167,12 +177,13 @@ class ConeMechanics:
         com = np.linalg.solve(mat, rhs.T).T                                   # (k, 2)
         return r, com, jl, jr
 
-    def slip_rates(self, psi: np.ndarray, phi: float) -> np.ndarray:
+    def slip_rates(self, psi: np.ndarray, phi: float, pushed: tuple | None = None) -> np.ndarray:
         """(k, 2): how fast the left and right contact points slide along their palms, in the
         palm tangent t = (-n_y, n_x), per unit increase of psi, for the part pushed into the
-        cone (both contacts kept). Sliding friction acts against it."""
+        cone (both contacts kept; `pushed`: push_into_cone(psi, phi) if known). Sliding
+        friction acts against it."""
         n_l, n_r = palm_normals(phi)
-        r, _, jl, jr = self.push_into_cone(psi, phi)
+        r, _, jl, jr = pushed if pushed is not None else self.push_into_cone(psi, phi)
         idx = np.arange(len(r))
         # d/dpsi of a vertex R(psi) v is the perpendicular J r; the com moves so that both
         # contact vertices stay on their palm lines: n . (dcom + J r_j) = 0

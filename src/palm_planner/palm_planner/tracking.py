@@ -19,12 +19,13 @@ from functools import cached_property, lru_cache
 import numpy as np
 
 from palm_planner.friction import FrictionRange, feasible_reactions, held_regions, roll_of, roll_possibility
-from palm_planner.mechanics import (COINCIDENT_TOL, ConeMechanics, Configuration, _clip_to_half_span, clip_to_limits,
+from palm_planner.mechanics import (COINCIDENT_TOL, ConeMechanics, Configuration, _clip_to_half_span, clip_interval,
                                     half_span, palm_normals)
 
 Pose = tuple[float, float]   # (phi, beta), radians
 SAMPLE_STEP = math.radians(0.25)   # sign-change search step along segments whose opening varies
 MAX_EVENTS = 20000
+MAX_KEPT_FALLS = 200000
 TWO_PI = 2.0 * math.pi
 JAM_FRACTIONS = np.array([0.1, 0.3, 0.5, 0.7, 0.9])   # where two-vertex rests are checked in a stretch
 
@@ -75,36 +76,39 @@ class Regions:
     def held_frictionless(self, q: int, beta: float) -> bool:
         return bool(self.zero[0][q] <= beta <= self.zero[1][q])
 
-    def jams(self, level: int, direction: int, mech: ConeMechanics) -> tuple[np.ndarray, np.ndarray]:
-        """(2m, J) beta intervals over which a part falling on two vertices (turning in
-        `direction`, +1: psi increasing) comes to rest at the sampled orientations, with
-        friction of that level; computed when first needed. Both contacts slide during such a
-        fall, so each friction force lies on the half of its cone that opposes the slip: the
-        part stops where those half-cones can balance gravity (a squeeze that needs friction
-        along the slip at one contact cannot build up from a slow fall)."""
-        if direction not in self.jam_tables:      # every level at once
-            psi = self.jam_psi.ravel()
-            r, _, jl, jr = mech.push_into_cone(psi, self.cfg.phi)
-            idx = np.arange(psi.size)
-            levels = len(self.levels)
-            contacts = np.broadcast_to(np.stack([r[idx, jl], r[idx, jr]], 1), (levels, psi.size, 2, 2))
-            normals = np.broadcast_to(np.array(palm_normals(self.cfg.phi)), contacts.shape)
-            rate = mech.slip_rates(psi, self.cfg.phi) * direction
-            sense = np.broadcast_to(np.where(np.abs(rate) > 1e-12, -np.sign(rate), 0.0), (levels, psi.size, 2))
-            mu = np.array(self.levels)[:, None, None, None]
-            lo, hi = feasible_reactions(contacts, normals, mu, sense)
-            self.jam_tables[direction] = (lo.reshape((levels,) + self.jam_psi.shape),
-                                          hi.reshape((levels,) + self.jam_psi.shape))
-        lo, hi = self.jam_tables[direction]
-        return lo[level], hi[level]
-
-    def jam_rows(self, level: int, direction: int, mech: ConeMechanics) -> tuple[list, list]:
-        """`jams` as nested lists ([gap][sample]), for the fall's loop."""
-        key = ("rows", direction, level)
+    def jams(self, direction: int, gap: int, mech: ConeMechanics) -> tuple[list, list]:
+        """Beta intervals [level][sample] over which a part falling on two vertices (turning
+        in `direction`, +1: psi increasing) comes to rest at the orientations sampled in one
+        gap of the ring (`jam_psi[gap]`), with friction of each level; computed when first
+        needed (a fall crosses a few of the gaps). Both contacts slide during such a fall, so
+        each friction force lies on the half of its cone that opposes the slip: the part stops
+        where those half-cones can balance gravity (a squeeze that needs friction along the
+        slip at one contact cannot build up from a slow fall)."""
+        key = (direction, gap)
         if key not in self.jam_tables:
-            lo, hi = self.jams(level, direction, mech)
+            contacts, normals, rate = self._jam_geometry(mech)
+            rows = slice(gap * self.jam_psi.shape[1], (gap + 1) * self.jam_psi.shape[1])
+            levels = len(self.levels)
+            c = np.broadcast_to(contacts[rows], (levels,) + contacts[rows].shape)
+            n = np.broadcast_to(normals, c.shape)
+            r = rate[rows] * direction
+            sense = np.broadcast_to(np.where(np.abs(r) > 1e-12, -np.sign(r), 0.0), c.shape[:-1])
+            lo, hi = feasible_reactions(c, n, np.array(self.levels)[:, None, None, None], sense)
             self.jam_tables[key] = (lo.tolist(), hi.tolist())
         return self.jam_tables[key]
+
+    def _jam_geometry(self, mech: ConeMechanics) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The two contacts, their palms' normals and their slip rates at every sampled jam
+        orientation (both directions share them)."""
+        if "geometry" not in self.jam_tables:
+            psi = self.jam_psi.ravel()
+            pushed = mech.push_into_cone(psi, self.cfg.phi)
+            r, _, jl, jr = pushed
+            idx = np.arange(psi.size)
+            contacts = np.stack([r[idx, jl], r[idx, jr]], 1)
+            normals = np.array(palm_normals(self.cfg.phi))
+            self.jam_tables["geometry"] = (contacts, normals, mech.slip_rates(psi, self.cfg.phi, pushed))
+        return self.jam_tables["geometry"]
 
     def friction_to_hold(self, q: int, beta: float) -> float:
         """The smallest friction level that holds q at beta (mu_max when none does)."""
@@ -154,6 +158,11 @@ class Tracker:
         self.rolls = [roll_of(mech, q) for q in range(mech.n_states)]
         self.roll_kind = [roll_possibility(r, friction) for r in self.rolls]
         self.regions = lru_cache(maxsize=65536)(self._regions)
+        # falls are pure functions of their arguments, and the same fall comes up again and
+        # again (another start state of the same tilt, a leg's end met from either side):
+        # about 40 % of the library's and 70 % of the search's are repeats
+        self._falls: dict[tuple, Fall] = {}
+        self._level_index: dict[float, int] = {}
 
         lo, hi = self.friction.mu_min, self.friction.mu_max
         n = max(1, math.ceil((hi - lo) / FRICTION_LEVEL_STEP - 1e-9))
@@ -231,10 +240,25 @@ class Tracker:
     # --- the fall ------------------------------------------------------------------------
     def _level_of(self, mu: float) -> int:
         """The first friction level at or above mu (the last one if none is)."""
-        return next((k for k, v in enumerate(self.levels) if v >= mu - 1e-12), len(self.levels) - 1)
+        level = self._level_index.get(mu)
+        if level is None:
+            level = self._level_index[mu] = next((k for k, v in enumerate(self.levels) if v >= mu - 1e-12),
+                                                 len(self.levels) - 1)
+        return level
 
     def fall(self, q: int, phi: float, betas: tuple[float, float], direction: int, mu: float,
              start: float = 0.0, ahead: float = 0.0) -> Fall:
+        """`_fall`, kept: the answer is shared, so callers only read it."""
+        key = (q, phi, betas, direction, mu, start, ahead)
+        out = self._falls.get(key)
+        if out is None:
+            if len(self._falls) >= MAX_KEPT_FALLS:
+                self._falls.clear()
+            out = self._falls[key] = self._fall(q, phi, betas, direction, mu, start, ahead)
+        return out
+
+    def _fall(self, q: int, phi: float, betas: tuple[float, float], direction: int, mu: float,
+              start: float = 0.0, ahead: float = 0.0) -> Fall:
         """Where a part leaving q at opening phi and a tilt in [betas] (turned `start` past q
         already) may come to rest, turning in `direction`, for friction up to mu: for certain
         at a local minimum of U (or where the smallest friction in the range holds it);
@@ -272,8 +296,8 @@ class Tracker:
             if COINCIDENT_TOL < width < TWO_PI - COINCIDENT_TOL and mu > 0:
                 # (a gap of no width lies between two labels of one rest flush on both palms:
                 # the two-vertex rest there is that flush rest itself, not a jam)
-                jam_lo, jam_hi = reg.jam_rows(cap, direction, self.mech)
-                jam_lo, jam_hi = jam_lo[gap], jam_hi[gap]
+                jam_lo, jam_hi = reg.jams(direction, gap, self.mech)
+                jam_lo, jam_hi = jam_lo[cap], jam_hi[cap]
                 offsets = [((x - psi_q) * direction) % TWO_PI for x in rows.jam_psi[gap]]
                 order = range(len(offsets)) if direction > 0 else range(len(offsets) - 1, -1, -1)
                 for j in order:
@@ -455,7 +479,7 @@ class _FixedOpening:
         return (beta - self.beta_a) / self.span
 
     def interval(self, level: int, q: int) -> tuple[float, float]:
-        lo, hi = self.reg.lo[level, q], self.reg.hi[level, q]
+        lo, hi = self.reg.rows.lo[level][q], self.reg.rows.hi[level][q]
         if math.isnan(lo):
             return math.nan, math.nan
         ua, ub = self._u(lo), self._u(hi)
@@ -474,8 +498,8 @@ class _FixedOpening:
     def release(self, lo: float, hi: float, u: float) -> float:
         """Where a jam that holds over beta in [lo, hi] lets go as the tilt goes on (the
         jammed part is rigid in the cone frame); beyond 1 if it holds to the end."""
-        lo, hi = clip_to_limits(np.array([lo]), np.array([hi]), self.phi)
-        return max(self._u(float(lo[0])), self._u(float(hi[0]))) + 1e-9
+        lo, hi = clip_interval(lo, hi, self.phi)
+        return max(self._u(lo), self._u(hi)) + 1e-9
 
     def off_palm(self, q: int, u: float) -> str | None:
         if self.reg.cfg.reach[q] > self.tracker.mech.palm_length:

@@ -288,7 +288,8 @@ def test_a_sliding_fall_stops_only_where_a_static_jam_is_possible(part, phi_deg,
     come to rest on two vertices lie inside those at which such a rest can be held at all."""
     mech = ConeMechanics(part, 10.0)
     reg = Tracker(mech, FrictionRange(0.0, mu)).regions(math.radians(phi_deg))
-    lo, hi = reg.jams(-1, direction, mech)
+    tables = [reg.jams(direction, gap, mech) for gap in range(reg.jam_psi.shape[0])]
+    lo, hi = (np.array([t[k][-1] for t in tables]) for k in (0, 1))     # (gaps, samples) at mu
     r, _, jl, jr = mech.push_into_cone(reg.jam_psi.ravel(), reg.cfg.phi)
     idx = np.arange(reg.jam_psi.size)
     contacts = np.stack([r[idx, jl], r[idx, jr]], 1)
