@@ -2,17 +2,20 @@
 opening changes."""
 from __future__ import annotations
 
+from functools import lru_cache
 from typing import Iterable
 
 
-def bits(mask: int) -> list[int]:
-    """The states of a set, in increasing order."""
+@lru_cache(maxsize=1 << 16)
+def bits(mask: int) -> tuple[int, ...]:
+    """The states of a set, in increasing order (kept: the search asks for the same sets
+    hundreds of thousands of times)."""
     out = []
     while mask:
         low = mask & -mask
         out.append(low.bit_length() - 1)
         mask ^= low
-    return out
+    return tuple(out)
 
 
 def mask_of(states: Iterable[int]) -> int:
