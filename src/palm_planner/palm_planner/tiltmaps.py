@@ -23,6 +23,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import numpy.ma  # noqa: F401  (np.unique imports it on its first call, 15-25 ms; here that is import time)
 
 from palm_planner.mechanics import (COINCIDENT_TOL, ConeMechanics, Configurations, _clip_to_half_span,
                                    _keep_other_palm_end_inside)

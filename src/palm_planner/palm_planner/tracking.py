@@ -61,8 +61,10 @@ class Regions:
     ring_pos: np.ndarray     # position of each state in the ring
     ring_psi: np.ndarray     # their orientations, increasing, in [0, 2 pi)
     jam_psi: np.ndarray      # (2m, J) orientations sampled between ring[g] and ring[g+1]
+    # filled as falls need them: (direction, gap) -> jam rests, "geometry" -> what they share
     jam_tables: dict = field(default_factory=dict, compare=False, repr=False)
     twins: tuple[tuple[int, ...], ...] = ()   # per state: the others with its orientation (flush on both palms)
+
     @cached_property
     def rows(self) -> "_RegionRows":
         """The same numbers as Python lists, for the event loop (a numpy scalar costs ~10x a float)."""
