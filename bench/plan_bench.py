@@ -216,7 +216,7 @@ class SectionTimer:
                 if ph:
                     timer.phase.append(ph)
                 if kind:
-                    timer.kind.append(kind)
+                    timer.kind.append(kind(timer) if callable(kind) else kind)
                 label = (name, ph or timer.phase[-1])
                 timer.calls[label] = timer.calls.get(label, 0) + 1
                 try:
@@ -261,6 +261,10 @@ class SectionTimer:
         wrap(HomingSearch, "__init__", phase="search setup")
         wrap(Planner, "plan_goals", phase="search")
         wrap(tracking.Tracker, "_regions", kind="held regions")
+        wrap(tracking.Tracker, "prepare", kind="held regions")     # many openings at once
+        wrap(tracking.Tracker, "_keep", kind="held regions")       # one per opening: counted
+        wrap(tracking.Tracker, "held_at", kind="held regions")     # bisection along opening changes
+        wrap(tracking.Tracker, "reach_at", kind="held regions")
         wrap(tracking.Tracker, "track", kind="tracking")
         if hasattr(tracking, "Regions"):
             wrap(tracking.Regions, "jams", kind="jam tables")
@@ -277,10 +281,15 @@ class SectionTimer:
 
             def count(which):
                 def before(args):
-                    timer.openings[which] += len(args[1])
+                    if timer.kind[-1] != "held regions":
+                        timer.openings[which] += len(args[1])
                 return before
+
+            def maps_unless_regions(t: SectionTimer) -> str:
+                # configure_many also serves the friction tracker's held regions: counted there
+                return "held regions" if t.kind[-1] == "held regions" else "array maps"
             wrap(tiltmaps, "fast_configurations", kind="array maps", before=count("fast"))
-            wrap(ConeMechanics, "configure_many", kind="array maps", before=count("exact"))
+            wrap(ConeMechanics, "configure_many", kind=maps_unless_regions, before=count("exact"))
             wrap(tiltmaps, "tilt_codes", kind="array maps")
         except ImportError:
             pass
@@ -474,7 +483,9 @@ def breakdown_md(title: str, sec: dict, prof: dict) -> tuple[list[str], str]:
                                                 for k in KINDS)
                    + f" | {fmt_t(tot)} | 100 % | {sum(n for (nm, _), n in calls.items() if nm == 'tilt_map')} "
                    f"| {sum(n for (nm, _), n in calls.items() if nm == 'track')} |")
-        regions = sum(n for (nm, _), n in calls.items() if nm == "_regions")
+        # one _keep per opening (runs before it had _keep: one _regions per opening)
+        per_opening = "_keep" if any(nm == "_keep" for nm, _ in calls) else "_regions"
+        regions = sum(n for (nm, _), n in calls.items() if nm == per_opening)
         op = S.get("openings") or {}
         arrays = (f"; array maps at {op.get('fast', 0)} openings with the sampling numbers and "
                   f"{op.get('exact', 0)} with configure's" if sum(op.values()) else "")

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from palm_planner.errors import PalmInputError
-from palm_planner.mechanics import LEFT, Configuration, ConeMechanics, clip_to_limits
+from palm_planner.mechanics import LEFT, Configuration, Configurations, ConeMechanics, _clip_to_half_span, clip_to_limits
 
 
 @dataclass(frozen=True)
@@ -112,6 +112,17 @@ def held_regions(cfg: Configuration, mu) -> tuple[np.ndarray, np.ndarray]:
     shape = mu.shape + cfg.contacts.shape
     lo, hi = feasible_reactions(np.broadcast_to(cfg.contacts, shape), np.broadcast_to(cfg.contact_normals, shape), levels)
     return clip_to_limits(lo, hi, cfg.phi)
+
+
+def held_regions_many(cfgs: Configurations, mu) -> tuple[np.ndarray, np.ndarray]:
+    """`held_regions` at K openings at once: (L, K, 2m) intervals for the L levels of mu,
+    each [:, k] the same numbers as held_regions at opening k."""
+    mu = np.asarray(mu, dtype=float).reshape(-1)
+    levels = mu.reshape(mu.shape + (1, 1, 1, 1))
+    shape = mu.shape + cfgs.contacts.shape
+    lo, hi = feasible_reactions(np.broadcast_to(cfgs.contacts, shape), np.broadcast_to(cfgs.contact_normals, shape),
+                                levels)
+    return _clip_to_half_span(lo, hi, 0.5 * (math.pi - cfgs.phi)[None, :, None])
 
 
 def held_by_lp(contacts: np.ndarray, normals: np.ndarray, reaction: np.ndarray, mu: float,

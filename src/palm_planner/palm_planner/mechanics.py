@@ -253,6 +253,22 @@ class ConeMechanics:
                                                     "contact_normals")))
         return self._configure_many(phis)
 
+    def configure_each(self, many: "Configurations") -> list[Configuration]:
+        """The `Configuration` of each opening of `many` (configure's numbers), kept as
+        `configure` keeps them."""
+        out = []
+        for k, phi in enumerate(many.phi.tolist()):
+            cfg = self._cache.get(phi)
+            if cfg is None:
+                cfg = Configuration(phi=phi, psi=many.psi[k], contacts=many.contacts[k],
+                                    contact_normals=many.contact_normals[k], reach=many.reach[k],
+                                    margin_coef=many.margin_coef[k], lo=many.lo[k], hi=many.hi[k])
+                if len(self._cache) > 20000:
+                    self._cache.clear()
+                self._cache[phi] = cfg
+            out.append(cfg)
+        return out
+
     def _configure_many(self, phis: np.ndarray) -> "Configurations":
         k_n, m, s_n = len(phis), self.m, self.n_states
         h = 0.5 * (math.pi - phis)                                  # half_span, elementwise

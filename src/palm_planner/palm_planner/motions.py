@@ -99,6 +99,12 @@ FINE_DIVISIONS = 4   # frictionless: changes are bisected down to the sample ste
 MAX_ROUNDS = 4       # times the cuts are redone after a middle's map differed from its samples
 
 
+def _neighbours(seen: dict[float, object]) -> list[tuple[float, float]]:
+    """Consecutive pairs of the openings a state's outcome is known at."""
+    ps = sorted(seen)
+    return list(zip(ps[:-1], ps[1:]))
+
+
 def _merge_samples(phis: np.ndarray, codes: np.ndarray, new_phis: np.ndarray, new_codes: np.ndarray):
     """Samples (openings, map codes) with more of them, in order of opening."""
     phis = np.concatenate([phis, new_phis])
@@ -204,18 +210,17 @@ class MotionLibrary:
                     seen[phi] = maps[phi].get(q)
             return maps[phi]
 
+        self.tracker.prepare(grid)
         for p in grid:
             full_map(p)
         for _ in range(MAX_ROUNDS):
-            cuts = {lo, hi}
-            for q, seen in enumerate(known):
-                ps = sorted(seen)
-                for p0, p1 in zip(ps[:-1], ps[1:]):
-                    if seen[p0] != seen[p1]:
-                        cuts.update(0.5 * (a + b) for a, b in self._state_changes(direction, q, p0, p1, seen))
+            changing = [(q, p0, p1) for q, seen in enumerate(known) for p0, p1 in _neighbours(seen)
+                        if seen[p0] != seen[p1]]
+            cuts = {lo, hi} | {0.5 * (a + b) for a, b in self._state_changes(direction, changing, known)}
             ends = sorted(cuts)
             intervals = list(zip(ends[:-1], ends[1:]))
             kept = [(a, b) for a, b in intervals if b - a >= self.resolution and 0.5 * (b - a) >= self.min_margin]
+            self.tracker.prepare([0.5 * (a + b) for a, b in kept])
             consistent = True
             for a, b in kept:
                 here = full_map(0.5 * (a + b))
@@ -230,18 +235,28 @@ class MotionLibrary:
         self.narrow[direction] = [(a, b) for a, b in intervals if (a, b) not in kept and b - a >= self.resolution]
         return [Motion("full", direction, 0.5 * (a + b), a, b, maps[0.5 * (a + b)]) for a, b in kept]
 
-    def _state_changes(self, direction: str, q: int, p0: float, p1: float,
-                       seen: dict[float, Outcome | None]) -> list[tuple[float, float]]:
+    def _state_changes(self, direction: str, changing: list[tuple[int, float, float]],
+                       known: list[dict[float, Outcome | None]]) -> list[tuple[float, float]]:
         """The last brackets (no wider than the resolution) of the openings in (p0, p1) where
-        state q's outcome changes, found by bisection; every outcome found goes in `seen`."""
-        if seen[p0] == seen[p1]:
-            return []
-        if p1 - p0 <= self.resolution:
-            return [(p0, p1)]
-        mid = 0.5 * (p0 + p1)
-        if mid not in seen:
-            seen[mid] = self._state_outcome(direction, q, mid)
-        return self._state_changes(direction, q, p0, mid, seen) + self._state_changes(direction, q, mid, p1, seen)
+        state q's outcome changes, for every (q, p0, p1) of `changing`, found by bisection;
+        every outcome found goes in `known[q]`. All brackets are halved together, so each
+        round's new openings get their regions in one step (Tracker.prepare)."""
+        last: list[tuple[float, float]] = []
+        while changing:
+            wide = []
+            for q, p0, p1 in changing:
+                if p1 - p0 <= self.resolution:
+                    last.append((p0, p1))
+                else:
+                    wide.append((q, p0, p1))
+            self.tracker.prepare([0.5 * (p0 + p1) for q, p0, p1 in wide if 0.5 * (p0 + p1) not in known[q]])
+            changing = []
+            for q, p0, p1 in wide:
+                seen, mid = known[q], 0.5 * (p0 + p1)
+                if mid not in seen:
+                    seen[mid] = self._state_outcome(direction, q, mid)
+                changing += [(q, a, b) for a, b in ((p0, mid), (mid, p1)) if seen[a] != seen[b]]
+        return last
 
     def _state_outcome(self, direction: str, q: int, phi: float) -> Outcome | None:
         """One state's entry of tilt_map(direction, phi) (None: it cannot rest at the start)."""

@@ -87,6 +87,9 @@ class OpeningChanges:
             stays = held_a & held_e & (reach[ie] <= limit) & ~(can_roll[None, :] & rolls)
             self._moving[(side, up)] = [set((np.flatnonzero(~stays[:, q]) + self.k0).tolist())
                                         for q in range(stays.shape[1])]
+        # the legs that may be tracked start and end at these openings: their regions in one step
+        moving = set().union(*(legs for up in (True, False) for legs in self._moving[(side, up)]))
+        tr.prepare([k * SAMPLE_STEP for k in moving] + [(k + 1) * SAMPLE_STEP for k in moving])
 
     # --- changes -------------------------------------------------------------------------
     def change(self, q: int, side: int, phi_from: float, phi_to: float, deadline: float = math.inf) -> Outcome:

@@ -14,11 +14,12 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
-from functools import cached_property, lru_cache
+from functools import cached_property
 
 import numpy as np
 
-from palm_planner.friction import FrictionRange, feasible_reactions, held_regions, roll_of, roll_possibility
+from palm_planner.friction import (FrictionRange, feasible_reactions, held_regions, held_regions_many, roll_of,
+                                   roll_possibility)
 from palm_planner.mechanics import (COINCIDENT_TOL, ConeMechanics, Configuration, _clip_to_half_span, clip_interval,
                                     half_span, palm_normals)
 
@@ -26,6 +27,7 @@ Pose = tuple[float, float]   # (phi, beta), radians
 SAMPLE_STEP = math.radians(0.25)   # sign-change search step along segments whose opening varies
 MAX_EVENTS = 20000
 MAX_KEPT_FALLS = 200000
+MAX_KEPT_REGIONS = 65536
 TWO_PI = 2.0 * math.pi
 JAM_FRACTIONS = np.array([0.1, 0.3, 0.5, 0.7, 0.9])   # where two-vertex rests are checked in a stretch
 
@@ -159,7 +161,7 @@ class Tracker:
         self.fall_lag = fall_lag
         self.rolls = [roll_of(mech, q) for q in range(mech.n_states)]
         self.roll_kind = [roll_possibility(r, friction) for r in self.rolls]
-        self.regions = lru_cache(maxsize=65536)(self._regions)
+        self._regions_at: dict[float, Regions] = {}
         # falls are pure functions of their arguments, and the same fall comes up again and
         # again (another start state of the same tilt, a leg's end met from either side):
         # about 40 % of the library's and 70 % of the search's are repeats
@@ -170,9 +172,32 @@ class Tracker:
         n = max(1, math.ceil((hi - lo) / FRICTION_LEVEL_STEP - 1e-9))
         self.levels = tuple(lo + (hi - lo) * k / n for k in range(n + 1)) if hi > lo else (lo,)
 
+    def regions(self, phi: float) -> Regions:
+        """Held regions and what falls need at one opening, kept."""
+        reg = self._regions_at.get(phi)
+        if reg is None:
+            reg = self._regions(phi)
+        return reg
+
+    def prepare(self, phis) -> None:
+        """Compute and keep the regions of many openings in one vectorised step (the numbers
+        `regions(phi)` gives one by one, bit for bit): where the library tracks at a batch of
+        new openings, the held regions are array operations instead of one small step each."""
+        todo = sorted({float(p) for p in phis} - self._regions_at.keys())
+        if not todo:
+            return
+        many = self.mech.configure_many(todo)
+        lo, hi = held_regions_many(many, np.array(self.levels))
+        for k, cfg in enumerate(self.mech.configure_each(many)):
+            self._keep(cfg, lo[:, k], hi[:, k])
+
     def _regions(self, phi: float) -> Regions:
         cfg = self.mech.configure(phi)
         lo, hi = held_regions(cfg, np.array(self.levels))     # every level in one step
+        return self._keep(cfg, lo, hi)
+
+    def _keep(self, cfg: Configuration, lo: np.ndarray, hi: np.ndarray) -> Regions:
+        """The Regions of one opening from its configuration and held regions (levels, 2m)."""
         frictionless = np.array(self.levels) == 0.0
         lo[frictionless], hi[frictionless] = cfg.lo, cfg.hi
         psi = np.mod(cfg.psi, 2.0 * math.pi)
@@ -182,8 +207,12 @@ class Tracker:
         jam_psi = ring_psi[:, None] + width[:, None] * JAM_FRACTIONS[None, :]
         ring_pos = np.empty_like(ring)
         ring_pos[ring] = np.arange(len(ring))
-        twins = self.mech.twins(phi)
-        return Regions(cfg, (cfg.lo, cfg.hi), self.levels, lo, hi, ring, ring_pos, ring_psi, jam_psi, twins=twins)
+        twins = self.mech.twins(cfg.phi)
+        reg = Regions(cfg, (cfg.lo, cfg.hi), self.levels, lo, hi, ring, ring_pos, ring_psi, jam_psi, twins=twins)
+        if len(self._regions_at) >= MAX_KEPT_REGIONS:
+            self._regions_at.clear()
+        self._regions_at[cfg.phi] = reg
+        return reg
 
     def extreme_regions(self, phis) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Held regions at the smallest and the largest friction level, and the reach, at many

@@ -406,3 +406,20 @@ def test_bisection_in_vectorised_rounds_is_one_by_one_bisection():
 
         got = seg._first_false(pred, 0.0, lambda us, edge=edge: us < edge)
         assert got == one_by_one(0.0) and got >= edge and got - edge < 1e-12
+
+
+@PROPERTY
+@given(any_part, st.lists(st.floats(20.0, 160.0), min_size=1, max_size=12), st.sampled_from([(0.0, 0.2), (0.05, 0.1)]))
+def test_regions_prepared_in_one_step_are_the_regions_of_each_opening(part, phis_deg, mus):
+    """Tracker.prepare (many openings: configure_many, held_regions_many, configure_each)
+    keeps exactly the Regions that regions(phi) computes one opening at a time."""
+    phis = [math.radians(p) for p in phis_deg]
+    one, many = (Tracker(ConeMechanics(part, PALM), FrictionRange(*mus)) for _ in range(2))
+    many.prepare(phis)
+    for phi in phis:
+        a, b = one.regions(phi), many.regions(phi)
+        for name in ("lo", "hi", "ring", "ring_pos", "ring_psi", "jam_psi"):
+            np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+        for name in ("psi", "contacts", "contact_normals", "reach", "margin_coef", "lo", "hi"):
+            np.testing.assert_array_equal(getattr(a.cfg, name), getattr(b.cfg, name))
+        assert a.twins == b.twins and b.cfg is many.mech.configure(phi)
