@@ -92,13 +92,14 @@ class Regions:
         if key not in self.jam_tables:
             contacts, normals, rate = self._jam_geometry(mech)
             rows = slice(gap * self.jam_psi.shape[1], (gap + 1) * self.jam_psi.shape[1])
-            levels = len(self.levels)
-            c = np.broadcast_to(contacts[rows], (levels,) + contacts[rows].shape)
+            mus = [mu for mu in self.levels if mu > 0.0]     # a fall without friction is never jammed
+            c = np.broadcast_to(contacts[rows], (len(mus),) + contacts[rows].shape)
             n = np.broadcast_to(normals, c.shape)
             r = rate[rows] * direction
             sense = np.broadcast_to(np.where(np.abs(r) > 1e-12, -np.sign(r), 0.0), c.shape[:-1])
-            lo, hi = feasible_reactions(c, n, np.array(self.levels)[:, None, None, None], sense)
-            self.jam_tables[key] = (lo.tolist(), hi.tolist())
+            lo, hi = feasible_reactions(c, n, np.array(mus)[:, None, None, None], sense)
+            none = [[math.nan] * c.shape[1]] * (len(self.levels) - len(mus))
+            self.jam_tables[key] = (none + lo.tolist(), none + hi.tolist())
         return self.jam_tables[key]
 
     def _jam_geometry(self, mech: ConeMechanics) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -171,6 +172,7 @@ class Tracker:
         lo, hi = self.friction.mu_min, self.friction.mu_max
         n = max(1, math.ceil((hi - lo) / FRICTION_LEVEL_STEP - 1e-9))
         self.levels = tuple(lo + (hi - lo) * k / n for k in range(n + 1)) if hi > lo else (lo,)
+        self._with_friction = np.array([mu for mu in self.levels if mu > 0.0])
 
     def regions(self, phi: float) -> Regions:
         """Held regions and what falls need at one opening, kept."""
@@ -187,19 +189,23 @@ class Tracker:
         if not todo:
             return
         many = self.mech.configure_many(todo)
-        lo, hi = held_regions_many(many, np.array(self.levels))
+        held = held_regions_many(many, self._with_friction) if self._with_friction.size else None
         for k, cfg in enumerate(self.mech.configure_each(many)):
-            self._keep(cfg, lo[:, k], hi[:, k])
+            self._keep(cfg, None if held is None else (held[0][:, k], held[1][:, k]))
 
     def _regions(self, phi: float) -> Regions:
         cfg = self.mech.configure(phi)
-        lo, hi = held_regions(cfg, np.array(self.levels))     # every level in one step
-        return self._keep(cfg, lo, hi)
+        # every level with friction in one step
+        return self._keep(cfg, held_regions(cfg, self._with_friction) if self._with_friction.size else None)
 
-    def _keep(self, cfg: Configuration, lo: np.ndarray, hi: np.ndarray) -> Regions:
-        """The Regions of one opening from its configuration and held regions (levels, 2m)."""
+    def _keep(self, cfg: Configuration, held: tuple[np.ndarray, np.ndarray] | None) -> Regions:
+        """The Regions of one opening from its configuration and the held regions of the
+        levels with friction; a level without is the frictionless region itself."""
         frictionless = np.array(self.levels) == 0.0
+        lo, hi = np.empty((len(self.levels), len(cfg.lo))), np.empty((len(self.levels), len(cfg.lo)))
         lo[frictionless], hi[frictionless] = cfg.lo, cfg.hi
+        if held is not None:
+            lo[~frictionless], hi[~frictionless] = held
         psi = np.mod(cfg.psi, 2.0 * math.pi)
         ring = np.argsort(psi, kind="stable")
         ring_psi = psi[ring]
