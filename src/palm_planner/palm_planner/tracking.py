@@ -28,6 +28,7 @@ SAMPLE_STEP = math.radians(0.25)   # sign-change search step along segments whos
 MAX_EVENTS = 20000
 MAX_KEPT_FALLS = 200000
 MAX_KEPT_REGIONS = 65536
+MAX_KEPT_TILTS = 4096
 TWO_PI = 2.0 * math.pi
 JAM_FRACTIONS = np.array([0.1, 0.3, 0.5, 0.7, 0.9])   # where two-vertex rests are checked in a stretch
 
@@ -168,6 +169,8 @@ class Tracker:
         # about 40 % of the library's and 70 % of the search's are repeats
         self._falls: dict[tuple, Fall] = {}
         self._level_index: dict[float, int] = {}
+        self._tilts: dict[tuple[Pose, Pose], _FixedOpening] = {}
+        self._pivots: dict[tuple[int, float, float], int] = {}
 
         lo, hi = self.friction.mu_min, self.friction.mu_max
         n = max(1, math.ceil((hi - lo) / FRICTION_LEVEL_STEP - 1e-9))
@@ -427,9 +430,29 @@ class Tracker:
             return Outcome(frozenset([q]))
         return self._events(q, a, b, deadline)
 
+    def _pure_tilt(self, a: Pose, b: Pose) -> "_FixedOpening":
+        """The segment of a pure tilt, kept: a tilt map tracks every state along the same one,
+        and the segment keeps what they share (intervals, exit spans)."""
+        seg = self._tilts.get((a, b))
+        if seg is None:
+            if len(self._tilts) >= MAX_KEPT_TILTS:
+                self._tilts.clear()
+            seg = self._tilts[(a, b)] = _FixedOpening(self, a, b)
+        return seg
+
+    def pivot(self, q: int, phi: float, beta: float) -> int:
+        """mech.pivot_direction, kept (the same exits come up for every start state of a tilt)."""
+        key = (q, phi, beta)
+        d = self._pivots.get(key)
+        if d is None:
+            if len(self._pivots) >= MAX_KEPT_FALLS:
+                self._pivots.clear()
+            d = self._pivots[key] = self.mech.pivot_direction(q, phi, beta)
+        return d
+
     def _events(self, q: int, a: Pose, b: Pose, deadline: float = math.inf) -> Outcome:
         """The general event loop of `_track_segment`: exits, falls, rolls, jams."""
-        seg = _FixedOpening(self, a, b) if a[0] == b[0] else _VaryingOpening(self, a, b)
+        seg = self._pure_tilt(a, b) if a[0] == b[0] else _VaryingOpening(self, a, b)
         # the sense beta moves in, for the fall's twin rule (where the opening changes, the
         # fall is taken just past the exit, so the state left no longer holds: either sense)
         ahead = float(np.sign(b[1] - a[1])) if a[0] == b[0] else 0.0
@@ -474,7 +497,7 @@ class Tracker:
                 u0, u1, mu, sense, start = falls.pop()
                 phi, b0 = seg.pose(u0)
                 b1 = seg.pose(u1)[1]
-                d = sense or self.mech.pivot_direction(t, phi, 0.5 * (b0 + b1))
+                d = sense or self.pivot(t, phi, 0.5 * (b0 + b1))
                 u_late = seg.late(u1)          # the landing may come up to fall_lag later
                 b_late = seg.pose(u_late)[1]
                 result = self.fall(t, phi, (min(b0, b1, b_late), max(b0, b1, b_late)), d, mu, start, ahead)
@@ -506,6 +529,8 @@ class _FixedOpening:
         self.beta_a, self.beta_b = a[1], b[1]
         self.span = b[1] - a[1]
         self.reg = tracker.regions(self.phi)
+        self._intervals: dict[tuple[int, int], tuple[float, float]] = {}
+        self._spans: dict[tuple[int, float, float], list[tuple[float, float, float]]] = {}
 
     def pose(self, u: float) -> Pose:
         return self.phi, self.beta_a + u * self.span
@@ -516,11 +541,16 @@ class _FixedOpening:
         return (beta - self.beta_a) / self.span
 
     def interval(self, level: int, q: int) -> tuple[float, float]:
-        lo, hi = self.reg.rows.lo[level][q], self.reg.rows.hi[level][q]
-        if math.isnan(lo):
-            return math.nan, math.nan
-        ua, ub = self._u(lo), self._u(hi)
-        return (ua, ub) if ua <= ub else (ub, ua)
+        out = self._intervals.get((level, q))
+        if out is None:
+            lo, hi = self.reg.rows.lo[level][q], self.reg.rows.hi[level][q]
+            if math.isnan(lo):
+                out = math.nan, math.nan
+            else:
+                ua, ub = self._u(lo), self._u(hi)
+                out = (ua, ub) if ua <= ub else (ub, ua)
+            self._intervals[(level, q)] = out
+        return out
 
     def held_over(self, level: int, q: int, ua: float, ub: float) -> bool:
         lo, hi = self.interval(level, q)
@@ -550,6 +580,12 @@ class _FixedOpening:
         """Stretches of the tilt over which q may be left, each with the friction that holds q
         up to its far end: cut where q's held region ends at each friction level and where
         its pivot changes (exact events: nothing is stepped past, so `entry` plays no part)."""
+        key = (q, x_lo, x_hi)
+        if key not in self._spans:
+            self._spans[key] = self._exit_spans(q, x_lo, x_hi)
+        return self._spans[key]
+
+    def _exit_spans(self, q: int, x_lo: float, x_hi: float) -> list[tuple[float, float, float]]:
         top = min(x_hi, 1.0)
         cuts = {x_lo, top}
         for level in range(len(self.reg.levels)):
