@@ -10,6 +10,7 @@ from dataclasses import replace
 from palm_planner.background import BackgroundBuild
 from palm_planner.config import PlannerSettings
 from palm_planner.errors import PalmInputError
+from palm_planner.gc_pause import collector_paused
 from palm_planner.geometry import Part
 from palm_planner.mechanics import ConeMechanics, State
 from palm_planner.motions import MotionLibrary
@@ -34,9 +35,10 @@ class Planner:
         self._complete_lock = threading.Lock()
         self.mechanics = ConeMechanics(part, settings.limits.palm_length)
         self.tracker = Tracker(self.mechanics, settings.friction, settings.fall_lag)
-        self.library = MotionLibrary(self.tracker, settings.limits, settings.resolution,
-                                     min_margin=settings.min_margin)
-        self.search = HomingSearch(self.library)
+        with collector_paused():
+            self.library = MotionLibrary(self.tracker, settings.limits, settings.resolution,
+                                         min_margin=settings.min_margin)
+            self.search = HomingSearch(self.library)
         m = part.edge_count
         self.goal_states = [p * m + e for p in (0, 1) for e in part.stable_edges]
 
@@ -81,6 +83,10 @@ class Planner:
                    time_budget: float | None = None) -> list[Plan]:
         """One search from the initial belief answers every goal, within `time_budget` seconds
         (default: the settings'); a goal left unplanned then says why."""
+        with collector_paused():
+            return self._plan_goals(goals, initial, time_budget)
+
+    def _plan_goals(self, goals: list[int], initial: list[int] | None, time_budget: float | None) -> list[Plan]:
         budget = self.settings.search_time_budget if time_budget is None else time_budget
         for g in goals:
             self.check_state(g, "goal")
