@@ -25,6 +25,7 @@ from palm_planner.tiltmaps import fast_configurations
 from palm_planner.tracking import OutOfTime
 
 MAX_NODES = 500_000
+_UNKNOWN = object()   # a change not asked for yet
 
 
 @dataclass(frozen=True)
@@ -116,10 +117,12 @@ class HomingSearch:
               deadline: float = math.inf) -> int | None:
         """The belief after `motion` from `belief`, or None if the motion is not allowed for
         some state of it; OutOfTime past `deadline`."""
-        if motion.kind == "full" and belief & ~self.opening_invariant[side]:
-            moved = 0
-            for q in bits(belief):
-                r = self._opening_change(q, side, phi, motion.phi, deadline)
+        if motion.kind == "full" and belief & ~self.opening_invariant[side] and phi != motion.phi:
+            moved = belief & self.opening_invariant[side]       # states no change moves
+            for q in bits(belief & ~self.opening_invariant[side]):
+                r = self._changes.get((q, side, phi, motion.phi), _UNKNOWN)
+                if r is _UNKNOWN:
+                    r = self._opening_change(q, side, phi, motion.phi, deadline)
                 if r is None:
                     return None
                 moved |= r

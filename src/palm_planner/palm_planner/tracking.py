@@ -620,9 +620,9 @@ class _VaryingOpening:
         self.a, self.b = a, b
         # sample on a global grid of openings so the per-opening cache is shared
         lo, hi = sorted((a[0], b[0]))
-        grid = np.arange(math.ceil(lo / SAMPLE_STEP), math.floor(hi / SAMPLE_STEP) + 1) * SAMPLE_STEP
-        us = (grid - a[0]) / (b[0] - a[0])
-        self.samples = sorted({0.0, 1.0, *[float(u) for u in us if 0.0 < u < 1.0]})
+        us = [(k * SAMPLE_STEP - a[0]) / (b[0] - a[0])
+              for k in range(math.ceil(lo / SAMPLE_STEP), math.floor(hi / SAMPLE_STEP) + 1)]
+        self.samples = sorted({0.0, 1.0, *[u for u in us if 0.0 < u < 1.0]})
         self._exits: dict[tuple[int, int, float], float] = {}
 
     def pose(self, u: float) -> Pose:
