@@ -204,11 +204,12 @@ class ConeMechanics:
     # --- per-opening configuration ----------------------------------------------------
     def configure(self, phi: float) -> Configuration:
         cfg = self._cache.get(phi)
-        if cfg is None:
-            cfg = self._configure(phi)
-            if len(self._cache) > 20000:
-                self._cache.clear()
-            self._cache[phi] = cfg
+        return cfg if cfg is not None else self._keep(self._configure(phi))
+
+    def _keep(self, cfg: Configuration) -> Configuration:
+        if len(self._cache) > 20000:
+            self._cache.clear()
+        self._cache[cfg.phi] = cfg
         return cfg
 
     def _configure(self, phi: float) -> Configuration:
@@ -259,14 +260,9 @@ class ConeMechanics:
         out = []
         for k, phi in enumerate(many.phi.tolist()):
             cfg = self._cache.get(phi)
-            if cfg is None:
-                cfg = Configuration(phi=phi, psi=many.psi[k], contacts=many.contacts[k],
-                                    contact_normals=many.contact_normals[k], reach=many.reach[k],
-                                    margin_coef=many.margin_coef[k], lo=many.lo[k], hi=many.hi[k])
-                if len(self._cache) > 20000:
-                    self._cache.clear()
-                self._cache[phi] = cfg
-            out.append(cfg)
+            out.append(cfg if cfg is not None else self._keep(Configuration(
+                phi=phi, psi=many.psi[k], contacts=many.contacts[k], contact_normals=many.contact_normals[k],
+                reach=many.reach[k], margin_coef=many.margin_coef[k], lo=many.lo[k], hi=many.hi[k])))
         return out
 
     def _configure_many(self, phis: np.ndarray) -> "Configurations":
