@@ -85,22 +85,24 @@ class Regions:
         """Beta intervals [level][sample] over which a part falling on two vertices (turning
         in `direction`, +1: psi increasing) comes to rest at the orientations sampled in one
         gap of the ring (`jam_psi[gap]`), with friction of each level; computed when first
-        needed (a fall crosses a few of the gaps). Both contacts slide during such a fall, so
-        each friction force lies on the half of its cone that opposes the slip: the part stops
-        where those half-cones can balance gravity (a squeeze that needs friction along the
-        slip at one contact cannot build up from a slow fall)."""
+        needed (a fall crosses a few of the gaps), for both directions at once (the two cost
+        little more than one). Both contacts slide during such a fall, so each friction force
+        lies on the half of its cone that opposes the slip: the part stops where those
+        half-cones can balance gravity (a squeeze that needs friction along the slip at one
+        contact cannot build up from a slow fall)."""
         key = (direction, gap)
         if key not in self.jam_tables:
             contacts, normals, rate = self._jam_geometry(mech)
             rows = slice(gap * self.jam_psi.shape[1], (gap + 1) * self.jam_psi.shape[1])
             mus = [mu for mu in self.levels if mu > 0.0]     # a fall without friction is never jammed
-            c = np.broadcast_to(contacts[rows], (len(mus),) + contacts[rows].shape)
+            c = np.broadcast_to(contacts[rows], (len(mus), 2) + contacts[rows].shape)
             n = np.broadcast_to(normals, c.shape)
-            r = rate[rows] * direction
+            r = rate[rows] * np.array([1.0, -1.0])[:, None, None]       # directions +1, -1
             sense = np.broadcast_to(np.where(np.abs(r) > 1e-12, -np.sign(r), 0.0), c.shape[:-1])
-            lo, hi = feasible_reactions(c, n, np.array(mus)[:, None, None, None], sense)
-            none = [[math.nan] * c.shape[1]] * (len(self.levels) - len(mus))
-            self.jam_tables[key] = (none + lo.tolist(), none + hi.tolist())
+            lo, hi = feasible_reactions(c, n, np.array(mus)[:, None, None, None, None], sense)
+            none = [[math.nan] * c.shape[2]] * (len(self.levels) - len(mus))
+            for k, d in enumerate((1, -1)):
+                self.jam_tables[(d, gap)] = (none + lo[:, k].tolist(), none + hi[:, k].tolist())
         return self.jam_tables[key]
 
     def _jam_geometry(self, mech: ConeMechanics) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
