@@ -28,7 +28,8 @@ SAMPLE_STEP = math.radians(0.25)   # sign-change search step along segments whos
 MAX_EVENTS = 20000
 MAX_KEPT_FALLS = 200000
 MAX_KEPT_REGIONS = 65536
-MAX_KEPT_TILTS = 4096
+PREPARE_PROBLEMS = 20000   # (opening, level, state) triples per vectorised step of Tracker.prepare
+MAX_KEPT_TILTS = 256   # a tilt map's states share one; bisection's are one state each
 TWO_PI = 2.0 * math.pi
 JAM_FRACTIONS = np.array([0.1, 0.3, 0.5, 0.7, 0.9])   # where two-vertex rests are checked in a stretch
 
@@ -81,8 +82,8 @@ class Regions:
     def held_frictionless(self, q: int, beta: float) -> bool:
         return bool(self.zero[0][q] <= beta <= self.zero[1][q])
 
-    def jams(self, direction: int, gap: int, mech: ConeMechanics) -> tuple[list, list]:
-        """Beta intervals [level][sample] over which a part falling on two vertices (turning
+    def jams(self, direction: int, gap: int, mech: ConeMechanics) -> tuple[np.ndarray, np.ndarray]:
+        """Beta intervals (levels, samples) over which a part falling on two vertices (turning
         in `direction`, +1: psi increasing) comes to rest at the orientations sampled in one
         gap of the ring (`jam_psi[gap]`), with friction of each level; computed when first
         needed (a fall crosses a few of the gaps), for both directions at once (the two cost
@@ -100,9 +101,9 @@ class Regions:
             r = rate[rows] * np.array([1.0, -1.0])[:, None, None]       # directions +1, -1
             sense = np.broadcast_to(np.where(np.abs(r) > 1e-12, -np.sign(r), 0.0), c.shape[:-1])
             lo, hi = feasible_reactions(c, n, np.array(mus)[:, None, None, None, None], sense)
-            none = [[math.nan] * c.shape[2]] * (len(self.levels) - len(mus))
+            none = np.full((len(self.levels) - len(mus), c.shape[2]), math.nan)
             for k, d in enumerate((1, -1)):
-                self.jam_tables[(d, gap)] = (none + lo[:, k].tolist(), none + hi[:, k].tolist())
+                self.jam_tables[(d, gap)] = (np.concatenate([none, lo[:, k]]), np.concatenate([none, hi[:, k]]))
         return self.jam_tables[key]
 
     def _jam_geometry(self, mech: ConeMechanics) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -191,12 +192,13 @@ class Tracker:
         `regions(phi)` gives one by one, bit for bit): where the library tracks at a batch of
         new openings, the held regions are array operations instead of one small step each."""
         todo = sorted({float(p) for p in phis} - self._regions_at.keys())
-        if not todo:
-            return
-        many = self.mech.configure_many(todo)
-        held = held_regions_many(many, self._with_friction) if self._with_friction.size else None
-        for k, cfg in enumerate(self.mech.configure_each(many)):
-            self._keep(cfg, None if held is None else (held[0][:, k], held[1][:, k]))
+        # in chunks of about PREPARE_PROBLEMS friction problems, so the temporaries stay small
+        per = max(1, PREPARE_PROBLEMS // (max(1, self._with_friction.size) * self.mech.n_states))
+        for i in range(0, len(todo), per):
+            many = self.mech.configure_many(todo[i:i + per])
+            held = held_regions_many(many, self._with_friction) if self._with_friction.size else None
+            for k, cfg in enumerate(self.mech.configure_each(many)):
+                self._keep(cfg, None if held is None else (held[0][:, k], held[1][:, k]))
 
     def _regions(self, phi: float) -> Regions:
         cfg = self.mech.configure(phi)
@@ -339,7 +341,7 @@ class Tracker:
                 # (a gap of no width lies between two labels of one rest flush on both palms:
                 # the two-vertex rest there is that flush rest itself, not a jam)
                 jam_lo, jam_hi = reg.jams(direction, gap, self.mech)
-                jam_lo, jam_hi = jam_lo[cap], jam_hi[cap]
+                jam_lo, jam_hi = jam_lo[cap].tolist(), jam_hi[cap].tolist()
                 offsets = [((x - psi_q) * direction) % TWO_PI for x in rows.jam_psi[gap]]
                 order = range(len(offsets)) if direction > 0 else range(len(offsets) - 1, -1, -1)
                 for j in order:
