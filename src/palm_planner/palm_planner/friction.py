@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -66,33 +67,47 @@ def feasible_reactions(contacts: np.ndarray, normals: np.ndarray, mu,
     forces, torques = _cone_generators(contacts, normals, mu, sense)
     scale = np.max(np.abs(torques), axis=-1, keepdims=True) + 1e-300
     tau = torques / scale
-    pos, neg = tau[..., :, None] > 1e-12, tau[..., None, :] < -1e-12
-    # g_ab = tau_a f_b - tau_b f_a for tau_a > 0 > tau_b: the zero-moment edge rays
-    g = tau[..., :, None, None] * forces[..., None, :, :] - tau[..., None, :, None] * forces[..., :, None, :]
-    ang = np.arctan2(g[..., 0], g[..., 1])
-    single = np.abs(tau) <= 1e-12
-    ang_single = np.arctan2(forces[..., 0], forces[..., 1])
-    cand = np.concatenate([np.where(pos & neg, ang, np.nan).reshape(*ang.shape[:-2], -1),
-                           np.where(single, ang_single, np.nan)], axis=-1)
+    # the zero-moment edge rays: for each pair a < b of generators with torques of opposite
+    # signs, |tau_a| f_b + |tau_b| f_a (each pair once: half the work of every ordered pair)
+    a, b = _pairs(tau.shape[-1])
+    size = np.abs(tau)
+    g = size[..., a, None] * forces[..., b, :] + size[..., b, None] * forces[..., a, :]
+    opposite = ((tau[..., a] > 1e-12) & (tau[..., b] < -1e-12)) | ((tau[..., a] < -1e-12) & (tau[..., b] > 1e-12))
+    single = size <= 1e-12
+    cand = np.concatenate([np.where(opposite, np.arctan2(g[..., 0], g[..., 1]), np.nan),
+                           np.where(single, np.arctan2(forces[..., 0], forces[..., 1]), np.nan)], axis=-1)
     return _angular_hull(cand)
+
+
+@lru_cache(maxsize=None)
+def _pairs(count: int) -> tuple[np.ndarray, np.ndarray]:
+    """Indices (a, b) of every pair a < b of `count` generators."""
+    return np.triu_indices(count, 1)
 
 
 def _angular_hull(angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Smallest arc holding every (non-nan) direction, as [lo, hi] centred nearest 0: the
     positive hull of the directions; nan if none, +-inf if they span more than half a turn."""
     srt = np.sort(angles, axis=-1)                       # nan sort last
-    count = np.sum(np.isfinite(srt), axis=-1)
-    none = count == 0
+    finite = np.isfinite(srt)
+    none = ~finite[..., 0]
     first = srt[..., 0]
-    last = np.take_along_axis(srt, np.maximum(count - 1, 0)[..., None], -1)[..., 0]
+    last = np.max(np.where(finite, srt, -np.inf), axis=-1)
     gaps = np.diff(srt, axis=-1)                         # nan where either side is missing
     gaps = np.where(np.isfinite(gaps), gaps, -np.inf)
     wrap = first + 2.0 * math.pi - last
-    inner_best = np.argmax(gaps, axis=-1) if gaps.shape[-1] else np.zeros(first.shape, int)
-    inner_gap = np.take_along_axis(gaps, inner_best[..., None], -1)[..., 0] if gaps.shape[-1] else np.full(first.shape, -np.inf)
+    count = srt.shape[-1]
+    if count > 1:
+        inner_best = np.argmax(gaps, axis=-1)
+        inner_gap = np.max(gaps, axis=-1)
+        # the direction after the widest inner gap (flat indexing: take_along_axis costs more)
+        rows = np.arange(inner_best.size).reshape(inner_best.shape) * count
+        after = srt.reshape(-1)[rows + np.minimum(inner_best + 1, count - 1)]
+    else:
+        inner_gap, after = np.full(first.shape, -np.inf), first
     use_wrap = wrap >= inner_gap
     gap = np.where(use_wrap, wrap, inner_gap)
-    start = np.where(use_wrap, first, np.take_along_axis(srt, np.minimum(inner_best + 1, srt.shape[-1] - 1)[..., None], -1)[..., 0])
+    start = np.where(use_wrap, first, after)
     width = 2.0 * math.pi - gap
     centre = np.mod(start + 0.5 * width + math.pi, 2.0 * math.pi) - math.pi
     lo, hi = centre - 0.5 * width, centre + 0.5 * width
