@@ -65,7 +65,7 @@ class Regions:
     ring_pos: np.ndarray     # position of each state in the ring
     ring_psi: np.ndarray     # their orientations, increasing, in [0, 2 pi)
     jam_psi: np.ndarray      # (2m, J) orientations sampled between ring[g] and ring[g+1]
-    # filled as falls need them: (direction, gap) -> jam rests, "geometry" -> what they share
+    # filled when a fall first needs them: "rests" -> the jam rests, "geometry" -> their contacts
     jam_tables: dict = field(default_factory=dict, compare=False, repr=False)
     twins: tuple[tuple[int, ...], ...] = ()   # per state: the others with its orientation (flush on both palms)
 
@@ -85,26 +85,32 @@ class Regions:
     def jams(self, direction: int, gap: int, mech: ConeMechanics) -> tuple[np.ndarray, np.ndarray]:
         """Beta intervals (levels, samples) over which a part falling on two vertices (turning
         in `direction`, +1: psi increasing) comes to rest at the orientations sampled in one
-        gap of the ring (`jam_psi[gap]`), with friction of each level; computed when first
-        needed (a fall crosses a few of the gaps), for both directions at once (the two cost
-        little more than one). Both contacts slide during such a fall, so each friction force
-        lies on the half of its cone that opposes the slip: the part stops where those
-        half-cones can balance gravity (a squeeze that needs friction along the slip at one
-        contact cannot build up from a slow fall)."""
-        key = (direction, gap)
-        if key not in self.jam_tables:
-            contacts, normals, rate = self._jam_geometry(mech)
-            rows = slice(gap * self.jam_psi.shape[1], (gap + 1) * self.jam_psi.shape[1])
-            mus = [mu for mu in self.levels if mu > 0.0]     # a fall without friction is never jammed
-            c = np.broadcast_to(contacts[rows], (len(mus), 2) + contacts[rows].shape)
-            n = np.broadcast_to(normals, c.shape)
-            r = rate[rows] * np.array([1.0, -1.0])[:, None, None]       # directions +1, -1
-            sense = np.broadcast_to(np.where(np.abs(r) > 1e-12, -np.sign(r), 0.0), c.shape[:-1])
-            lo, hi = feasible_reactions(c, n, np.array(mus)[:, None, None, None, None], sense)
-            none = np.full((len(self.levels) - len(mus), c.shape[2]), math.nan)
-            for k, d in enumerate((1, -1)):
-                self.jam_tables[(d, gap)] = (np.concatenate([none, lo[:, k]]), np.concatenate([none, hi[:, k]]))
-        return self.jam_tables[key]
+        gap of the ring (`jam_psi[gap]`), with friction of each level; computed when a fall
+        first needs one, for every gap and both directions at once (a fall crosses about a
+        third of the gaps, but one batch of all costs less than three small ones: the cost
+        is numpy's per-call overhead). Both contacts slide during such a fall, so each
+        friction force lies on the half of its cone that opposes the slip: the part stops
+        where those half-cones can balance gravity (a squeeze that needs friction along the
+        slip at one contact cannot build up from a slow fall)."""
+        tables = self.jam_tables.get("rests")
+        if tables is None:
+            tables = self.jam_tables["rests"] = self._jam_rests(mech)
+        k = 0 if direction > 0 else 1
+        return tables[0][k, :, gap], tables[1][k, :, gap]
+
+    def _jam_rests(self, mech: ConeMechanics) -> tuple[np.ndarray, np.ndarray]:
+        """lo, hi (direction +1 / -1, level, gap, sample) of every jam rest at this opening."""
+        contacts, normals, rate = self._jam_geometry(mech)
+        mus = [mu for mu in self.levels if mu > 0.0]     # a fall without friction is never jammed
+        c = np.broadcast_to(contacts, (len(mus), 2) + contacts.shape)
+        n = np.broadcast_to(normals, c.shape)
+        r = rate * np.array([1.0, -1.0])[:, None, None]       # directions +1, -1
+        sense = np.broadcast_to(np.where(np.abs(r) > 1e-12, -np.sign(r), 0.0), c.shape[:-1])
+        lo, hi = feasible_reactions(c, n, np.array(mus)[:, None, None, None, None], sense)
+        shape = (2, len(self.levels)) + self.jam_psi.shape
+        none = np.full((2, len(self.levels) - len(mus), lo.shape[-1]), math.nan)
+        return (np.concatenate([none, lo.transpose(1, 0, 2)], 1).reshape(shape),
+                np.concatenate([none, hi.transpose(1, 0, 2)], 1).reshape(shape))
 
     def _jam_geometry(self, mech: ConeMechanics) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The two contacts, their palms' normals and their slip rates at every sampled jam
