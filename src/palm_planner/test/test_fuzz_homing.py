@@ -15,6 +15,8 @@ from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 from palm_planner.config import load_planner_settings
+from palm_planner.errors import PalmInputError
+from palm_planner.friction import FrictionRange
 from palm_planner.homing_service import BAD_REQUEST, FAILED, NO_PLAN, PLANNED, HomingService
 from palm_planner.part_io import load_part
 from palm_planner.plan_io import plan_from_document
@@ -38,10 +40,22 @@ _edge = _mostly(st.integers(0, 6), st.integers(0, 2**32 - 1))
 _palm = _mostly(st.integers(0, 1), st.integers(0, 255), tenths=8)
 _normal = _mostly(st.just(0.0), st.one_of(_special, st.floats(allow_nan=True, allow_infinity=True)), tenths=6)
 _state = st.builds(lambda e, p, n: NS(edge=e, palm=p, normal=n, kind=0), _edge, _palm, _normal)
-# (0, 0) is the only valid range here: any other would build a slow frictional library
+
+
+def _valid_friction(m: tuple[float, float]) -> bool:
+    try:
+        FrictionRange(*m)
+    except PalmInputError:
+        return False
+    return True
+
+
+# (0, 0) is the only valid range here: any other builds a frictional library, which goes on in
+# the background after its request timed out (with mu_max near 1, for minutes: it slowed the
+# rest of the suite and kept the garbage collector paused under other tests)
 _mu = _mostly(st.just((0.0, 0.0)),
               st.tuples(st.one_of(_special, st.floats(-2, 2)), st.one_of(_special, st.floats(-2, 2))).filter(
-                  lambda m: m != (0.0, 0.0)))
+                  lambda m: not _valid_friction(m)))
 
 
 @st.composite
