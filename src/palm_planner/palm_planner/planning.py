@@ -8,6 +8,7 @@ import time
 from dataclasses import replace
 
 from palm_planner.background import BackgroundBuild
+from palm_planner.bitsets import mask_of
 from palm_planner.config import PlannerSettings
 from palm_planner.errors import PalmInputError
 from palm_planner.gc_pause import collector_paused
@@ -105,7 +106,8 @@ class Planner:
             found.update({g: p for g, p in self.search.greedy(belief, missing, left()).items() if p})
         complete: dict[int, Plan] = {}
         every_map_pending = False
-        if missing and result.exhausted and self.settings.min_margin > 0:
+        blocked = self._blocked_at_start(belief) if missing and result.exhausted else None
+        if missing and result.exhausted and self.settings.min_margin > 0 and blocked is None:
             with self._complete_lock:
                 if self._complete is None or self._complete.failed:
                     self._complete = BackgroundBuild(lambda: Planner(self.part, replace(self.settings, min_margin=0.0)),
@@ -128,10 +130,13 @@ class Planner:
                        else f"search stopped: {result.note}" if result.note
                        else f"search stopped at its limit ({budget:g} s or "
                             f"{MAX_NODES} beliefs) before reaching this goal")
-                reason = (f"{why} from the initial belief with tilts at openings "
+                friction = f"friction {self.settings.friction.mu_min:g}-{self.settings.friction.mu_max:g}"
+                reason = (f"no homing sequence reaches this goal: every plan starts with a half tilt from the "
+                          f"start pose, and neither is allowed from every initial state ({blocked}; {friction})"
+                          if blocked else
+                          f"{why} from the initial belief with tilts at openings "
                           f"{self.model['phi_min_deg']:g}-{self.model['phi_max_deg']:g} deg "
-                          f"(friction {self.settings.friction.mu_min:g}-{self.settings.friction.mu_max:g}, "
-                          f"{result.nodes} beliefs searched)")
+                          f"({friction}, {result.nodes} beliefs searched)")
                 plans.append(Plan(self.part, self.model, self._start_deg(), belief, g, None, cls, reason))
             else:
                 plans.append(Plan(self.part, self.model, self._start_deg(), belief, g,
@@ -140,6 +145,24 @@ class Planner:
 
     def plan(self, goal: int, initial: list[int] | None = None, time_budget: float | None = None) -> Plan:
         return self.plan_goals([goal], initial, time_budget)[0]
+
+    def _blocked_at_start(self, belief: list[int]) -> str | None:
+        """Why no plan can start, when neither half tilt is allowed from the initial belief
+        (every plan begins with one, and the library of every distinct map has the same two, so
+        building it would not help); None when one is allowed."""
+        mask = mask_of(belief)
+        if any(self.search.image(mask, None, None, m) is not None for m in self.library.half):
+            return None
+        why = []
+        for m in self.library.half:
+            failing = [(q, m.transitions[q].failure) for q in belief if q in m.transitions and m.transitions[q].failure]
+            if failing:
+                q, failure = failing[0]
+                more = f" (and {len(failing) - 1} more initial state{'s' if len(failing) > 2 else ''})" if len(failing) > 1 else ""
+                why.append(f"{m.direction} from {State.from_index(q, self.part.edge_count)}: {failure}{more}")
+            else:
+                why.append(f"{m.direction}: not allowed")
+        return "; ".join(why)
 
     def _start_deg(self) -> tuple[float, float]:
         phi, beta = self.settings.limits.start

@@ -510,6 +510,36 @@ def test_a_goal_without_a_plan_under_the_margin_is_planned_with_every_map():
         wide.initial_belief(None), {g: [g] for g in wide.goal_states}, 60.0).plans).values())
 
 
+# a near-square quadrilateral (bench/plan_bench.py's random_outline(4, 7000), rounded): at
+# [0, 0.2] each half tilt from the start pose may leave some initial state wedged on two vertices
+WEDGED_AT_START = [[40.48, -1.11], [-12.57, 39.43], [-37.06, -15.53], [-8.83, -37.96]]
+
+
+def test_a_start_that_no_half_tilt_leaves_has_no_plan_and_no_every_map_fallback():
+    """Every plan begins with one of the two half tilts, which the library of every distinct map
+    shares: when neither is allowed from the initial belief the planner says so at once instead
+    of building that library (a 12-gon spent 17-26 s on it), and that library has no plan either."""
+    from dataclasses import replace
+
+    from palm_planner.geometry import make_part
+
+    part = make_part(WEDGED_AT_START, units="mm")
+    settings = load_planner_settings(CONFIG, 0.0, 0.2)
+    assert settings.min_margin > 0.0
+    planner = Planner(part, settings)
+    plans = planner.plan_goals(planner.goal_states)
+    assert all(p.steps is None for p in plans)
+    assert all("every plan starts with a half tilt from the start pose, and neither is allowed" in p.reason
+               and "cw from " in p.reason and "ccw from " in p.reason and "wedged on two vertices" in p.reason
+               and "\n" not in p.reason for p in plans), plans[0].reason
+    assert planner._complete is None                                   # not built
+    complete = Planner(part, replace(settings, min_margin=0.0))
+    result = complete.search.search(complete.initial_belief(None), {g: [g] for g in complete.goal_states}, 60.0)
+    assert result.exhausted and result.nodes == 1 and all(v is None for v in result.plans.values())
+    # a start that one half tilt leaves is searched as before
+    assert Planner(part, load_planner_settings(CONFIG, 0.0, 0.0)).plan(0).steps is not None
+
+
 def test_the_minimum_margin_comes_from_planner_yaml(tmp_path):
     assert math.degrees(load_planner_settings(CONFIG).min_margin) == pytest.approx(0.25)
     (tmp_path / "planner.yaml").write_text("palm_planner:\n  ros__parameters:\n    mu_max: 0.1\n")
