@@ -65,7 +65,7 @@ class Regions:
     ring_pos: np.ndarray     # position of each state in the ring
     ring_psi: np.ndarray     # their orientations, increasing, in [0, 2 pi)
     jam_psi: np.ndarray      # (2m, J) orientations sampled between ring[g] and ring[g+1]
-    # filled when a fall first needs them: "rests" -> the jam rests, "geometry" -> their contacts
+    # "rests" -> the jam rests (Regions.jams), when a fall first needs them
     jam_tables: dict = field(default_factory=dict, compare=False, repr=False)
     twins: tuple[tuple[int, ...], ...] = ()   # per state: the others with its orientation (flush on both palms)
 
@@ -115,15 +115,12 @@ class Regions:
     def _jam_geometry(self, mech: ConeMechanics) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The two contacts, their palms' normals and their slip rates at every sampled jam
         orientation (both directions share them)."""
-        if "geometry" not in self.jam_tables:
-            psi = self.jam_psi.ravel()
-            pushed = mech.push_into_cone(psi, self.cfg.phi)
-            r, _, jl, jr = pushed
-            idx = np.arange(psi.size)
-            contacts = np.stack([r[idx, jl], r[idx, jr]], 1)
-            normals = np.array(palm_normals(self.cfg.phi))
-            self.jam_tables["geometry"] = (contacts, normals, mech.slip_rates(psi, self.cfg.phi, pushed))
-        return self.jam_tables["geometry"]
+        psi = self.jam_psi.ravel()
+        pushed = mech.push_into_cone(psi, self.cfg.phi)
+        r, _, jl, jr = pushed
+        idx = np.arange(psi.size)
+        contacts = np.stack([r[idx, jl], r[idx, jr]], 1)
+        return contacts, np.array(palm_normals(self.cfg.phi)), mech.slip_rates(psi, self.cfg.phi, pushed)
 
     def friction_to_hold(self, q: int, beta: float) -> float:
         """The smallest friction level that holds q at beta (mu_max when none does)."""
