@@ -8,7 +8,6 @@ import time
 from dataclasses import replace
 
 from palm_planner.background import BackgroundBuild
-from palm_planner.bitsets import mask_of
 from palm_planner.config import PlannerSettings
 from palm_planner.errors import PalmInputError
 from palm_planner.gc_pause import collector_paused
@@ -149,19 +148,18 @@ class Planner:
     def _blocked_at_start(self, belief: list[int]) -> str | None:
         """Why no plan can start, when neither half tilt is allowed from the initial belief
         (every plan begins with one, and the library of every distinct map has the same two, so
-        building it would not help); None when one is allowed."""
-        mask = mask_of(belief)
-        if any(self.search.image(mask, None, None, m) is not None for m in self.library.half):
-            return None
+        building it would not help); None when one is allowed. A motion is not allowed from a
+        belief when some state of it has no outcome or a failure (as in the search)."""
         why = []
         for m in self.library.half:
-            failing = [(q, m.transitions[q].failure) for q in belief if q in m.transitions and m.transitions[q].failure]
-            if failing:
-                q, failure = failing[0]
-                more = f" (and {len(failing) - 1} more initial state{'s' if len(failing) > 2 else ''})" if len(failing) > 1 else ""
-                why.append(f"{m.direction} from {State.from_index(q, self.part.edge_count)}: {failure}{more}")
-            else:
-                why.append(f"{m.direction}: not allowed")
+            failing = [(q, m.transitions.get(q)) for q in belief
+                       if m.transitions.get(q) is None or m.transitions[q].failure]
+            if not failing:
+                return None
+            (q, out), more = failing[0], len(failing) - 1
+            others = f" (and {more} more initial state{'s' if more > 1 else ''})" if more else ""
+            why.append(f"{m.direction} from {State.from_index(q, self.part.edge_count)}: "
+                       f"{out.failure if out else 'it cannot start this tilt'}{others}")
         return "; ".join(why)
 
     def _start_deg(self) -> tuple[float, float]:
