@@ -199,6 +199,10 @@ def test_params_file_and_bad_parameters(start_node, tmp_path, PlanHoming, types)
                          capture_output=True, text=True, timeout=60)
     assert bad.returncode == 2
     assert bad.stderr.strip().splitlines()[-1] == "palm-planner-node: parameter: phi_resolution_deg must be positive"
+    bad = subprocess.run([str(NODE), "--ros-args", "-p", "max_builds:=0"], env=domain.env(), cwd=ROOT,
+                         capture_output=True, text=True, timeout=60)
+    assert bad.returncode == 2
+    assert bad.stderr.strip().splitlines()[-1] == "palm-planner-node: parameter: max_builds must be a positive integer, got 0"
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])

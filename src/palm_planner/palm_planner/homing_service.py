@@ -48,19 +48,30 @@ class Reply:
         return response
 
 
+class BuildsBusy(Exception):
+    """A new motion library was needed while the most allowed were being built already."""
+
+
 class PlannerCache:
     """The `size` most recently used Planners (each holds its part's motion library) by part and
     settings, each built on a thread of its own (BackgroundBuild): a request waits for its
     Planner only as long as its time budget allows, the build goes on, and requests that need a
     Planner being built wait for that build instead of starting another. A build that failed is
-    forgotten, so the next request tries again."""
+    forgotten, so the next request tries again.
 
-    def __init__(self, size: int):
-        if size < 1:
-            raise PalmInputError(f"cache_size must be at least 1, got {size}")
+    At most `max_builds` builds run at once, evicted ones included (a build cannot be stopped
+    halfway, and one with friction near 1 runs for minutes and holds hundreds of MB): a request
+    that needs another one gets BuildsBusy and nothing is started."""
+
+    def __init__(self, size: int, max_builds: int = 2):
+        for name, value in (("cache_size", size), ("max_builds", max_builds)):
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise PalmInputError(f"{name} must be a positive integer, got {value!r}")
         self.size = size
+        self.max_builds = max_builds
         self._lock = threading.Lock()
         self._entries: OrderedDict[tuple, BackgroundBuild[Planner]] = OrderedDict()
+        self._running: dict[BackgroundBuild[Planner], str] = {}   # builds not ended -> what they build
 
     @staticmethod
     def key(part: Part, settings: PlannerSettings) -> tuple:
@@ -69,7 +80,7 @@ class PlannerCache:
 
     def get(self, part: Part, settings: PlannerSettings, timeout: float | None = None) -> tuple[Planner | None, bool]:
         """(the Planner, or None while it is still being built after `timeout` seconds; whether
-        it was built before this call)."""
+        it was built before this call). BuildsBusy when it would be one build too many."""
         key = self.key(part, settings)
         with self._lock:
             build = self._entries.get(key)
@@ -77,7 +88,14 @@ class PlannerCache:
                 build = None
             cached = build is not None and build.done
             if build is None:
+                self._running = {b: what for b, what in self._running.items() if not b.done}
+                if len(self._running) >= self.max_builds:
+                    n = len(self._running)
+                    raise BuildsBusy(f"busy: {n} motion {'library is' if n == 1 else 'libraries are'} being built "
+                                     f"({'; '.join(self._running.values())}), at most {self.max_builds} at once (max_builds)")
                 build = self._entries[key] = BackgroundBuild(lambda: Planner(part, settings), name="planner-build")
+                f = settings.friction
+                self._running[build] = f"{part.name}, {len(part.vertices)} vertices, friction {f.mu_min:g}-{f.mu_max:g}"
                 while len(self._entries) > self.size:
                     self._entries.popitem(last=False)
             self._entries.move_to_end(key)
@@ -109,19 +127,19 @@ class HomingService:
     (larger requests are refused before any work), and `settings.search_time_budget` seconds
     for building the motion library and searching together (answered "timed out ..."). A
     library build that overruns goes on in the background and stays cached for the next
-    request.
+    request; at most `max_builds` run at once (a request needing one more is answered "busy").
 
     A request equal to one still being answered waits for that answer instead of planning again:
     clients send a request again when its response seems lost (Fast DDS drops a response sent
     before the client's response reader is discovered), and a friction plan takes seconds."""
 
     def __init__(self, settings: PlannerSettings, cache_size: int = 8, max_vertices: int = 64,
-                 max_states: int = 128):
+                 max_states: int = 128, max_builds: int = 2):
         for name, value in (("max_vertices", max_vertices), ("max_states", max_states)):
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise PalmInputError(f"{name} must be a positive integer, got {value!r}")
         self.settings = settings
-        self.cache = PlannerCache(cache_size)
+        self.cache = PlannerCache(cache_size, max_builds)
         self.max_vertices = max_vertices
         self.max_states = max_states
         self._in_flight: dict[str, _InFlight] = {}
@@ -168,9 +186,12 @@ class HomingService:
             return Reply(BAD_REQUEST, str(e))
         started = time.monotonic()
         budget = self.settings.search_time_budget
-        planner, cached = self.cache.get(part, replace(self.settings, friction=friction), budget)
-        built = time.monotonic()
         goal_name = State.from_index(goal, part.edge_count)
+        try:
+            planner, cached = self.cache.get(part, replace(self.settings, friction=friction), budget)
+        except BuildsBusy as e:
+            return Reply(FAILED, f"{e}: no plan to {goal_name} searched (ask again when one is done)")
+        built = time.monotonic()
         if planner is None:
             return Reply(FAILED, f"timed out before searching for a plan to {goal_name}: motion library still "
                                   f"being built after {built - started:.2f} s, time budget {budget:g} s per request "

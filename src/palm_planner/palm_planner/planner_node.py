@@ -72,11 +72,13 @@ class PlannerNode(PalmNode):
             "max_vertices", 64, _read_only("most outline points a request may have")).value
         max_states = self.declare_parameter(
             "max_states", 128, _read_only("most initial states a request may list")).value
+        max_builds = self.declare_parameter(
+            "max_builds", 2, _read_only("motion libraries built at once (a request needing another is refused)")).value
         for name, value in (("cache_size", cache_size), ("executor_threads", self.executor_threads),
-                            ("max_vertices", max_vertices), ("max_states", max_states)):
+                            ("max_vertices", max_vertices), ("max_states", max_states), ("max_builds", max_builds)):
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise PalmInputError(f"parameter: {name} must be a positive integer, got {value!r}")
-        self.homing = HomingService(settings_from_params(values), cache_size, max_vertices, max_states)
+        self.homing = HomingService(settings_from_params(values), cache_size, max_vertices, max_states, max_builds)
         self.types = message_types()
         self._busy = 0
         self._busy_lock = threading.Lock()

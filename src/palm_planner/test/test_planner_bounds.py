@@ -169,3 +169,56 @@ def test_equal_requests_at_the_same_time_share_one_answer(monkeypatch):
     assert replies[0] is replies[1] is replies[2] and replies[0].status == PLANNED
     assert replies[3].status == PLANNED and replies[3] is not replies[0]
     assert service.handle(_request(goal=9), TYPES).status == PLANNED and answered.count(4) == 2   # answered anew later
+
+
+def _hexagon():
+    return make_part(np.array([[math.cos(a), math.sin(a)] for a in np.arange(6) * math.pi / 3]) * 0.03,
+                     name="hexagon", units="m")
+
+
+def test_no_more_than_max_builds_libraries_are_built_at_once(monkeypatch):
+    """A request that needs one build too many is answered "busy" at once and starts nothing; a
+    request for a library being built still waits for that build; once a build ends, the
+    refused request is planned."""
+    release = _slow_builds(monkeypatch)
+    service = HomingService(replace(FRICTIONLESS, search_time_budget=0.1), max_builds=1)
+    first = service.handle(_request(), TYPES)
+    assert first.status == FAILED and first.message.startswith("timed out"), first.message
+    started = time.monotonic()
+    busy = service.handle(_request(_hexagon(), 0), TYPES)
+    assert time.monotonic() - started < 0.1                 # not waiting for anything
+    assert busy.status == FAILED and busy.steps == [] and busy.plan_json == ""
+    assert busy.message == ("busy: 1 motion library is being built (pentagon, 5 vertices, friction 0-0), "
+                            "at most 1 at once (max_builds): no plan to 0:left searched (ask again when one is done)")
+    assert len(service.cache) == 1                          # the hexagon's build was not started
+    assert service.handle(_request(), TYPES).message.startswith("timed out")   # the same build, not busy
+    release.set()
+    deadline = time.monotonic() + 30.0
+    reply = busy
+    while reply.status != PLANNED and time.monotonic() < deadline:
+        reply = service.handle(_request(_hexagon(), 0), TYPES)
+        time.sleep(0.05)
+    assert reply.status == PLANNED, reply.message
+
+
+def test_a_build_evicted_from_the_cache_still_counts_until_it_ends(monkeypatch):
+    release = _slow_builds(monkeypatch)
+    cache = homing_service.PlannerCache(1, max_builds=2)
+    assert cache.get(PENTAGON, FRICTIONLESS, timeout=0.01) == (None, False)
+    assert cache.get(_hexagon(), FRICTIONLESS, timeout=0.01) == (None, False)    # evicts the pentagon's
+    assert len(cache) == 1
+    with pytest.raises(homing_service.BuildsBusy, match="2 motion libraries are being built"):
+        cache.get(PENTAGON, replace(FRICTIONLESS, friction=replace(FRICTIONLESS.friction, mu_max=0.1)), timeout=0.01)
+    release.set()
+    planner, cached = cache.get(_hexagon(), FRICTIONLESS, timeout=30.0)
+    assert planner is not None and not cached
+    deadline = time.monotonic() + 30.0
+    while any(not b.done for b in cache._running) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert cache.get(PENTAGON, FRICTIONLESS, timeout=30.0)[0] is not None   # room again
+
+
+@pytest.mark.parametrize("bound", [0, -1, 2.5, True])
+def test_max_builds_must_be_a_positive_integer(bound):
+    with pytest.raises(PalmInputError, match="max_builds must be a positive integer"):
+        HomingService(FRICTIONLESS, max_builds=bound)
