@@ -65,17 +65,27 @@ def feasible_reactions(contacts: np.ndarray, normals: np.ndarray, mu,
     direction can be balanced. contacts/normals: (..., C, 2), relative to the centre of mass;
     `sense` restricts contacts to half-cones (see _cone_generators)."""
     forces, torques = _cone_generators(contacts, normals, mu, sense)
-    scale = np.max(np.abs(torques), axis=-1, keepdims=True) + 1e-300
-    tau = torques / scale
+    # the largest |torque| of each problem: np.maximum over the few generators one by one
+    # (a reduction over a short last axis costs numpy about 10 times more; max is exact)
+    size = np.abs(torques)
+    scale = size[..., 0]
+    for k in range(1, size.shape[-1]):
+        scale = np.maximum(scale, size[..., k])
+    tau = torques / (scale + 1e-300)[..., None]
     # the zero-moment edge rays: for each pair a < b of generators with torques of opposite
-    # signs, |tau_a| f_b + |tau_b| f_a (each pair once: half the work of every ordered pair)
+    # signs, |tau_a| f_b + |tau_b| f_a (each pair once: half the work of every ordered pair),
+    # one component at a time (gathering whole force rows costs twice as much)
     a, b = _pairs(tau.shape[-1])
     size = np.abs(tau)
-    g = size[..., a, None] * forces[..., b, :] + size[..., b, None] * forces[..., a, :]
-    opposite = ((tau[..., a] > 1e-12) & (tau[..., b] < -1e-12)) | ((tau[..., a] < -1e-12) & (tau[..., b] > 1e-12))
+    fx, fy = np.ascontiguousarray(forces[..., 0]), np.ascontiguousarray(forces[..., 1])
+    size_a, size_b = size[..., a], size[..., b]
+    gx = size_a * fx[..., b] + size_b * fx[..., a]
+    gy = size_a * fy[..., b] + size_b * fy[..., a]
+    tau_a, tau_b = tau[..., a], tau[..., b]
+    opposite = ((tau_a > 1e-12) & (tau_b < -1e-12)) | ((tau_a < -1e-12) & (tau_b > 1e-12))
     single = size <= 1e-12
-    cand = np.concatenate([np.where(opposite, np.arctan2(g[..., 0], g[..., 1]), np.nan),
-                           np.where(single, np.arctan2(forces[..., 0], forces[..., 1]), np.nan)], axis=-1)
+    cand = np.concatenate([np.where(opposite, np.arctan2(gx, gy), np.nan),
+                           np.where(single, np.arctan2(fx, fy), np.nan)], axis=-1)
     return _angular_hull(cand)
 
 
@@ -85,9 +95,40 @@ def _pairs(count: int) -> tuple[np.ndarray, np.ndarray]:
     return np.triu_indices(count, 1)
 
 
+# directions spread over less than this lie in one open half-plane: the widest gap between
+# them is the one that wraps around, so their hull is simply [smallest, largest]
+_NARROW = math.pi - 1e-6
+
+
 def _angular_hull(angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Smallest arc holding every (non-nan) direction, as [lo, hi] centred nearest 0: the
-    positive hull of the directions; nan if none, +-inf if they span more than half a turn."""
+    positive hull of the directions; nan if none, +-inf if they span more than half a turn.
+    Most rows span less than half a turn: their arc comes from the smallest and the largest
+    direction, with the very numbers `_angular_hull_sorted` gives (whose widest gap is then
+    the wrapping one), and a row without any is nan either way; the other rows go through
+    that general method."""
+    # column by column (as for the torques' scale: a reduction over the short last axis costs
+    # about 10 times more); fmin/fmax skip nan, so nan only where every direction is
+    first = last = angles[..., 0]
+    for k in range(1, angles.shape[-1]):
+        first, last = np.fmin(first, angles[..., k]), np.fmax(last, angles[..., k])
+    # rows without any direction come out nan here, as in the general method
+    narrow = (last - first < _NARROW) | np.isnan(first)
+    wrap = first + 2.0 * math.pi - last
+    width = 2.0 * math.pi - wrap
+    centre = np.mod(first + 0.5 * width + math.pi, 2.0 * math.pi) - math.pi
+    lo, hi = centre - 0.5 * width, centre + 0.5 * width
+    if not narrow.all():
+        if narrow.ndim == 0:
+            return _angular_hull_sorted(angles)
+        rest = ~narrow
+        lo[rest], hi[rest] = _angular_hull_sorted(angles[rest])
+    return lo, hi
+
+
+def _angular_hull_sorted(angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """`_angular_hull` of rows of any spread: the arc left by the widest gap between the
+    sorted directions (the one wrapping around included)."""
     srt = np.sort(angles, axis=-1)                       # nan sort last
     finite = np.isfinite(srt)
     none = ~finite[..., 0]

@@ -12,8 +12,8 @@ from hypothesis import HealthCheck, assume, event, given, settings
 from hypothesis import strategies as st
 
 from palm_planner.errors import PalmInputError
-from palm_planner.friction import (FrictionRange, Roll, feasible_reactions, gravity_reaction, held_by_lp,
-                                   held_regions, roll_of, roll_possibility)
+from palm_planner.friction import (FrictionRange, Roll, _angular_hull, _angular_hull_sorted, feasible_reactions,
+                                   gravity_reaction, held_by_lp, held_regions, roll_of, roll_possibility)
 from palm_planner.geometry import make_part
 from palm_planner.mechanics import LEFT, RIGHT, ConeMechanics, half_span
 from part_strategies import convex_parts
@@ -203,6 +203,28 @@ def test_a_block_sliding_down_an_incline_stops_only_below_atan_mu():
 
 def _wrap(a: float) -> float:
     return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+_DIRECTION = st.one_of(st.just(math.nan), st.floats(-math.pi, math.pi),
+                       st.sampled_from([-math.pi, -math.pi / 2, 0.0, math.pi / 2, math.pi]))
+
+
+@PROPERTY
+@given(st.integers(1, 6).flatmap(lambda k: st.lists(st.lists(_DIRECTION, min_size=k, max_size=k),
+                                                    min_size=1, max_size=12)))
+def test_angular_hull_shortcut_gives_the_general_methods_numbers(rows):
+    """Rows spread over less than half a turn take the smallest-largest shortcut: every row
+    must come out bit for bit as the sorting method gives it, nan and +-inf included, and the
+    arc must hold each of its directions (to rounding: the arc is re-centred modulo a turn)."""
+    angles = np.array(rows, float)
+    lo, hi = _angular_hull(angles)
+    ref_lo, ref_hi = _angular_hull_sorted(angles)
+    np.testing.assert_array_equal(lo, ref_lo)
+    np.testing.assert_array_equal(hi, ref_hi)
+    for row, a, b in zip(angles, lo, hi):
+        assert all(_inside(float(a) - 1e-12, float(b) + 1e-12, float(x)) for x in row if not math.isnan(x))
+    one_lo, one_hi = _angular_hull(angles[0])
+    assert (float(one_lo), float(one_hi)) == (float(lo[0]), float(hi[0])) or math.isnan(lo[0])
 
 
 # ---------------------------------------------------------------- held regions
