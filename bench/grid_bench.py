@@ -1,0 +1,173 @@
+"""Completeness of the friction motion library: which distinct transition maps its 1-degree
+sampling grid misses, measured against a library sampled at every `phi_resolution_deg`.
+
+With friction the library samples each tilt's map on a grid of openings (motions.py,
+`grid_step`, 1 deg) and bisects every change it sees down to the resolution; a map that
+comes and goes between two grid points is not seen. Frictionless maps are sampled at the
+resolution itself (tiltmaps), which is too slow with friction. This script builds, for each
+example part, the complete library (min_phi_margin_deg 0: every distinct map, the paper's
+completeness condition) twice, with the product's grid and with a grid as fine as the
+resolution (the reference), and reports:
+
+- distinct maps per direction in each, and the reference's maps the product lacks (with the
+  opening intervals they hold over);
+- product motions whose interval holds a change the reference finds more than one resolution
+  step inside it (the motion's margin is then smaller than it says);
+- whether that costs plans: all-goals search with each complete library, goals planned and
+  plan lengths.
+
+Run: .venv/bin/python bench/grid_bench.py [--mu-max 0.2] [--parts NAME ...] [--no-write]
+Writes the section "## Friction library completeness (bench/grid_bench.py)" of
+docs/benchmarks.md.
+"""
+from __future__ import annotations
+
+import argparse
+import datetime
+import inspect
+import math
+import sys
+import time
+from pathlib import Path
+
+from bench_doc import code_version, machine_line, write_section
+
+ROOT = Path(__file__).resolve().parent.parent
+PARTS_DIR = ROOT / "config" / "parts"
+DOC = ROOT / "docs" / "benchmarks.md"
+SECTION = "## Friction library completeness (bench/grid_bench.py)"
+SEARCH_BUDGET_S = 600.0   # large, so that the answer does not depend on how loaded the machine is
+PARTS = ("pentagon", "l_bracket", "right_triangle", "trapezoid", "rectangle", "square")
+
+
+def log(msg: str) -> None:
+    print(f"[grid_bench {time.strftime('%H:%M:%S')}] {msg}", file=sys.stderr, flush=True)
+
+
+def map_key(motion) -> tuple:
+    """A motion's transition map as a comparable value."""
+    return tuple(sorted((q, tuple(sorted(o.states)), o.failure) for q, o in motion.transitions.items()))
+
+
+def build(part, settings, grid_deg: float):
+    """The complete library (no smallest margin) with the given grid, its build time, and the
+    all-goals search over it: (library, seconds, {goal: plan length or None})."""
+    from palm_planner.mechanics import ConeMechanics
+    from palm_planner.motions import MotionLibrary
+    from palm_planner.search import HomingSearch
+    from palm_planner.tracking import Tracker
+    mech = ConeMechanics(part, settings.limits.palm_length)
+    tracker = Tracker(mech, settings.friction, settings.fall_lag)
+    t0 = time.perf_counter()
+    lib = MotionLibrary(tracker, settings.limits, settings.resolution, grid_step=math.radians(grid_deg))
+    seconds = time.perf_counter() - t0
+    m = part.edge_count
+    goals = {p * m + e: [p * m + s for s in part.symmetric_edges(e)] for p in (0, 1) for e in part.stable_edges}
+    result = HomingSearch(lib).search(list(lib.initial_states), goals, SEARCH_BUDGET_S)
+    if not result.exhausted:
+        raise RuntimeError(f"{part.name}: the search stopped after {SEARCH_BUDGET_S:g} s without answering every goal")
+    lengths = {g: None if steps is None else len(steps) for g, steps in result.plans.items()}
+    return lib, seconds, lengths
+
+
+def compare(name: str, mu_max: float, grid_deg: float) -> dict:
+    from palm_planner.config import load_planner_settings
+    from palm_planner.part_io import load_part
+    part = load_part(PARTS_DIR / f"{name}.yaml")
+    settings = load_planner_settings(ROOT / "config", mu_min=0.0, mu_max=mu_max)
+    res_deg = math.degrees(settings.resolution)
+    log(f"{name} [0, {mu_max:g}]: grid {grid_deg:g} deg")
+    prod, t_prod, plans_prod = build(part, settings, grid_deg)
+    log(f"{name} [0, {mu_max:g}]: grid {res_deg:g} deg (reference)")
+    ref, t_ref, plans_ref = build(part, settings, res_deg)
+    row = {"part": name, "mu": mu_max, "t_prod": t_prod, "t_ref": t_ref, "dirs": {},
+           "plans_prod": plans_prod, "plans_ref": plans_ref}
+    for d in ("cw", "ccw"):
+        r_maps = {map_key(mv) for mv in ref.full[d]}
+        p_maps = {map_key(mv) for mv in prod.full[d]}
+        missed = r_maps - p_maps
+        missed_at = [(math.degrees(mv.phi_lo), math.degrees(mv.phi_hi)) for mv in ref.full[d] if map_key(mv) in missed]
+        cuts = sorted({mv.phi_lo for mv in ref.full[d]} | {mv.phi_hi for mv in ref.full[d]}
+                      | {x for ab in ref.unresolved[d] for x in ab})
+        inside = [mv for mv in prod.full[d]
+                  if any(mv.phi_lo + settings.resolution < c < mv.phi_hi - settings.resolution for c in cuts)]
+        row["dirs"][d] = {"ref": len(r_maps), "prod": len(p_maps), "missed": len(missed), "missed_at": missed_at,
+                          "not_in_ref": len(p_maps - r_maps), "motions": len(prod.full[d]), "cut_inside": len(inside)}
+    return row
+
+
+def plan_cell(plans: dict) -> str:
+    lengths = sorted(v for v in plans.values() if v is not None)
+    got = f"{len(lengths)}/{len(plans)}"
+    return got + (f" ({lengths[0]}/{lengths[len(lengths) // 2]}/{lengths[-1]} steps)" if lengths else "")
+
+
+def render(rows: list[dict], grid_deg: float, res_deg: float, wall: float) -> str:
+    out = [SECTION, "",
+           f"Run {datetime.date.today().isoformat()} on {machine_line()}; library at {code_version()}; "
+           f"{wall:.0f} s wall clock.", "",
+           f"Each part's complete friction library (min_phi_margin_deg 0: every distinct map) built with "
+           f"the product's grid of {grid_deg:g} deg and with a reference grid of {res_deg:g} deg (the "
+           "resolution), other settings from config/. *distinct maps*: per direction, reference / "
+           "product; *missed*: distinct maps of the reference that the product library lacks (the "
+           "intervals of openings they hold over in the reference); *not in ref*: maps of the product "
+           "that the reference lacks (at the product's interval middle the map differs from every "
+           "reference interval's, i.e. the map changes there on a scale below the resolution); "
+           f"*change inside*: product motions whose interval holds a change that the reference finds "
+           f"more than {res_deg:g} deg inside it (the motion's margin is smaller than it says). "
+           "*plans*: all-goals search from the unknown initial state with each complete library, "
+           "goals planned (shortest/median/longest steps).", "",
+           "| part | mu_max | distinct maps cw | missed cw | not in ref cw | change inside cw | "
+           "distinct maps ccw | missed ccw | not in ref ccw | change inside ccw | plans (product) | "
+           "plans (reference) | library (product) | library (reference) |",
+           "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    for r in rows:
+        cells = [r["part"], f"{r['mu']:g}"]
+        for d in ("cw", "ccw"):
+            x = r["dirs"][d]
+            cells += [f"{x['ref']} / {x['prod']}", str(x["missed"]), str(x["not_in_ref"]),
+                      f"{x['cut_inside']}/{x['motions']}"]
+        cells += [plan_cell(r["plans_prod"]), plan_cell(r["plans_ref"]), f"{r['t_prod']:.2f} s", f"{r['t_ref']:.2f} s"]
+        out.append("| " + " | ".join(cells) + " |")
+    out.append("")
+    missed = [(r["part"], r["mu"], d, a, b) for r in rows for d in ("cw", "ccw") for a, b in r["dirs"][d]["missed_at"]]
+    total = sum(r["dirs"][d]["ref"] for r in rows for d in ("cw", "ccw"))
+    n_missed = sum(r["dirs"][d]["missed"] for r in rows for d in ("cw", "ccw"))
+    same = all(r["plans_prod"] == r["plans_ref"] for r in rows)
+    line = f"Missed: {n_missed} of {total} distinct maps of the reference libraries"
+    if missed:
+        widest = max(b - a for _, _, _, a, b in missed)
+        line += (f", which hold there over {len(missed)} intervals of openings (a map may recur), the widest "
+                 f"{widest:.2f} deg: " + "; ".join(f"{p} [0, {mu:g}] {d} {a:.2f}-{b:.2f} deg ({b - a:.2f} wide)"
+                                                   for p, mu, d, a, b in missed))
+    out.append(line + ".")
+    out.append("")
+    out.append("Plans: " + ("every goal has the same plan length with both libraries (the maps the "
+                            "product misses cost no goal its plan and no plan a step)." if same else
+                            "the libraries give different plan lengths for some goals (see the table)."))
+    return "\n".join(out) + "\n"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--mu-max", type=float, nargs="+", default=[0.2])
+    ap.add_argument("--parts", nargs="+", default=list(PARTS))
+    ap.add_argument("--grid-deg", type=float, default=None, help="the product library's grid (default: motions.py's)")
+    ap.add_argument("--no-write", action="store_true")
+    args = ap.parse_args()
+    sys.path.insert(0, str(ROOT / "src" / "palm_planner"))
+    from palm_planner.config import load_planner_settings
+    from palm_planner.motions import MotionLibrary
+    if args.grid_deg is None:
+        args.grid_deg = math.degrees(inspect.signature(MotionLibrary).parameters["grid_step"].default)
+    res_deg = math.degrees(load_planner_settings(ROOT / "config").resolution)
+    t0 = time.perf_counter()
+    rows = [compare(p, mu, args.grid_deg) for mu in args.mu_max for p in args.parts]
+    text = render(rows, args.grid_deg, res_deg, time.perf_counter() - t0)
+    print(text)
+    if not args.no_write:
+        write_section(text, DOC, SECTION)
+
+
+if __name__ == "__main__":
+    main()
