@@ -12,13 +12,13 @@ from collections import OrderedDict
 from dataclasses import dataclass, field, replace
 from typing import Any
 
-from palm_planner.background import BackgroundBuild
+from palm_planner.background import BackgroundBuild, BuildLimit, BuildsBusy
 from palm_planner.config import PlannerSettings
 from palm_planner.errors import PalmInputError
 from palm_planner.geometry import Part
 from palm_planner.mechanics import State
 from palm_planner.plan_io import plan_document
-from palm_planner.planning import Planner
+from palm_planner.planning import Planner, build_description
 from palm_planner.ros_convert import (MessageTypes, friction_from_request, part_from_request,
                                       state_from_msg, step_msgs)
 
@@ -48,10 +48,6 @@ class Reply:
         return response
 
 
-class BuildsBusy(Exception):
-    """A new motion library was needed while the most allowed were being built already."""
-
-
 class PlannerCache:
     """The `size` most recently used Planners (each holds its part's motion library) by part and
     settings, each built on a thread of its own (BackgroundBuild): a request waits for its
@@ -59,19 +55,18 @@ class PlannerCache:
     Planner being built wait for that build instead of starting another. A build that failed is
     forgotten, so the next request tries again.
 
-    At most `max_builds` builds run at once, evicted ones included (a build cannot be stopped
-    halfway, and one with friction near 1 runs for minutes and holds hundreds of MB): a request
-    that needs another one gets BuildsBusy and nothing is started."""
+    At most `max_builds` builds run at once (`builds`, a BuildLimit), evicted ones included, and
+    so do the Planners' own builds of the library of every distinct map: a request that needs
+    another one gets BuildsBusy and nothing is started."""
 
     def __init__(self, size: int, max_builds: int = 2):
         for name, value in (("cache_size", size), ("max_builds", max_builds)):
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise PalmInputError(f"{name} must be a positive integer, got {value!r}")
         self.size = size
-        self.max_builds = max_builds
         self._lock = threading.Lock()
         self._entries: OrderedDict[tuple, BackgroundBuild[Planner]] = OrderedDict()
-        self._running: dict[BackgroundBuild[Planner], str] = {}   # builds not ended -> what they build
+        self.builds = BuildLimit(max_builds)
 
     @staticmethod
     def key(part: Part, settings: PlannerSettings) -> tuple:
@@ -88,14 +83,8 @@ class PlannerCache:
                 build = None
             cached = build is not None and build.done
             if build is None:
-                self._running = {b: what for b, what in self._running.items() if not b.done}
-                if len(self._running) >= self.max_builds:
-                    n = len(self._running)
-                    raise BuildsBusy(f"busy: {n} motion {'library is' if n == 1 else 'libraries are'} being built "
-                                     f"({'; '.join(self._running.values())}), at most {self.max_builds} at once (max_builds)")
-                build = self._entries[key] = BackgroundBuild(lambda: Planner(part, settings), name="planner-build")
-                f = settings.friction
-                self._running[build] = f"{part.name}, {len(part.vertices)} vertices, friction {f.mu_min:g}-{f.mu_max:g}"
+                build = self._entries[key] = self.builds.start(lambda: Planner(part, settings, self.builds),
+                                                               "planner-build", build_description(part, settings))
                 while len(self._entries) > self.size:
                     self._entries.popitem(last=False)
             self._entries.move_to_end(key)

@@ -7,7 +7,7 @@ import threading
 import time
 from dataclasses import replace
 
-from palm_planner.background import BackgroundBuild
+from palm_planner.background import BackgroundBuild, BuildLimit, BuildsBusy
 from palm_planner.config import PlannerSettings
 from palm_planner.errors import PalmInputError
 from palm_planner.gc_pause import collector_paused
@@ -19,17 +19,27 @@ from palm_planner.search import MAX_NODES, HomingSearch, PlannedStep
 from palm_planner.tracking import Tracker
 
 
+def build_description(part: Part, settings: PlannerSettings) -> str:
+    """What a motion library build is of, for those told to wait for it."""
+    f = settings.friction
+    every = ", every distinct map" if settings.min_margin == 0 else ""
+    return f"{part.name}, {len(part.vertices)} vertices, friction {f.mu_min:g}-{f.mu_max:g}{every}"
+
+
 class Planner:
     """Builds the motion library of one part once; plans any goal from it.
 
     With a smallest margin (settings.min_margin) the library leaves out the tilts whose map
     holds over a narrow interval of openings only; a goal that then provably has no plan is
     planned again with every distinct map (the paper's complete library, built once when first
-    needed), so the margin never costs a goal its plan: that plan's model says margin 0."""
+    needed), so the margin never costs a goal its plan: that plan's model says margin 0. With
+    `builds` that build counts against its limit, and while the limit is reached such a goal
+    is answered "busy" instead (asked again, it is started then)."""
 
-    def __init__(self, part: Part, settings: PlannerSettings):
+    def __init__(self, part: Part, settings: PlannerSettings, builds: BuildLimit | None = None):
         self.part = part
         self.settings = settings
+        self._builds = builds
         # every distinct map, for goals the margin leaves without a plan: built when first needed
         self._complete: BackgroundBuild[Planner] | None = None
         self._complete_lock = threading.Lock()
@@ -105,16 +115,18 @@ class Planner:
             found.update({g: p for g, p in self.search.greedy(belief, missing, left()).items() if p})
         complete: dict[int, Plan] = {}
         every_map_pending = False
+        busy = None
         blocked = self._blocked_at_start(belief) if missing and result.exhausted else None
         if missing and result.exhausted and self.settings.min_margin > 0 and blocked is None:
-            with self._complete_lock:
-                if self._complete is None or self._complete.failed:
-                    self._complete = BackgroundBuild(lambda: Planner(self.part, replace(self.settings, min_margin=0.0)),
-                                                     name="complete-library")
-            if self._complete.wait(left()):
-                complete = {p.goal: p for p in self._complete.result().plan_goals(list(missing), initial, max(left(), 0.0))}
+            try:
+                build = self._complete_build()
+            except BuildsBusy as e:
+                busy = str(e)
             else:
-                every_map_pending = True
+                if build.wait(left()):
+                    complete = {p.goal: p for p in build.result().plan_goals(list(missing), initial, max(left(), 0.0))}
+                else:
+                    every_map_pending = True
         plans = []
         for g in goals:
             steps = found[g]
@@ -125,6 +137,9 @@ class Planner:
                 why = ("no homing sequence under the smallest margin reaches this goal, and the time budget "
                        "ran out while the library of every distinct map was built (ask again: the build goes on)"
                        if every_map_pending
+                       else ("no homing sequence under the smallest margin reaches this goal, and the library "
+                             f"of every distinct map was not started ({busy}; ask again when one is done)")
+                       if busy
                        else "no homing sequence reaches this goal" if result.exhausted
                        else f"search stopped: {result.note}" if result.note
                        else f"search stopped at its limit ({budget:g} s or "
@@ -141,6 +156,20 @@ class Planner:
                 plans.append(Plan(self.part, self.model, self._start_deg(), belief, g,
                                   self._plan_steps(steps), cls))
         return plans
+
+    def _complete_build(self) -> BackgroundBuild[Planner]:
+        """The build of the library of every distinct map: started when first needed (or again
+        after it failed), through the build limit if there is one (BuildsBusy when it is full)."""
+        with self._complete_lock:
+            if self._complete is None or self._complete.failed:
+                settings = replace(self.settings, min_margin=0.0)
+
+                def make() -> Planner:
+                    return Planner(self.part, settings)
+
+                self._complete = (self._builds.start(make, "complete-library", build_description(self.part, settings))
+                                  if self._builds else BackgroundBuild(make, name="complete-library"))
+            return self._complete
 
     def plan(self, goal: int, initial: list[int] | None = None, time_budget: float | None = None) -> Plan:
         return self.plan_goals([goal], initial, time_budget)[0]

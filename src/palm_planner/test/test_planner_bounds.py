@@ -4,6 +4,7 @@ when its time budget runs out is answered "timed out ..." then, and the build go
 cache."""
 from __future__ import annotations
 
+import json
 import math
 import threading
 import time
@@ -18,9 +19,9 @@ from palm_planner.config import load_planner_settings
 from palm_planner.errors import PalmInputError
 from palm_planner.geometry import make_part
 from palm_planner import homing_service
-from palm_planner.homing_service import BAD_REQUEST, FAILED, PLANNED, HomingService
+from palm_planner.homing_service import BAD_REQUEST, FAILED, NO_PLAN, PLANNED, HomingService
 from palm_planner.part_io import load_part
-from palm_planner.ros_convert import MessageTypes, homing_request
+from palm_planner.ros_convert import MessageTypes, homing_request, part_from_request
 
 ROOT = Path(__file__).resolve().parents[3]
 PENTAGON = load_part(ROOT / "config" / "parts" / "pentagon.yaml")
@@ -59,9 +60,9 @@ def _slow_builds(monkeypatch) -> threading.Event:
     release = threading.Event()
     real = homing_service.Planner
 
-    def slow(part, settings):
+    def slow(part, settings, builds=None):
         release.wait(30.0)
-        return real(part, settings)
+        return real(part, settings, builds)
 
     monkeypatch.setattr(homing_service, "Planner", slow)
     return release
@@ -102,7 +103,7 @@ def test_a_motion_library_ready_only_as_the_budget_runs_out_leaves_no_time_to_se
 def test_a_failed_build_is_raised_to_every_waiter_and_forgotten(monkeypatch):
     calls = []
 
-    def broken(part, settings):
+    def broken(part, settings, builds=None):
         calls.append(part.name)
         raise RuntimeError("a planner bug")
 
@@ -213,7 +214,7 @@ def test_a_build_evicted_from_the_cache_still_counts_until_it_ends(monkeypatch):
     planner, cached = cache.get(_hexagon(), FRICTIONLESS, timeout=30.0)
     assert planner is not None and not cached
     deadline = time.monotonic() + 30.0
-    while any(not b.done for b in cache._running) and time.monotonic() < deadline:
+    while cache.builds.running and time.monotonic() < deadline:
         time.sleep(0.05)
     assert cache.get(PENTAGON, FRICTIONLESS, timeout=30.0)[0] is not None   # room again
 
@@ -222,3 +223,55 @@ def test_a_build_evicted_from_the_cache_still_counts_until_it_ends(monkeypatch):
 def test_max_builds_must_be_a_positive_integer(bound):
     with pytest.raises(PalmInputError, match="max_builds must be a positive integer"):
         HomingService(FRICTIONLESS, max_builds=bound)
+
+
+def test_the_library_of_every_distinct_map_counts_against_max_builds(monkeypatch):
+    """A goal the margin leaves without a plan needs the Planner's own build of every distinct
+    map: while max_builds others run it is answered "busy" (NO_PLAN, its reason naming them),
+    nothing is started, and asked again once they have ended it is planned."""
+    release = threading.Event()
+    real = homing_service.Planner
+
+    def slow_hexagon(part, settings, builds=None):
+        if part.name == "hexagon":
+            release.wait(30.0)
+        return real(part, settings, builds)
+
+    monkeypatch.setattr(homing_service, "Planner", slow_hexagon)
+    wide = replace(FRICTIONLESS, min_margin=math.radians(20.0), search_time_budget=5.0)   # no goal planned under it
+    service = HomingService(wide, max_builds=1)
+    # the pentagon's library, cached (as a request's part: in metres)
+    planner, _ = service.cache.get(part_from_request(_request()), wide, timeout=30.0)
+    assert planner is not None and service.cache.builds.running == 0
+    held = service.handle(_request(_hexagon(), 0), TYPES)
+    assert held.status == FAILED and held.message.startswith("timed out"), held.message
+    reply = service.handle(_request(), TYPES)
+    assert reply.status == NO_PLAN and not reply.success, reply.message
+    assert ("no homing sequence under the smallest margin reaches this goal, and the library of every distinct map "
+            "was not started (busy: 1 motion library is being built (hexagon, 6 vertices, friction 0-0), at most 1 "
+            "at once (max_builds); ask again when one is done)") in reply.message, reply.message
+    assert planner._complete is None and service.cache.builds.running == 1
+    release.set()
+    deadline = time.monotonic() + 30.0
+    while service.cache.builds.running and time.monotonic() < deadline:
+        time.sleep(0.05)
+    again = service.handle(_request(), TYPES)
+    assert again.status == PLANNED, again.message
+    assert json.loads(again.plan_json)["model"]["min_phi_margin_deg"] == 0.0
+
+
+def test_a_planner_without_a_build_limit_builds_every_distinct_map_unbounded():
+    """The command line's Planner has no limit: its fallback build always starts."""
+    from palm_planner.background import BackgroundBuild, BuildLimit
+    from palm_planner.planning import Planner
+
+    wide = replace(FRICTIONLESS, min_margin=math.radians(20.0))
+    assert Planner(PENTAGON, wide).plan(9).steps is not None
+    limit, release = BuildLimit(1), threading.Event()
+    other = limit.start(lambda: release.wait(30.0), "other", "something else")
+    limited = Planner(PENTAGON, wide, limit)
+    plan = limited.plan(9)
+    assert plan.steps is None and "busy: 1 motion library is being built (something else)" in plan.reason
+    release.set()
+    other.wait(30.0)
+    assert limited.plan(9).steps is not None and isinstance(limited._complete, BackgroundBuild)

@@ -227,10 +227,10 @@ def test_concurrent_requests_build_one_library(monkeypatch):
     built = []
 
     class SlowPlanner(Planner):
-        def __init__(self, part, settings):
+        def __init__(self, part, settings, builds=None):
             built.append(part.name)
             time.sleep(0.3)
-            super().__init__(part, settings)
+            super().__init__(part, settings, builds)
 
     monkeypatch.setattr(homing_service, "Planner", SlowPlanner)
     svc = HomingService(load_planner_settings(CONFIG))
