@@ -3,9 +3,11 @@ place, and a line naming the machine and the code measured."""
 from __future__ import annotations
 
 import hashlib
+import math
 import os
 import platform
 import subprocess
+import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -22,6 +24,22 @@ def machine_line() -> str:
         pass
     return (f"{os.cpu_count()} cores (nproc {len(os.sched_getaffinity(0))}), {cpu}, "
             f"Python {platform.python_version()}, {platform.system()} {platform.release()}")
+
+
+def speed_probe(repeats: int = 5) -> float:
+    """Milliseconds for a fixed pure-Python workload (float arithmetic, a dict, a loop: what the
+    planner's event loop is made of), best of `repeats`. This machine's speed drifts by a factor
+    of up to two between hours, so a run that records it can be compared with another."""
+    best = math.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        kept: dict[int, float] = {}
+        s = 0.0
+        for i in range(200_000):
+            s += math.sin(i * 1e-3) * 0.5
+            kept[i & 1023] = s
+        best = min(best, time.perf_counter() - t0)
+    return 1e3 * best
 
 
 def code_version(sources: str = "src") -> str:

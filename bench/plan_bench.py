@@ -35,7 +35,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from bench_doc import code_version, machine_line, write_section
+from bench_doc import code_version, machine_line, speed_probe, write_section
 
 ROOT = Path(__file__).resolve().parent.parent
 CONFIG_DIR = ROOT / "config"
@@ -571,6 +571,7 @@ def bench(args, version: str) -> int:
     budget = args.budget_s
     started = time.time()
     load_start = os.getloadavg()[0]
+    probe_start = speed_probe()
     parts = [{"kind": "pentagon", "name": "pentagon", "n": 5}]
     for n in sizes:
         parts += random_parts(n, PARTS_PER_SIZE)
@@ -617,6 +618,7 @@ def bench(args, version: str) -> int:
 
     run = {"meta": {"date": datetime.date.today().isoformat(), "machine": machine_line(), "version": version,
                     "elapsed_s": time.time() - started, "load": [load_start, os.getloadavg()[0]],
+                    "speed_probe_ms": [probe_start, speed_probe()],
                     "repeats": repeats, "budget_s": budget, "quick": args.quick, "sizes": list(sizes),
                     "mus": list(mus)},
            "results": results, "profiles": profiles}
@@ -710,6 +712,15 @@ def search_limits_text(results) -> str:
     return " or ".join(out)
 
 
+def probe_sentence(meta: dict) -> str:
+    """The machine's speed during the run (bench_doc.speed_probe), where the run measured it."""
+    probe = meta.get("speed_probe_ms")
+    if not probe:
+        return ""
+    return (f"; speed probe (bench_doc.speed_probe, a fixed pure-Python workload, best of 5) {probe[0]:.1f} ms "
+            f"at the start, {probe[1]:.1f} ms at the end: times scale with it, so compare runs by it")
+
+
 def report(run: dict) -> str:
     meta, results, profiles = run["meta"], run["results"], run["profiles"]
     repeats, budget, quick, sizes, load = (meta["repeats"], meta["budget_s"], meta["quick"],
@@ -718,7 +729,7 @@ def report(run: dict) -> str:
            f"Run {meta['date']}{' (--quick)' if quick else ''} on {meta['machine']}; "
            f"{meta['version']}; {meta['elapsed_s']:.0f} s wall clock for the whole benchmark "
            f"(1-minute load average {load[0]:.2f} at the start, {load[1]:.2f} at the end; other "
-           "processes on the machine share its cores).", "",
+           f"processes on the machine share its cores){probe_sentence(meta)}.", "",
            "Each row: every goal state (both palms x every statically stable edge) of one part, planned "
            "from every state that can rest at the start pose: `Planner(part, settings)` (the motion "
            "library, the expensive part) then one `plan_goals(goals)` search. In-process, imports and "

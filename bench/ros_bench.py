@@ -24,7 +24,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "test"))
 
-from bench_doc import code_version, machine_line, write_section  # noqa: E402
+from bench_doc import code_version, machine_line, speed_probe, write_section  # noqa: E402
 from ros_helpers import VENV_BIN, NodeProcess, RosSession, lease_domain  # noqa: E402
 
 from palm_planner.part_io import load_part  # noqa: E402
@@ -82,10 +82,13 @@ def client_seconds(domain, runs: int) -> tuple[list[float], list[float]]:
     return whole, start
 
 
-def section(results: list[dict], client: tuple[list[float], list[float]], load: tuple[float, float]) -> str:
+def section(results: list[dict], client: tuple[list[float], list[float]], load: tuple[float, float],
+            probe: tuple[float, float]) -> str:
     lines = [SECTION, "",
              f"Run {datetime.date.today()} on {machine_line()}; {code_version()}; 1-minute load average "
-             f"{load[0]:.2f} at the start, {load[1]:.2f} at the end (other engineers' processes share the cores).",
+             f"{load[0]:.2f} at the start, {load[1]:.2f} at the end (other engineers' processes share the cores); "
+             f"speed probe (bench_doc.speed_probe, a fixed pure-Python workload, best of 5) {probe[0]:.1f} ms at "
+             f"the start, {probe[1]:.1f} ms at the end: times scale with it, so compare runs by it.",
              "",
              "The planner node as its own process (palm-planner-node, config/planner.yaml, Fast DDS over "
              "localhost), requests from an rclpy node in the benchmark's process; latency from sending the "
@@ -125,6 +128,7 @@ def main() -> int:
     from palm_planner.ros_types import message_types
 
     load_start = os.getloadavg()[0]
+    probe_start = speed_probe()
     domain = lease_domain()
     node = NodeProcess([VENV_BIN / "palm-planner-node", "--ros-args", "--params-file", ROOT / "config" / "planner.yaml"],
                        domain.env(), domain.log_dir / "planner.log")
@@ -142,7 +146,7 @@ def main() -> int:
         session.close()
         node.stop()
         domain.release()
-    text = section(results, client, (load_start, os.getloadavg()[0]))
+    text = section(results, client, (load_start, os.getloadavg()[0]), (probe_start, speed_probe()))
     print(text)
     if not args.no_write:
         write_section(text, DOC, SECTION)
