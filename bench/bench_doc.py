@@ -28,8 +28,10 @@ def machine_line() -> str:
 
 def speed_probe(repeats: int = 5) -> float:
     """Milliseconds for a fixed pure-Python workload (float arithmetic, a dict, a loop: what the
-    planner's event loop is made of), best of `repeats`. This machine's speed drifts by a factor
-    of up to two between hours, so a run that records it can be compared with another."""
+    planner's event loop is made of), best of `repeats`: the machine's speed at that moment. It
+    drifts by up to 2x between hours, and a run that records it at its start and end says how
+    steady it was. (It is no exact scale for a run's figures: over 30 alternations with the
+    frictionless pentagon's planning their times correlated at 0.3 only.)"""
     best = math.inf
     for _ in range(repeats):
         t0 = time.perf_counter()

@@ -718,7 +718,8 @@ def probe_sentence(meta: dict) -> str:
     if not probe:
         return ""
     return (f"; speed probe (bench_doc.speed_probe, a fixed pure-Python workload, best of 5) {probe[0]:.1f} ms "
-            f"at the start, {probe[1]:.1f} ms at the end: times scale with it, so compare runs by it")
+            f"at the start, {probe[1]:.1f} ms at the end (the machine's speed drifts, within a run and between "
+            "runs: the same code's figures differ by up to 2x between runs)")
 
 
 def report(run: dict) -> str:

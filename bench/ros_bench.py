@@ -88,7 +88,8 @@ def section(results: list[dict], client: tuple[list[float], list[float]], load: 
              f"Run {datetime.date.today()} on {machine_line()}; {code_version()}; 1-minute load average "
              f"{load[0]:.2f} at the start, {load[1]:.2f} at the end (other engineers' processes share the cores); "
              f"speed probe (bench_doc.speed_probe, a fixed pure-Python workload, best of 5) {probe[0]:.1f} ms at "
-             f"the start, {probe[1]:.1f} ms at the end: times scale with it, so compare runs by it.",
+             f"the start, {probe[1]:.1f} ms at the end (the machine's speed drifts, within a run and between runs: "
+             "the same code's figures differ by up to 2x between runs).",
              "",
              "The planner node as its own process (palm-planner-node, config/planner.yaml, Fast DDS over "
              "localhost), requests from an rclpy node in the benchmark's process; latency from sending the "
