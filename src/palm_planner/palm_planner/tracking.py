@@ -65,7 +65,8 @@ class Regions:
     ring_pos: np.ndarray     # position of each state in the ring
     ring_psi: np.ndarray     # their orientations, increasing, in [0, 2 pi)
     jam_psi: np.ndarray      # (2m, J) orientations sampled between ring[g] and ring[g+1]
-    # "rests" -> the jam rests (Regions.jams), when a fall first needs them
+    # "rests" -> the jam rests (Regions.jams): with those of many openings by Tracker.prepare,
+    # or when a fall first needs them
     jam_tables: dict = field(default_factory=dict, compare=False, repr=False)
     twins: tuple[tuple[int, ...], ...] = ()   # per state: the others with its orientation (flush on both palms)
 
@@ -85,8 +86,9 @@ class Regions:
     def jams(self, direction: int, gap: int, mech: ConeMechanics) -> tuple[np.ndarray, np.ndarray]:
         """Beta intervals (levels, samples) over which a part falling on two vertices (turning
         in `direction`, +1: psi increasing) comes to rest at the orientations sampled in one
-        gap of the ring (`jam_psi[gap]`), with friction of each level; computed when a fall
-        first needs one, for every gap and both directions at once (a fall crosses about a
+        gap of the ring (`jam_psi[gap]`), with friction of each level; computed by
+        Tracker.prepare with other openings' or when a fall first needs one, for every gap
+        and both directions at once (a fall crosses about a
         third of the gaps, but one batch of all costs less than three small ones: the cost
         is numpy's per-call overhead). Both contacts slide during such a fall, so each
         friction force lies on the half of its cone that opposes the slip: the part stops
@@ -100,15 +102,25 @@ class Regions:
 
     def _jam_rests(self, mech: ConeMechanics) -> tuple[np.ndarray, np.ndarray]:
         """lo, hi (direction +1 / -1, level, gap, sample) of every jam rest at this opening."""
+        contacts, normals, mus, sense = self.jam_problems(mech)
+        return self.jam_rests_of(*feasible_reactions(contacts, normals, mus, sense))
+
+    def jam_problems(self, mech: ConeMechanics) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The friction problems of every jam rest at this opening, for feasible_reactions:
+        contacts and normals (level with friction, direction +1 / -1, sample, contact, xy),
+        friction (level, 1, 1, 1, 1) and the slip senses (level, direction, sample, contact)."""
         contacts, normals, rate = self._jam_geometry(mech)
         mus = [mu for mu in self.levels if mu > 0.0]     # a fall without friction is never jammed
         c = np.broadcast_to(contacts, (len(mus), 2) + contacts.shape)
         n = np.broadcast_to(normals, c.shape)
         r = rate * np.array([1.0, -1.0])[:, None, None]       # directions +1, -1
         sense = np.broadcast_to(np.where(np.abs(r) > 1e-12, -np.sign(r), 0.0), c.shape[:-1])
-        lo, hi = feasible_reactions(c, n, np.array(mus)[:, None, None, None, None], sense)
+        return c, n, np.array(mus)[:, None, None, None, None], sense
+
+    def jam_rests_of(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """`_jam_rests` from the answers (level with friction, direction, sample) to its problems."""
         shape = (2, len(self.levels)) + self.jam_psi.shape
-        none = np.full((2, len(self.levels) - len(mus), lo.shape[-1]), math.nan)
+        none = np.full((2, len(self.levels) - lo.shape[0], lo.shape[-1]), math.nan)
         return (np.concatenate([none, lo.transpose(1, 0, 2)], 1).reshape(shape),
                 np.concatenate([none, hi.transpose(1, 0, 2)], 1).reshape(shape))
 
@@ -200,8 +212,25 @@ class Tracker:
         for i in range(0, len(todo), per):
             many = self.mech.configure_many(todo[i:i + per])
             held = held_regions_many(many, self._with_friction) if self._with_friction.size else None
-            for k, cfg in enumerate(self.mech.configure_each(many)):
-                self._keep(cfg, None if held is None else (held[0][:, k], held[1][:, k]))
+            kept = [self._keep(cfg, None if held is None else (held[0][:, k], held[1][:, k]))
+                    for k, cfg in enumerate(self.mech.configure_each(many))]
+            if self._with_friction.size:
+                self._prepare_jams(kept)
+
+    def _prepare_jams(self, regions: list[Regions]) -> None:
+        """The jam rests of many openings in few vectorised steps, bit for bit the numbers
+        `Regions.jams` computes one opening at a time: nearly every opening the library and
+        the changes of opening track at has a fall that needs them (about 1170 of 1250 for
+        the pentagon at [0, 0.2]), and one small friction step per opening cost more in
+        numpy's per-call overhead than in arithmetic."""
+        per = max(1, PREPARE_PROBLEMS // (2 * self._with_friction.size * regions[0].jam_psi.size))
+        for i in range(0, len(regions), per):
+            chunk = regions[i:i + per]
+            problems = [reg.jam_problems(self.mech) for reg in chunk]
+            lo, hi = feasible_reactions(np.stack([p[0] for p in problems]), np.stack([p[1] for p in problems]),
+                                        problems[0][2], np.stack([p[3] for p in problems]))
+            for k, reg in enumerate(chunk):
+                reg.jam_tables["rests"] = reg.jam_rests_of(lo[k], hi[k])
 
     def _regions(self, phi: float) -> Regions:
         cfg = self.mech.configure(phi)

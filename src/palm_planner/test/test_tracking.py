@@ -411,8 +411,9 @@ def test_bisection_in_vectorised_rounds_is_one_by_one_bisection():
 @PROPERTY
 @given(any_part, st.lists(st.floats(20.0, 160.0), min_size=1, max_size=12), st.sampled_from([(0.0, 0.2), (0.05, 0.1)]))
 def test_regions_prepared_in_one_step_are_the_regions_of_each_opening(part, phis_deg, mus):
-    """Tracker.prepare (many openings: configure_many, held_regions_many, configure_each)
-    keeps exactly the Regions that regions(phi) computes one opening at a time."""
+    """Tracker.prepare (many openings: configure_many, held_regions_many, configure_each, the
+    jam rests of all in few steps) keeps exactly the Regions, jam rests included, that
+    regions(phi) computes one opening at a time."""
     phis = [math.radians(p) for p in phis_deg]
     one, many = (Tracker(ConeMechanics(part, PALM), FrictionRange(*mus)) for _ in range(2))
     many.prepare(phis)
@@ -423,3 +424,8 @@ def test_regions_prepared_in_one_step_are_the_regions_of_each_opening(part, phis
         for name in ("psi", "contacts", "contact_normals", "reach", "margin_coef", "lo", "hi"):
             np.testing.assert_array_equal(getattr(a.cfg, name), getattr(b.cfg, name))
         assert a.twins == b.twins and b.cfg is many.mech.configure(phi)
+        assert "rests" in b.jam_tables          # prepared, not computed when first asked
+        for direction in (1, -1):
+            for gap in range(len(a.ring)):
+                for x, y in zip(a.jams(direction, gap, one.mech), b.jams(direction, gap, many.mech)):
+                    np.testing.assert_array_equal(x, y)
