@@ -11,6 +11,7 @@ from __future__ import annotations
 import os
 import sys
 import threading
+import time
 from typing import Callable
 
 import rclpy
@@ -20,6 +21,7 @@ from rclpy.node import Node
 from palm_planner.errors import PalmInputError
 
 SHUTDOWN_POLL_S = 0.1   # how often spin_until_shutdown looks whether the context was shut down
+SHUTDOWN_GRACE_S = 2.0  # how long an error in spin may come before the signal's shutdown of the context
 
 
 class PalmNode(Node):
@@ -62,6 +64,21 @@ def spin_until_shutdown(executor: Executor) -> None:
         done.set()
 
 
+def shut_down_soon(context: rclpy.Context, grace: float = SHUTDOWN_GRACE_S) -> bool:
+    """Whether the context is shut down within `grace` seconds: an error raised in spin just
+    as a signal arrives is the signal's doing when it is. rclpy's handler shuts the context
+    down from a thread of its own, and Python's raises KeyboardInterrupt in the spinning
+    thread, which pybind11 turns into RuntimeError "Unable to convert call argument" when it
+    lands inside a message's conversion, possibly before that shutdown has happened (the
+    driver exited 1 on Ctrl-C so in one fresh-clone run)."""
+    deadline = time.monotonic() + grace
+    while context.ok():
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.01)
+    return True
+
+
 def run_node(program: str, make_node: Callable[[], PalmNode], make_executor: Callable[[PalmNode], Executor],
              argv: list[str] | None = None) -> int:
     """Run one node until SIGINT or SIGTERM; the exit status (0, or 2 for bad parameters)."""
@@ -72,6 +89,11 @@ def run_node(program: str, make_node: Callable[[], PalmNode], make_executor: Cal
         print(f"{program}: {e}", file=sys.stderr)
         rclpy.try_shutdown()
         return 2
+    except KeyboardInterrupt:
+        # Ctrl-C while the node is made (its services may be visible already, so a client can
+        # have seen it and its user pressed Ctrl-C: bringup's test did so in one run of 12)
+        rclpy.try_shutdown()
+        return 0
     executor = make_executor(node)
     executor.add_node(node)
     node.start()
@@ -80,11 +102,11 @@ def run_node(program: str, make_node: Callable[[], PalmNode], make_executor: Cal
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except RuntimeError:   # RCLError, or pybind11's conversion error, from a context shut down under it
-        if rclpy.ok():
+        # the signal handler shut the context down (or is about to) while the executor was
+        # building its wait set (RCLError) or taking a message (RuntimeError "Unable to convert
+        # call argument", seen in the driver on SIGTERM and on SIGINT in fresh-clone runs)
+        if not shut_down_soon(executor.context):
             raise
-        # the signal handler shut the context down while the executor was building its wait set
-        # (RCLError) or taking a message (RuntimeError "Unable to convert call argument", seen once
-        # in the driver on SIGTERM in a fresh-clone run)
     abandon = node.stop()
     executor.shutdown(timeout_sec=0 if abandon else 1.0)
     node.destroy_node()

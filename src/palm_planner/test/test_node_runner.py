@@ -14,7 +14,7 @@ import rclpy
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
-from palm_planner.node_runner import SHUTDOWN_POLL_S, spin_until_shutdown
+from palm_planner.node_runner import SHUTDOWN_POLL_S, run_node, shut_down_soon, spin_until_shutdown
 
 EXECUTORS = {"multi-threaded": lambda c: MultiThreadedExecutor(num_threads=2, context=c),
              "single-threaded": lambda c: SingleThreadedExecutor(context=c)}
@@ -83,3 +83,32 @@ def test_spin_until_shutdown_returns_on_an_ordinary_shutdown_too():
         assert not watched.is_alive()
     finally:
         executor.shutdown()
+
+
+def test_an_error_in_spin_counts_as_the_signals_only_if_the_context_is_shut_down_soon():
+    """run_node's rule for a RuntimeError out of spin: the signal's doing (exit 0) when the
+    context is shut down within the grace time, even if that comes after the error (the
+    signal handler's shutdown runs on a thread of its own); otherwise a real error."""
+    context = rclpy.Context()
+    rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        started = time.monotonic()
+        assert not shut_down_soon(context, grace=0.3)
+        assert time.monotonic() - started >= 0.3
+        later = threading.Timer(0.2, _shut_down_natively, args=(context,))
+        later.start()
+        assert shut_down_soon(context, grace=3.0)
+        later.join()
+        assert shut_down_soon(context, grace=0.0)
+    finally:
+        rclpy.try_shutdown(context=context)
+
+
+def test_ctrl_c_while_the_node_is_being_made_is_a_clean_stop():
+    """SIGINT may come while a node's constructor still runs (after its services are visible):
+    Python's KeyboardInterrupt there ends the process with status 0, as anywhere else."""
+    def interrupted():
+        raise KeyboardInterrupt
+
+    assert run_node("palm-test-node", interrupted, lambda node: SingleThreadedExecutor(), argv=[]) == 0
+    assert not rclpy.ok()
