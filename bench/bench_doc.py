@@ -44,6 +44,13 @@ def speed_probe(repeats: int = 5) -> float:
     return 1e3 * best
 
 
+def probe_text(start_ms: float, end_ms: float) -> str:
+    """The sentence a run's header gives its speed probes (taken at its start and end)."""
+    return (f"speed probe (bench_doc.speed_probe, a fixed pure-Python workload, best of 5) {start_ms:.1f} ms "
+            f"at the start, {end_ms:.1f} ms at the end (the machine's speed drifts, within a run and between "
+            "runs: the same code's figures differ by up to 2x between runs)")
+
+
 def code_version(sources: str = "src") -> str:
     """The commit measured, and which files under `sources` had uncommitted changes."""
     try:

@@ -35,7 +35,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from bench_doc import code_version, machine_line, speed_probe, write_section
+from bench_doc import code_version, machine_line, probe_text, speed_probe, write_section
 
 ROOT = Path(__file__).resolve().parent.parent
 CONFIG_DIR = ROOT / "config"
@@ -717,9 +717,7 @@ def probe_sentence(meta: dict) -> str:
     probe = meta.get("speed_probe_ms")
     if not probe:
         return ""
-    return (f"; speed probe (bench_doc.speed_probe, a fixed pure-Python workload, best of 5) {probe[0]:.1f} ms "
-            f"at the start, {probe[1]:.1f} ms at the end (the machine's speed drifts, within a run and between "
-            "runs: the same code's figures differ by up to 2x between runs)")
+    return "; " + probe_text(*probe)
 
 
 def report(run: dict) -> str:

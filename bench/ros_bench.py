@@ -24,7 +24,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "test"))
 
-from bench_doc import code_version, machine_line, speed_probe, write_section  # noqa: E402
+from bench_doc import code_version, machine_line, probe_text, speed_probe, write_section  # noqa: E402
 from ros_helpers import VENV_BIN, NodeProcess, RosSession, lease_domain  # noqa: E402
 
 from palm_planner.part_io import load_part  # noqa: E402
@@ -87,9 +87,7 @@ def section(results: list[dict], client: tuple[list[float], list[float]], load: 
     lines = [SECTION, "",
              f"Run {datetime.date.today()} on {machine_line()}; {code_version()}; 1-minute load average "
              f"{load[0]:.2f} at the start, {load[1]:.2f} at the end (other engineers' processes share the cores); "
-             f"speed probe (bench_doc.speed_probe, a fixed pure-Python workload, best of 5) {probe[0]:.1f} ms at "
-             f"the start, {probe[1]:.1f} ms at the end (the machine's speed drifts, within a run and between runs: "
-             "the same code's figures differ by up to 2x between runs).",
+             f"{probe_text(*probe)}.",
              "",
              "The planner node as its own process (palm-planner-node, config/planner.yaml, Fast DDS over "
              "localhost), requests from an rclpy node in the benchmark's process; latency from sending the "
