@@ -164,15 +164,16 @@ def _palm_client(lease, out, *args: str) -> subprocess.Popen:
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
-def _kill_mid_request(session, planner, client: subprocess.Popen) -> None:
-    """Kill the planner 2 s after the client's node shows up (discovery, then its request: the
-    request takes about 7 s, so it is in flight, or not sent yet: either way the client must
-    get its answer from the next planner)."""
-    deadline = time.monotonic() + 30.0
-    while "palm_client" not in session.node.get_node_names():
-        assert time.monotonic() < deadline and client.poll() is None, "palm-client did not show up"
-        time.sleep(0.1)
-    time.sleep(2.0)
+def _kill_mid_request(planner, client: subprocess.Popen) -> None:
+    """Kill the planner once it has logged the client's request as received (the request takes
+    about 7 s, so it is in flight). Killing it at a fixed time after the client's node showed up
+    sometimes came before the request was sent (CI, 2026-12-21): the client then waited for a
+    service, a different path with a different message."""
+    deadline = time.monotonic() + 60.0
+    while "plan_homing: request received" not in planner.output():
+        assert time.monotonic() < deadline, "the planner did not log the request" + planner.describe()
+        assert client.poll() is None, client.communicate()
+        time.sleep(0.05)
     assert client.poll() is None, client.communicate()
     planner.kill()
 
@@ -187,7 +188,7 @@ def test_palm_client_sends_again_to_a_restarted_planner(start_node, tmp_path):
         first = start_node(COMMAND, lease, "planner-client-first")
         session.wait_for_service(PlanHoming, PLAN_HOMING, process=first)
         client = _palm_client(lease, out, "--wait", "30", "--timeout", "300")
-        _kill_mid_request(session, first, client)
+        _kill_mid_request(first, client)
         second = start_node(COMMAND, lease, "planner-client-second")
         stdout, stderr = client.communicate(timeout=300)
         assert client.returncode == 0, stderr
@@ -207,7 +208,7 @@ def test_palm_client_exits_2_soon_after_the_planner_goes_away(start_node, tmp_pa
         planner = start_node(COMMAND, lease, "planner-client-gone")
         session.wait_for_service(PlanHoming, PLAN_HOMING, process=planner)
         client = _palm_client(lease, out, "--wait", "5", "--timeout", "300")
-        _kill_mid_request(session, planner, client)
+        _kill_mid_request(planner, client)
         killed = time.monotonic()
         stdout, stderr = client.communicate(timeout=300)
         waited = time.monotonic() - killed

@@ -100,6 +100,9 @@ class PlannerNode(PalmNode):
         with self._busy_lock:
             self._busy += 1
         try:
+            # a request can take seconds: this line says it arrived, the reply's line how it ended
+            self.get_logger().info(f"plan_homing: request received (part {request.part_name[:60]!r}, "
+                                   f"{len(request.vertices)} points, goal edge {request.goal.edge} palm {request.goal.palm})")
             reply = self.homing.handle(request, self.types)
         except Exception as e:  # a planner bug must not stop the node: log it, answer, keep serving
             self.get_logger().error(f"plan_homing failed:\n{traceback.format_exc()}")
