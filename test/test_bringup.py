@@ -50,7 +50,7 @@ def test_bringup_runs_a_plan_file_and_stops_cleanly(ros_domain, start_node, ros,
                           text=True, timeout=180, cwd=ROOT, env=ros_domain.env())
     assert done.returncode == 0, done.stdout + done.stderr + bringup.describe()
     lines = done.stdout.splitlines()
-    assert lines[0].startswith("step 1/6 done") and lines[-1].startswith("done: executed 6 steps; final belief {2:left}")
+    assert lines[0].startswith("step 1/7 done") and lines[-1].startswith("done: executed 7 steps; final belief {2:left}")
     assert bringup.stop(signal.SIGTERM, timeout=30.0) == 0, bringup.describe()
     out = bringup.output()
     assert "Traceback" not in out

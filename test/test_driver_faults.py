@@ -39,7 +39,7 @@ pytestmark = pytest.mark.e2e
 
 CONFIG = ROOT / "config"
 PENTAGON = load_part(CONFIG / "parts" / "pentagon.yaml")
-GOAL = 2                 # 2:left, frictionless: step 0 tilts 0 -> -45 deg (about 2 s), belief all 5 edges on the right
+GOAL = 2                 # 2:left, frictionless: step 0 a half tilt from 0 to +-45 deg (about 2 s)
 EXECUTE_PLAN = "/palm_driver/execute_plan"
 FAR_DEG = 20.0
 
@@ -273,7 +273,7 @@ def test_a_joint_state_far_from_the_setpoint_aborts_on_the_tracking_error(sessio
     wait_for(lambda: device.count() >= 50, 15.0, "50 setpoints of step 0")   # about 0.5 s of motion
     assert not result.done(), f"aborted while the device followed: {result.result().result.message}"
     hinge, tilt = device.last()
-    assert math.degrees(tilt) < -2.0, "not yet moving: the test would show nothing"   # step 0 tilts to -45 deg
+    assert _sense(plan_steps[0]) * math.degrees(tilt) > 2.0, "not yet moving: the test would show nothing"
     # a foreign joint state 20 deg off on the hinge, and the device no longer follows
     device.hold(hinge + math.radians(FAR_DEG), tilt)
     res = session.result(result, timeout=15.0).result
@@ -310,13 +310,26 @@ def _states(belief) -> set[tuple[int, int]]:
     return {(s.edge, s.palm) for s in belief}
 
 
+def _sense(step) -> int:
+    """The sign of the tilt during a step's motion: -1 for cw (beta falls), +1 for ccw."""
+    return -1 if step.direction == step.CW else 1
+
+
+def _leaving_at(plan_steps, k: int) -> tuple[int, int]:
+    """A state of the pentagon in every belief before step k's and not in step k's."""
+    states = [(e, palm) for palm in (0, 1) for e in PENTAGON.stable_edges]
+    return next(s for s in states if s not in _states(plan_steps[k].belief)
+                and all(s in _states(plan_steps[j].belief) for j in range(k)))
+
+
 @pytest.mark.driver_params("monitor_observed:=true")
-@pytest.mark.parametrize("observed, aborted_after", [((2, 0), 0), ((3, 1), 1)], ids=["2-left", "3-right"])
+@pytest.mark.parametrize("aborted_after", [0, 1], ids=["after-step-0", "after-step-1"])
 def test_monitor_observed_aborts_when_the_observed_state_is_not_in_the_belief(session, msgs, plan_steps, device,
-                                                                              driver, observed, aborted_after):
-    """2:left is in no belief of step 0 (every edge on the right): aborted after the first step.
-    3:right is in step 0's belief but not in step 1's (1, 2, 4 on the left): aborted after the second."""
+                                                                              driver, aborted_after):
+    """A state in no belief of step 0 (the half tilt leaves every edge on one palm): aborted after
+    the first step. One in step 0's belief but not in step 1's: aborted after the second."""
     node, client = driver
+    observed = _leaving_at(plan_steps, aborted_after)
     assert observed not in _states(plan_steps[aborted_after].belief)
     assert all(observed in _states(plan_steps[k].belief) for k in range(aborted_after))
     device.follow()
@@ -411,7 +424,7 @@ def test_estop_mid_step_stops_the_setpoints_within_one_control_cycle(session, ms
     sim_clock.pause()
     before = wait_until_quiet(device, 0.5, 10.0)
     hinge, tilt = device.last()
-    assert math.degrees(tilt) < -2.0, "not yet moving: the test would show nothing"   # step 0 tilts to -45 deg
+    assert _sense(plan_steps[0]) * math.degrees(tilt) > 2.0, "not yet moving: the test would show nothing"
     assert not result.done(), f"the goal ended before the e-stop: {result.result().result.message}"
     try:
         estop.publish(Bool(data=True))

@@ -12,7 +12,9 @@ Friction: the plan is made for friction exactly `--mu` (default 0, frictionless)
 simulator runs at that friction. Frictionless planning takes well under a second; a friction
 range such as [0, 0.1] takes tens of seconds on a loaded machine (README, the pentagon table),
 too long for a demonstration that also runs several executions. The default goal is 2:left,
-whose frictionless plan's full tilts keep at least 0.71 deg from a critical opening. Simulated
+whose frictionless plan (7 steps) keeps its full tilts at least 0.92 deg from a critical opening
+and leaves no state near a pivot tie (README, "The model"; with planner.yaml's band of 0 it
+took 6 steps, and a drop resting in 4:left ended there in CI, 2026-12-21). Simulated
 time runs at 2x: at 3x, delays of the setpoint
 stream on this shared 2-core machine are three times longer in simulated time, the palms
 move less smoothly and one drop in three ended elsewhere; at 2x three of three reach the goal.

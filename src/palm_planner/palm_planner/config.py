@@ -76,6 +76,9 @@ class PlannerSettings:
     fall_lag: float = 0.0
     # full tilts at openings closer than this (rad) to a change of their map are not used
     min_margin: float = 0.0
+    # a state left where its two pivots fail within this tilt (rad) of each other may fall
+    # either way (mechanics.pivot_gap; 0: always in its pivot's sense)
+    pivot_tie: float = 0.0
 
 
 # The planner's parameters by name, with the defaults used where the files leave one out:
@@ -84,7 +87,8 @@ class PlannerSettings:
 DEVICE_PARAM_DEFAULTS = {"palm_length": 0.3, "phi_min_deg": 20.0, "phi_max_deg": 160.0,
                          "start_pose.phi_deg": 90.0, "start_pose.beta_deg": 0.0, "tilt_speed_deg_s": 30.0}
 PLANNER_PARAM_DEFAULTS = {"mu_min": 0.0, "mu_max": 0.2, "phi_resolution_deg": 0.05,
-                          "search_time_budget_s": 60.0, "fall_time_s": 0.0, "min_phi_margin_deg": 0.0}
+                          "search_time_budget_s": 60.0, "fall_time_s": 0.0, "min_phi_margin_deg": 0.0,
+                          "pivot_tie_deg": 0.0}
 
 
 def planner_params(config_dir: Path | None = None) -> dict[str, float]:
@@ -137,8 +141,11 @@ def settings_from_params(values: dict[str, Any], source: str = "parameter") -> P
     min_margin = get("min_phi_margin_deg")
     if not min_margin >= 0:
         raise PalmInputError(f"{source}: min_phi_margin_deg must be zero or positive, got {min_margin:g}")
+    tie = get("pivot_tie_deg")
+    if not 0 <= tie < 90:
+        raise PalmInputError(f"{source}: pivot_tie_deg must be at least 0 and below 90, got {tie:g}")
     return PlannerSettings(limits, friction, resolution, budget, math.radians(fall_time * tilt_speed),
-                           math.radians(min_margin))
+                           math.radians(min_margin), math.radians(tie))
 
 
 def load_planner_settings(config_dir: Path | None = None, mu_min: float | None = None,

@@ -350,6 +350,13 @@ class ConeMechanics:
         m = self.configure(phi).margin_coef[q] @ np.array([math.sin(beta), math.cos(beta)])
         return 1 if m[0] < m[1] else -1
 
+    def pivot_senses(self, q: int, phi: float, beta: float, tie: float) -> tuple[int, ...]:
+        """The senses the part may turn in when state q is lost at this pose: the pivot's, and
+        the other one too where the two pivots are within `tie` (rad) of a tie (`pivot_gap`)."""
+        d = self.pivot_direction(q, phi, beta)
+        tied = tie > 0.0 and float(pivot_gap(self.configure(phi).margin_coef[q])) < tie
+        return (d, -d) if tied else (d,)
+
     def kinks(self, q: int, phi: float, direction: int) -> list[tuple[int, float]]:
         """The other states in the order a part leaving q in `direction` meets them, with the
         rotation needed to reach each (U(theta) has a kink at every state). States with q's own
@@ -380,6 +387,18 @@ class ConeMechanics:
             if in_region(cfg.lo[t], cfg.hi[t], beta):
                 return t
         raise RuntimeError("no stable state at a valid pose: the part model is inconsistent")
+
+
+def pivot_gap(margin_coef: np.ndarray) -> np.ndarray:
+    """(...,) rad: the tilt between the zeros of a state's two margins (`margin_coef` (..., 2, 2),
+    each margin R cos(beta - c)), the same at either end of its region: where the part leaves
+    the state about one vertex, the other vertex's margin fails too after this much more tilt.
+    Near zero U is nearly flat on both sides of the kink the part leaves (a pivot tie, as where
+    a state's exit comes at the end of a full tilt), so the sense of its fall is set by what
+    the quasi-static model leaves out: the simulated part went either way at a gap of 1.2 deg."""
+    c = np.arctan2(margin_coef[..., 0], margin_coef[..., 1])
+    d = np.abs(c[..., 0] - c[..., 1])
+    return np.minimum(d, 2.0 * math.pi - d)
 
 
 def in_region(lo: float, hi: float, beta: float) -> bool:

@@ -282,7 +282,8 @@ class MotionLibrary:
         if beta_start is None:
             h = 0.5 * (math.pi - np.asarray(phis, dtype=float))
             beta_start = -h if up else h
-        return tiltmaps.tilt_codes(mech, cfg, up, beta_start, lag=self.tracker.fall_lag, sets=self.end_sets)
+        return tiltmaps.tilt_codes(mech, cfg, up, beta_start, lag=self.tracker.fall_lag, sets=self.end_sets,
+                                   tie=self.tracker.pivot_tie)
 
     def _transitions(self, codes: np.ndarray) -> dict[int, Outcome]:
         out: dict[int, Outcome] = {}
@@ -305,7 +306,8 @@ class MotionLibrary:
         cfg = mech.configure_many(phis) if exact else tiltmaps.fast_configurations(mech, phis)
         if exact:
             self.motion_reach.update(zip(cfg.phi.tolist(), cfg.reach))
-        return dict(zip((CW, CCW), tiltmaps.both_tilt_codes(mech, cfg, lag=self.tracker.fall_lag, sets=self.end_sets)))
+        return dict(zip((CW, CCW), tiltmaps.both_tilt_codes(mech, cfg, lag=self.tracker.fall_lag, sets=self.end_sets,
+                                                            tie=self.tracker.pivot_tie)))
 
     def _frictionless_full_motions(self) -> dict[str, list[Motion]]:
         """Motions for the maximal runs of equal sampled maps, both directions at once. Between
@@ -383,8 +385,8 @@ class MotionLibrary:
         mech = self.tracker.mech
         cfg = mech.configure_many([phi])
         self.motion_reach[float(phi)] = cfg.reach[0]
-        lag, sets = self.tracker.fall_lag, self.end_sets
-        here = dict(zip((CW, CCW), (c[0] for c in tiltmaps.both_tilt_codes(mech, cfg, [beta], [beta], lag, sets))))
+        lag, sets, tie = self.tracker.fall_lag, self.end_sets, self.tracker.pivot_tie
+        here = dict(zip((CW, CCW), (c[0] for c in tiltmaps.both_tilt_codes(mech, cfg, [beta], [beta], lag, sets, tie))))
         self.codes["half"] = np.array([here[CW], here[CCW]])
         sides = {s_: math.copysign(self._sample_step(), lim - phi)
                  for s_, lim in (("lo", self.limits.phi_min), ("hi", self.limits.phi_max))}
@@ -413,7 +415,7 @@ class MotionLibrary:
             if probes:
                 starts = np.full(len(probes), beta)
                 codes = dict(zip((CW, CCW), tiltmaps.both_tilt_codes(
-                    mech, tiltmaps.fast_configurations(mech, probes), starts, starts, lag, sets)))
+                    mech, tiltmaps.fast_configurations(mech, probes), starts, starts, lag, sets, tie)))
             for d in (CW, CCW):
                 for s_, k in owner:
                     if not open_[(d, s_)]:

@@ -44,7 +44,7 @@ class Planner:
         self._complete: BackgroundBuild[Planner] | None = None
         self._complete_lock = threading.Lock()
         self.mechanics = ConeMechanics(part, settings.limits.palm_length)
-        self.tracker = Tracker(self.mechanics, settings.friction, settings.fall_lag)
+        self.tracker = Tracker(self.mechanics, settings.friction, settings.fall_lag, settings.pivot_tie)
         with collector_paused():
             self.library = MotionLibrary(self.tracker, settings.limits, settings.resolution,
                                          min_margin=settings.min_margin)
@@ -61,7 +61,8 @@ class Planner:
                 "palm_length": s.limits.palm_length,
                 "phi_resolution_deg": round(math.degrees(s.resolution), 9),
                 "fall_lag_deg": round(math.degrees(s.fall_lag), 9),
-                "min_phi_margin_deg": round(math.degrees(s.min_margin), 9)}
+                "min_phi_margin_deg": round(math.degrees(s.min_margin), 9),
+                "pivot_tie_deg": round(math.degrees(s.pivot_tie), 9)}
 
     def goal_class(self, goal: int) -> list[int]:
         """States that look the same as the goal (rotational symmetry of hull and com)."""

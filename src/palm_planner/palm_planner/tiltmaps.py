@@ -26,7 +26,7 @@ import numpy as np
 import numpy.ma  # noqa: F401  (np.unique imports it on its first call, 15-25 ms; here that is import time)
 
 from palm_planner.mechanics import (COINCIDENT_TOL, ConeMechanics, Configurations, _clip_to_half_span,
-                                   _keep_other_palm_end_inside)
+                                   _keep_other_palm_end_inside, pivot_gap)
 
 FAIL = -1      # the tilt must not be used from this state: a contact would leave the palm
 ABSENT = -2    # the state cannot rest at the tilt's start (not in the transition map)
@@ -225,14 +225,16 @@ def chain_maps(steps: np.ndarray, starts: np.ndarray) -> np.ndarray:
 
 
 def lag_step_table(mech: ConeMechanics, cfg: Configurations, up: bool, lag: float,
-                   ring: _Ring | None = None) -> np.ndarray:
+                   ring: _Ring | None = None, tie: float = 0.0) -> np.ndarray:
     """(K, S, D) int: `step_table` with a fall lag (`Tracker.frictionless_tilt`'s loop with
     `fall_lag` > 0): [..., 0] is FAIL or _END or a next state, and [..., 1:] more next
     states (-1: none). A falling part may land on every state of the ring whose region meets
     the tilts from the exit to `lag` further (up to the end of the tilt), in ring order, each
     taking the tilts it holds out of the falling set (a union of closed intervals, kept as
     pieces per walker, with the tracker's `_intersect` and `_subtract` rules). A landing is
-    inside the state's region, so the step is still a function of the state alone."""
+    inside the state's region, so the step is still a function of the state alone. A state
+    left within `tie` (rad) of a pivot tie (`pivot_gap`) falls both ways: a second walker
+    goes round the ring in the other sense."""
     k_n, s_n = cfg.lo.shape
     ring = ring or _Ring(cfg.psi)
     lo, hi = cfg.lo.ravel(), cfg.hi.ravel()
@@ -253,6 +255,9 @@ def lag_step_table(mech: ConeMechanics, cfg: Configurations, up: bool, lag: floa
         landed[at, twin] = True
         walk = np.flatnonzero(~landed.any(axis=1))
         sense = _pivot_sense(cfg, todo[walk], e[walk])
+        if tie > 0.0:
+            tied = pivot_gap(cfg.margin_coef.reshape(-1, 2, 2)[todo[walk]]) < tie
+            walk, sense = np.concatenate([walk, walk[tied]]), np.concatenate([sense, -sense[tied]])
         ew = e[walk]
         late = np.minimum(ew + lag, beta_b[kk[walk], 0]) if up else np.maximum(ew - lag, beta_b[kk[walk], 0])
         a_, b_ = np.minimum(ew, late)[:, None], np.maximum(ew, late)[:, None]     # falling pieces
@@ -339,25 +344,26 @@ def chain_sets(steps: np.ndarray, starts: np.ndarray, sets: list[frozenset[int]]
 
 
 def tilt_codes(mech: ConeMechanics, cfg: Configurations, up: bool, beta_start: np.ndarray,
-               ring: _Ring | None = None, lag: float = 0.0, sets: list[frozenset[int]] | None = None) -> np.ndarray:
+               ring: _Ring | None = None, lag: float = 0.0, sets: list[frozenset[int]] | None = None,
+               tie: float = 0.0) -> np.ndarray:
     """(K, S) int: frictionless map of the tilt at each opening from beta_start (K,) to the
     end of the valid range (up: +h, ccw; else -h, cw): the end state of every state that can
-    rest at the start (`Tracker.restable`), FAIL or ABSENT. With a fall `lag` (rad), a set of
-    several end states is coded as in `chain_sets` (into `sets`)."""
+    rest at the start (`Tracker.restable`), FAIL or ABSENT. With a fall `lag` or a pivot `tie`
+    (rad), a set of several end states is coded as in `chain_sets` (into `sets`)."""
     b = np.asarray(beta_start, dtype=float)[:, None]
     with np.errstate(invalid="ignore"):
         starts = (cfg.lo <= b) & (b <= cfg.hi) & (cfg.reach <= mech.palm_length)
-    if lag > 0:
-        return chain_sets(lag_step_table(mech, cfg, up, lag, ring), starts, [] if sets is None else sets)
+    if lag > 0 or tie > 0:
+        return chain_sets(lag_step_table(mech, cfg, up, lag, ring, tie), starts, [] if sets is None else sets)
     return chain_maps(step_table(mech, cfg, up, ring), starts)
 
 
 def both_tilt_codes(mech: ConeMechanics, cfg: Configurations, beta_cw=None, beta_ccw=None,
-                    lag: float = 0.0, sets: list[frozenset[int]] | None = None):
+                    lag: float = 0.0, sets: list[frozenset[int]] | None = None, tie: float = 0.0):
     """`tilt_codes` of cw and ccw tilts at the same openings (default starts: one palm
     horizontal), sharing the ring (and the code list of end sets)."""
     ring = _Ring(cfg.psi)
     h = 0.5 * (math.pi - cfg.phi)
     sets = [] if sets is None else sets
-    return (tilt_codes(mech, cfg, False, h if beta_cw is None else beta_cw, ring, lag, sets),
-            tilt_codes(mech, cfg, True, -h if beta_ccw is None else beta_ccw, ring, lag, sets))
+    return (tilt_codes(mech, cfg, False, h if beta_cw is None else beta_cw, ring, lag, sets, tie),
+            tilt_codes(mech, cfg, True, -h if beta_ccw is None else beta_ccw, ring, lag, sets, tie))

@@ -172,9 +172,13 @@ class Fall:
 class Tracker:
     """Tracks states of one part in one device and friction range."""
 
-    def __init__(self, mech: ConeMechanics, friction: FrictionRange, fall_lag: float = 0.0):
+    def __init__(self, mech: ConeMechanics, friction: FrictionRange, fall_lag: float = 0.0,
+                 pivot_tie: float = 0.0):
         self.mech = mech
         self.friction = friction
+        # a state left where its two pivots are within this (rad) of a tie may fall either way
+        # (mechanics.pivot_gap)
+        self.pivot_tie = pivot_tie
         # tilt (rad) the palms may cover between a state's loss and the landing during a pure
         # tilt: the part leaves its balance from rest and takes time to fall while the palms
         # turn on (docs/agreement.md: the simulator's falls at 30 deg/s, 90 % within 13 deg)
@@ -188,7 +192,7 @@ class Tracker:
         self._falls: dict[tuple, Fall] = {}
         self._level_index: dict[float, int] = {}
         self._tilts: dict[tuple[Pose, Pose], _FixedOpening] = {}
-        self._pivots: dict[tuple[int, float, float], int] = {}
+        self._pivots: dict[tuple[int, float, float], tuple[int, ...]] = {}
 
         lo, hi = self.friction.mu_min, self.friction.mu_max
         n = max(1, math.ceil((hi - lo) / FRICTION_LEVEL_STEP - 1e-9))
@@ -426,22 +430,22 @@ class Tracker:
                 work.append((twin, min(max(exit_beta, lo[twin]), hi[twin])))
                 continue
             late = min(exit_beta + self.fall_lag, beta_b) if up else max(exit_beta - self.fall_lag, beta_b)
-            falling = [(min(exit_beta, late), max(exit_beta, late))]
-            d = self.mech.pivot_direction(q, phi, exit_beta)
             p = int(reg.ring_pos[q])
-            for k in range(1, n + 1):
-                t = int(reg.ring[(p + d * k) % n])
-                if t in reg.twins[q]:
-                    continue
-                if reg.cfg.reach[t] > self.mech.palm_length:
-                    return Outcome(frozenset(), "a contact would leave the palm")
-                for a, b in _intersect(falling, lo[t], hi[t]):
-                    work.append((t, a if up else b))     # its first pose along the tilt
-                falling = _subtract(falling, lo[t], hi[t])
-                if not falling:
-                    break
-            else:
-                raise RuntimeError("frictionless tracking found no rest at a valid pose")
+            for d in self.mech.pivot_senses(q, phi, exit_beta, self.pivot_tie):
+                falling = [(min(exit_beta, late), max(exit_beta, late))]
+                for k in range(1, n + 1):
+                    t = int(reg.ring[(p + d * k) % n])
+                    if t in reg.twins[q]:
+                        continue
+                    if reg.cfg.reach[t] > self.mech.palm_length:
+                        return Outcome(frozenset(), "a contact would leave the palm")
+                    for a, b in _intersect(falling, lo[t], hi[t]):
+                        work.append((t, a if up else b))     # its first pose along the tilt
+                    falling = _subtract(falling, lo[t], hi[t])
+                    if not falling:
+                        break
+                else:
+                    raise RuntimeError("frictionless tracking found no rest at a valid pose")
         return Outcome(frozenset(ends))
 
     # --- tracking ------------------------------------------------------------------------
@@ -476,14 +480,15 @@ class Tracker:
             seg = self._tilts[(a, b)] = _FixedOpening(self, a, b)
         return seg
 
-    def pivot(self, q: int, phi: float, beta: float) -> int:
-        """mech.pivot_direction, kept (the same exits come up for every start state of a tilt)."""
+    def pivots(self, q: int, phi: float, beta: float) -> tuple[int, ...]:
+        """mech.pivot_senses with this tracker's tie, kept (the same exits come up for every
+        start state of a tilt)."""
         key = (q, phi, beta)
         d = self._pivots.get(key)
         if d is None:
             if len(self._pivots) >= MAX_KEPT_FALLS:
                 self._pivots.clear()
-            d = self._pivots[key] = self.mech.pivot_direction(q, phi, beta)
+            d = self._pivots[key] = self.mech.pivot_senses(q, phi, beta, self.pivot_tie)
         return d
 
     def _events(self, q: int, a: Pose, b: Pose, deadline: float = math.inf) -> Outcome:
@@ -533,7 +538,10 @@ class Tracker:
                 u0, u1, mu, sense, start = falls.pop()
                 phi, b0 = seg.pose(u0)
                 b1 = seg.pose(u1)[1]
-                d = sense or self.pivot(t, phi, 0.5 * (b0 + b1))
+                if not sense:      # an exit: its pivot's sense, and near a pivot tie the other one too
+                    sense, *others = self.pivots(t, phi, 0.5 * (b0 + b1))
+                    falls.extend((u0, u1, mu, other, start) for other in others)
+                d = sense
                 u_late = seg.late(u1)          # the landing may come up to fall_lag later
                 b_late = seg.pose(u_late)[1]
                 result = self.fall(t, phi, (min(b0, b1, b_late), max(b0, b1, b_late)), d, mu, start, ahead)

@@ -1,6 +1,6 @@
-"""The fall lag (planner.yaml fall_time_s): without it (and without a minimum margin) the
+"""The fall lag (planner.yaml fall_time_s): without it (and without a minimum margin or a pivot tie band) the
 model is the one before either existed, bit for bit (libraries, plans and friction-aware tilts of the example parts against
-data/lag_free_model.json, written by the code of commit 5589f65); with it every plan of the
+data/lag_free_model.json, written by the code of commit 5589f65); with it (and the band) every plan of the
 example parts is valid under the set-valued model (each initial state, tracked alone along
 the plan's waypoints by the lagged tracker, stays inside every step's belief and ends in the
 goal class)."""
@@ -32,18 +32,19 @@ def _outcome(o: Outcome) -> list:
     return [sorted(o.states), o.failure]
 
 
-def _planner(name: str, lag: float, min_margin: float | None = None) -> Planner:
-    """The part's frictionless planner with this fall lag (and planner.yaml's minimum margin,
-    unless given)."""
+def _planner(name: str, lag: float, min_margin: float | None = None, tie: float | None = None) -> Planner:
+    """The part's frictionless planner with this fall lag (and planner.yaml's minimum margin and
+    pivot tie band, unless given)."""
     settings = load_planner_settings(CONFIG, mu_min=0.0, mu_max=0.0)
     settings = dataclasses.replace(settings, fall_lag=lag,
-                                   min_margin=settings.min_margin if min_margin is None else min_margin)
+                                   min_margin=settings.min_margin if min_margin is None else min_margin,
+                                   pivot_tie=settings.pivot_tie if tie is None else tie)
     return Planner(load_part(CONFIG / "parts" / f"{name}.yaml"), settings)
 
 
 @pytest.mark.parametrize("name", PARTS)
 def test_without_a_fall_lag_library_and_plans_are_as_before(name):
-    planner = _planner(name, 0.0, min_margin=0.0)
+    planner = _planner(name, 0.0, min_margin=0.0, tie=0.0)
     lib = planner.library
     motions = [[mo.kind, mo.direction, mo.phi, mo.phi_lo, mo.phi_hi,
                 sorted((q, _outcome(o)) for q, o in mo.transitions.items())]

@@ -25,11 +25,12 @@ from part_strategies import convex_parts  # this folder is on sys.path (conftest
 
 CONFIG = Path(__file__).resolve().parents[3] / "config"
 SETTINGS = load_planner_settings(CONFIG, mu_max=0.0)             # with planner.yaml's fall lag
-LAGS = [0.0, SETTINGS.fall_lag]
+# (fall lag, pivot tie band): maps that are functions, and planner.yaml's set-valued ones
+MODELS = [(0.0, 0.0), (SETTINGS.fall_lag, SETTINGS.pivot_tie)]
 
 
-def _planner(part, lag: float = 0.0) -> Planner:
-    return Planner(part, dataclasses.replace(SETTINGS, fall_lag=lag))
+def _planner(part, model: tuple[float, float] = MODELS[0]) -> Planner:
+    return Planner(part, dataclasses.replace(SETTINGS, fall_lag=model[0], pivot_tie=model[1]))
 
 
 def _steps_key(steps):
@@ -86,10 +87,10 @@ def test_the_square_uses_the_fast_search():
     assert all(p.steps is not None for p in planner.plan_goals(planner.goal_states))
 
 
-@pytest.mark.parametrize("lag", LAGS)
+@pytest.mark.parametrize("model", MODELS)
 @pytest.mark.parametrize("name", NAMES)
-def test_fast_search_gives_the_general_searchs_plans(name, lag):
-    planner = _planner(load_part(CONFIG / "parts" / f"{name}.yaml"), lag)
+def test_fast_search_gives_the_general_searchs_plans(name, model):
+    planner = _planner(load_part(CONFIG / "parts" / f"{name}.yaml"), model)
     assert planner.search.automaton is not None
     fast, slow = _both(planner)
     assert fast.exhausted and slow.exhausted and fast.nodes == slow.nodes
@@ -103,9 +104,9 @@ def test_fast_search_gives_the_general_searchs_plans(name, lag):
 
 @settings(max_examples=12, deadline=None, derandomize=True,
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
-@given(convex_parts(), st.sampled_from(LAGS))
-def test_fast_search_gives_the_general_searchs_plans_on_random_parts(part, lag):
-    planner = _planner(part, lag)
+@given(convex_parts(), st.sampled_from(MODELS))
+def test_fast_search_gives_the_general_searchs_plans_on_random_parts(part, model):
+    planner = _planner(part, model)
     if planner.search.automaton is None:      # (a state the search meets is moved by opening changes)
         return
     fast, slow = _both(planner)
@@ -145,10 +146,10 @@ def test_pair_merging_plans_are_valid_and_never_shorter(name, monkeypatch):
 
 @pytest.mark.parametrize("name", ["pentagon", "trapezoid"])
 def test_with_set_valued_tilts_the_goals_the_bfs_leaves_go_to_the_general_greedy_search(name, monkeypatch):
-    """With planner.yaml's fall lag some tilts map a state to several (no functions, so no pair
+    """With planner.yaml's fall lag and pivot tie band some tilts map a state to several (no functions, so no pair
     merging): a breadth-first search stopped after its first layer says so without a fallback,
     and the planner's general greedy search gives valid plans."""
-    planner = _planner(load_part(CONFIG / "parts" / f"{name}.yaml"), SETTINGS.fall_lag)
+    planner = _planner(load_part(CONFIG / "parts" / f"{name}.yaml"), MODELS[1])
     assert planner.search.automaton is not None and planner.search.automaton.f is None
     monkeypatch.setattr(fs, "EXACT_BELIEFS", 0)
     monkeypatch.setattr(fs, "PREFIX_BELIEFS", 2)

@@ -251,7 +251,7 @@ def test_parameters_give_the_files_settings():
     values = planner_params(CONFIG)
     assert set(values) == {"palm_length", "phi_min_deg", "phi_max_deg", "start_pose.phi_deg",
                            "start_pose.beta_deg", "tilt_speed_deg_s", "mu_min", "mu_max", "phi_resolution_deg",
-                           "search_time_budget_s", "fall_time_s", "min_phi_margin_deg"}
+                           "search_time_budget_s", "fall_time_s", "min_phi_margin_deg", "pivot_tie_deg"}
     assert settings_from_params(values) == load_planner_settings(CONFIG)
     values.update(mu_max=0, phi_max_deg=150)          # integers where floats are meant
     s = settings_from_params(values)
@@ -267,6 +267,7 @@ def test_parameters_give_the_files_settings():
     ("fall_time_s", -1.0, "parameter: fall_time_s must be zero or positive"),
     ("tilt_speed_deg_s", 0.0, "parameter: tilt_speed_deg_s must be positive"),
     ("min_phi_margin_deg", -0.5, "parameter: min_phi_margin_deg must be zero or positive"),
+    ("pivot_tie_deg", -0.5, "parameter: pivot_tie_deg must be at least 0 and below 90"),
 ])
 def test_bad_parameters(key, value, words):
     values = planner_params(CONFIG)

@@ -472,7 +472,7 @@ def test_explicit_zero_friction_range_gives_the_same_plans_as_the_default_fricti
     explicit = load_planner_settings(CONFIG, mu_min=0.0, mu_max=0.0)
     base = load_planner_settings(CONFIG)
     default = PlannerSettings(base.limits, FrictionRange(), base.resolution, fall_lag=base.fall_lag,
-                              min_margin=base.min_margin)
+                              min_margin=base.min_margin, pivot_tie=base.pivot_tie)
     a = Planner(part, explicit)
     b = Planner(part, default)
     docs_a = [plan_document(p) for p in a.plan_goals(a.goal_states)]
@@ -540,6 +540,12 @@ def test_a_start_that_no_half_tilt_leaves_has_no_plan_and_no_every_map_fallback(
     assert Planner(part, load_planner_settings(CONFIG, 0.0, 0.0)).plan(0).steps is not None
 
 
+def test_the_pivot_tie_band_comes_from_planner_yaml(tmp_path):
+    assert math.degrees(load_planner_settings(CONFIG).pivot_tie) == pytest.approx(3.0)
+    (tmp_path / "planner.yaml").write_text("palm_planner:\n  ros__parameters:\n    mu_max: 0.1\n")
+    assert load_planner_settings(tmp_path).pivot_tie == 0.0
+
+
 def test_the_minimum_margin_comes_from_planner_yaml(tmp_path):
     assert math.degrees(load_planner_settings(CONFIG).min_margin) == pytest.approx(0.25)
     (tmp_path / "planner.yaml").write_text("palm_planner:\n  ros__parameters:\n    mu_max: 0.1\n")
@@ -553,6 +559,9 @@ def test_the_minimum_margin_comes_from_planner_yaml(tmp_path):
     ("tilt_speed_deg_s: 0", "fall_time_s: 0.4", "planner.yaml: tilt_speed_deg_s must be positive"),
     ("tilt_speed_deg_s: [30]", "fall_time_s: 0.4", "device.yaml: tilt_speed_deg_s must be a finite number"),
     ("", "min_phi_margin_deg: -1", "planner.yaml: min_phi_margin_deg must be zero or positive"),
+    ("", "pivot_tie_deg: -1", "planner.yaml: pivot_tie_deg must be at least 0 and below 90, got -1"),
+    ("", "pivot_tie_deg: 90", "planner.yaml: pivot_tie_deg must be at least 0 and below 90, got 90"),
+    ("", "pivot_tie_deg: .inf", "planner.yaml: pivot_tie_deg must be a finite number"),
 ])
 def test_bad_fall_time_settings_are_input_errors(tmp_path, device, planner, words):
     (tmp_path / "device.yaml").write_text(device + "\n")

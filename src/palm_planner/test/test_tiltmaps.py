@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 
 from palm_planner.config import load_planner_settings
 from palm_planner.friction import FrictionRange
-from palm_planner.mechanics import ConeMechanics, half_span
+from palm_planner.mechanics import ConeMechanics, half_span, pivot_gap
 from palm_planner.motions import CCW, CW, MotionLibrary
 from palm_planner.part_io import load_part
 from palm_planner.tiltmaps import ABSENT, FAIL, fast_configurations, tilt_codes
@@ -80,19 +80,25 @@ def test_array_maps_with_a_fall_lag_are_the_trackers_set_valued_maps(part, phis,
     _check_array_maps(part, phis, palm, lag)
 
 
-def _check_array_maps(part, phis, palm, lag: float) -> None:
+@PROPERTY
+@given(any_part, openings, PALMS, st.sampled_from([0.0, LAG]), st.sampled_from([math.radians(3.0), math.radians(30.0)]))
+def test_array_maps_with_a_pivot_tie_are_the_trackers_set_valued_maps(part, phis, palm, lag, tie):
+    _check_array_maps(part, phis, palm, lag, tie)
+
+
+def _check_array_maps(part, phis, palm, lag: float, tie: float = 0.0) -> None:
     mech = ConeMechanics(part, palm)
-    tracker = Tracker(mech, FrictionRange(0.0, 0.0), lag)
+    tracker = Tracker(mech, FrictionRange(0.0, 0.0), lag, tie)
     cfg = mech.configure_many(phis)
     h = 0.5 * (math.pi - phis)
     sets: list = []
     for up, start in ((False, h), (True, -h), (False, 0 * h), (True, 0 * h)):
-        codes = tilt_codes(mech, cfg, up, start, lag=lag, sets=sets)
+        codes = tilt_codes(mech, cfg, up, start, lag=lag, sets=sets, tie=tie)
         for k, phi in enumerate(phis):
             want = _tracker_map(tracker, float(phi), float(start[k]), half_span(phi) if up else -half_span(phi))
             got = {q: _decoded(int(c), mech.n_states, sets) for q, c in enumerate(codes[k]) if c != ABSENT}
             assert got == want, (math.degrees(phi), up)
-            if lag == 0:
+            if lag == 0 and tie == 0:
                 assert all(c < mech.n_states for c in codes[k])
 
 
@@ -110,6 +116,26 @@ def test_a_fall_lag_makes_the_trapezoids_147_5_degree_tilt_set_valued():
     assert tilt_codes(mech, cfg, False, h)[0, 3] == m + 2
     code = int(tilt_codes(mech, cfg, False, h, lag=LAG, sets=sets)[0, 3])
     assert _decoded(code, mech.n_states, sets) == {m + 2, m + 3}
+
+
+def test_a_pivot_tie_makes_the_pentagons_139_7_degree_tilt_set_valued():
+    """The pentagon's cw tilt at 139.74 deg from 4:left, step 3 of the demo's plan to 2:left: the
+    part leaves 4:left 0.5 deg before the tilt ends, its two pivots 1.2 deg from a tie
+    (pivot_gap). The model without a tie band says 4:right; in CI (2026-12-21) the simulated part,
+    driven by the driver node, fell the other way, to 0:right. With planner.yaml's band both."""
+    part = load_part(CONFIG / "parts" / "pentagon.yaml")
+    mech = ConeMechanics(part, 0.3)
+    m = part.edge_count
+    phis = np.radians([139.74375])
+    cfg = mech.configure_many(phis)
+    assert math.degrees(pivot_gap(cfg.margin_coef[0, 4])) == pytest.approx(1.22, abs=0.01)
+    h = 0.5 * (math.pi - phis)
+    tie = load_planner_settings(CONFIG).pivot_tie
+    assert tie > math.radians(1.22)
+    sets: list = []
+    assert _decoded(int(tilt_codes(mech, cfg, False, h, lag=LAG, sets=sets)[0, 4]), mech.n_states, sets) == {m + 4}
+    code = int(tilt_codes(mech, cfg, False, h, lag=LAG, sets=sets, tie=tie)[0, 4])
+    assert _decoded(code, mech.n_states, sets) == {m + 0, m + 4}
 
 
 @PROPERTY

@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 from palm_planner import tracking
 from palm_planner.friction import FrictionRange, feasible_reactions
 from palm_planner.geometry import Part, make_part
-from palm_planner.mechanics import LEFT, RIGHT, ConeMechanics, half_span, palm_normals
+from palm_planner.mechanics import LEFT, RIGHT, ConeMechanics, half_span, palm_normals, pivot_gap
 from palm_planner.tracking import SAMPLE_STEP, Outcome, Tracker
 from part_strategies import any_part  # this folder is on sys.path (conftest.py)
 
@@ -100,6 +100,38 @@ def test_a_fall_lag_only_adds_outcomes_and_the_fast_path_still_matches(part, til
         assert plain.track(q, [(phi, a), (phi, b)]).states <= lagged.states
         assert general.track(q, [(phi, a), (phi, b)]) == lagged, (q, math.degrees(phi), lag_deg)
         assert all(mech.is_stable(r, phi, b) for r in lagged.states)
+
+
+@PROPERTY
+@given(any_part, tilts(), st.floats(0.5, 30.0), st.sampled_from([0.0, 12.0]))
+def test_a_pivot_tie_only_adds_outcomes_and_the_fast_path_still_matches(part, tilt, tie_deg, lag_deg):
+    """Near a pivot tie the part may also fall in the other sense: the outcome without the tie
+    band stays possible, and the fast path equals the general tracker."""
+    phi, a, b = tilt
+    mech = ConeMechanics(part, PALM)
+    lag, tie = math.radians(lag_deg), math.radians(tie_deg)
+    plain = Tracker(mech, FrictionRange(0.0, 0.0), lag)
+    fast = Tracker(mech, FrictionRange(0.0, 0.0), lag, tie)
+    general = Tracker(mech, _GeneralZeroFriction(0.0, 0.0), lag, tie)
+    for q in mech.stable_states(phi, a):
+        tied = fast.track(q, [(phi, a), (phi, b)])
+        before = plain.track(q, [(phi, a), (phi, b)])
+        assert tied.failure is not None or before.states <= tied.states
+        assert general.track(q, [(phi, a), (phi, b)]) == tied, (q, math.degrees(phi), tie_deg)
+        assert all(mech.is_stable(r, phi, b) for r in tied.states)
+
+
+def test_pivot_gap_is_the_tilt_between_the_zeros_of_the_two_margins():
+    """With margins R cos(beta - c), where one margin is zero the other is R' sin(gap): zero at
+    a tie, and the gap wraps round a full turn."""
+    for c0, c1 in ((70.38, 69.17), (10.0, -50.0), (170.0, -170.0)):
+        coef = np.array([[2.0 * math.sin(math.radians(c0)), 2.0 * math.cos(math.radians(c0))],
+                         [0.5 * math.sin(math.radians(c1)), 0.5 * math.cos(math.radians(c1))]])
+        gap = float(pivot_gap(coef))
+        assert math.degrees(gap) == pytest.approx(min(abs(c0 - c1), 360 - abs(c0 - c1)))
+        zero = math.radians(c0 + 90.0)                   # margin 0 is zero here
+        other = coef[1] @ np.array([math.sin(zero), math.cos(zero)])
+        assert abs(other) == pytest.approx(0.5 * math.sin(gap), abs=1e-12)
 
 
 def test_a_slow_fall_may_land_in_a_well_the_tilt_opens_meanwhile():
