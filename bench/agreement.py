@@ -62,8 +62,9 @@ from palm_planner.config import load_planner_settings
 from palm_planner.friction import FrictionRange
 from palm_planner.geometry import Part
 from palm_planner.mechanics import LEFT, PALM_NAMES, RIGHT, ConeMechanics
-from palm_planner.motions import CCW, CW, Motion, MotionLibrary, tilt_start
+from palm_planner.motions import CCW, CW, Motion, tilt_start
 from palm_planner.part_io import load_part
+from palm_planner.planning import Planner
 from palm_planner.tracking import Outcome, Tracker
 from palm_sim.config import DeviceParams, SimParams, load_params
 from palm_sim.executor import execute
@@ -131,14 +132,14 @@ def _then_tilt(tracker: Tracker, motion: Motion, tilt: list, change: Outcome) ->
 def library_cases(part: Part, label: str, friction: FrictionRange, mus: list[float]) -> tuple[list[Case], dict]:
     """Every case of one library, and facts about the library."""
     settings = load_planner_settings(ROOT / "config", mu_min=friction.mu_min, mu_max=friction.mu_max)
-    mech = ConeMechanics(part, settings.limits.palm_length)
-    lag = getattr(settings, "fall_lag", 0.0)          # a model without fall lag: 0 (none)
-    tracker = Tracker(mech, friction, lag) if lag else Tracker(mech, friction)
     t0 = time.perf_counter()
-    # the planner's library: without the full tilts it leaves out next to map changes
-    lib = MotionLibrary(tracker, settings.limits, settings.resolution, min_margin=settings.min_margin)
+    # the planner's own tracker and library (its fall lag and pivot tie band; without the full
+    # tilts it leaves out next to map changes)
+    planner = Planner(part, settings)
+    mech, tracker, lib = planner.mechanics, planner.tracker, planner.library
     info = {"build_s": time.perf_counter() - t0, "resolution_deg": math.degrees(settings.resolution),
-            "motions": {d: len(lib.full[d]) for d in (CW, CCW)}, "fall_lag_deg": math.degrees(lag)}
+            "motions": {d: len(lib.full[d]) for d in (CW, CCW)}, "fall_lag_deg": math.degrees(tracker.fall_lag),
+            "pivot_tie_deg": math.degrees(tracker.pivot_tie)}
     home_phi = settings.limits.start[0]
     cases: list[Case] = []
 
@@ -487,12 +488,15 @@ def write_report(records: list[dict], libs: dict, parts: list[str], args: argpar
     a, n = rows[("all", columns[0])]
     multi = sum(len(r["predicted"]) > 1 for r in records if r["library"] == "frictionless" and r["failure"] is None)
     lag = next(iter(libs.values()))["fall_lag_deg"]
+    tie = max(v.get("pivot_tie_deg", 0.0) for v in libs.values())
     lines += ["", f"Frictionless agreement over the example parts' libraries: **{100.0 * a / n:.1f} %** "
               f"({a}/{n}; target >= 98 %). "
               + (f"The planner's model includes a fall lag of {lag:g} deg "
                  "(planner.yaml fall_time_s at the tilt speed limit; see the last section): a falling part may "
-                 "also land where a well opens within that much more tilt, so "
-                 f"{multi} of the {n} frictionless predictions hold more than one state." if lag else
+                 "also land where a well opens within that much more tilt"
+                 + (f", and in its frictionless libraries a state left within {tie:g} deg of a pivot tie may fall "
+                    "either way (planner.yaml pivot_tie_deg, README)" if tie else "")
+                 + f"; so {multi} of the {n} frictionless predictions hold more than one state." if lag else
                  "The planner's model has no fall lag (a part that loses its state falls at that pose; "
                  "see the last section for how long falls take in the simulator): every frictionless "
                  f"prediction is one rest ({multi} of the {n} under two labels, flush on both palms)."), "",

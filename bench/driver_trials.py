@@ -1,4 +1,4 @@
-"""The all-goals frictionless plans executed the way the nodes execute them, without ROS.
+"""The all-goals plans executed the way the nodes execute them, without ROS.
 
 bench/reliability.py runs plans with palm_sim's executor: each waypoint reached from rest to
 rest at the joints' full speed limits. The nodes do something else: the driver streams
@@ -13,12 +13,12 @@ each --time-scales value; every plan from --seeds random drops.
 The CI run of 2026-12-21 failed here: the demo's plan to 2:left, from a drop that rests in
 4:left, ended in 4:left through the nodes; the cw tilt at 139.74 deg sent the part to 0:right
 where the model said 4:right. Its two pivots were 1.2 deg of tilt from a tie
-(mechanics.pivot_gap). So each run is made for planner.yaml's pivot tie band and, for
+(mechanics.pivot_gap). So each part is planned with planner.yaml's pivot tie band and, for
 comparison, without one (--compare-tie-deg); where a run first left its plan's belief, the
 table gives the motion, the state it started from and that state's pivot gap there.
 
-Run: .venv/bin/python bench/driver_trials.py [--parts pentagon ...] [--seeds 10] [--jobs 2]
-Writes the section "## Driver-path trials" of docs/reliability.md.
+Run: .venv/bin/python bench/driver_trials.py [--parts pentagon ...] [--seeds 10] [--mu-max X --mu Y] [--jobs 2]
+Writes the section "## Driver-path trials" of docs/reliability.md (with friction, a section of its own).
 """
 from __future__ import annotations
 
@@ -55,12 +55,12 @@ def driver_settings() -> DriverSettings:
     values = {**device_values(CONFIG), **read_params(CONFIG / "driver.yaml", "palm_driver")}
     return settings_from_values({k: v for k, v in values.items() if not isinstance(v, bool)})
 
-def drive(part: Part, steps: list[list[tuple[float, float]]], seed: int, time_scale: float, delay_chunks: int,
-          settings: DriverSettings) -> tuple[str, list[str], str]:
+def drive(part: Part, mu: float, steps: list[list[tuple[float, float]]], seed: int, time_scale: float,
+          delay_chunks: int, settings: DriverSettings) -> tuple[str, list[str], str]:
     """One drop and the plan's steps through the driver's execution and the simulator node's
     device: (the state after the drop, the state seen at each completed step, how it ended)."""
     device_params, sim_params = load_params(CONFIG)
-    device = SimDevice(part, 0.0, device_params, sim_params, chunk_for(time_scale))
+    device = SimDevice(part, mu, device_params, sim_params, chunk_for(time_scale))
     start = str(device.reset(True, 0, 0, seed))
     execution = PlanExecution(steps, settings, start=device.world.pose)
     tick = 1.0 / settings.rate_hz
@@ -83,8 +83,8 @@ def drive(part: Part, steps: list[list[tuple[float, float]]], seed: int, time_sc
     return start, seen, outcome
 
 def _run(task: tuple) -> tuple:
-    key, part, steps, seed, scale, delay, settings = task
-    return key, seed, scale, delay, drive(part, steps, seed, scale, delay, settings)
+    key, part, mu, steps, seed, scale, delay, settings = task
+    return key, seed, scale, delay, drive(part, mu, steps, seed, scale, delay, settings)
 
 def _name(q: int, m: int) -> str:
     return f"{q % m}:{PALM_NAMES[q // m]}"
@@ -97,12 +97,14 @@ def main() -> None:
     ap.add_argument("--time-scales", default="1,2,3", help="simulated seconds per wall second, comma-separated")
     ap.add_argument("--delays", default="0,2", help="setpoint delays in simulator chunks, comma-separated")
     ap.add_argument("--compare-tie-deg", type=float, default=0.0, help="the pivot tie band to compare with (deg)")
+    ap.add_argument("--mu-max", type=float, default=0.0, help="plans for friction [0, MU_MAX] (default 0)")
+    ap.add_argument("--mu", type=float, default=0.0, help="friction of the simulated part (default 0)")
     ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--out", default=str(ROOT / "docs" / "reliability.md"))
     args = ap.parse_args()
     scales = [float(x) for x in args.time_scales.split(",")]
     delays = [int(x) for x in args.delays.split(",")]
-    base = load_planner_settings(CONFIG, 0.0, 0.0)
+    base = load_planner_settings(CONFIG, 0.0, args.mu_max)
     models = {"planner.yaml": base, "compare": dataclasses.replace(base, pivot_tie=math.radians(args.compare_tie_deg))}
     settings = driver_settings()
     t_start = time.monotonic()
@@ -117,7 +119,7 @@ def main() -> None:
                 key = (name, model, plan.goal)
                 plans[key] = (planner, plan)
                 steps = [[tuple(map(float, w)) for w in st.waypoints] for st in plan.steps]
-                tasks += [(key, part, steps, seed, sc, d, settings)
+                tasks += [(key, part, args.mu, steps, seed, sc, d, settings)
                           for seed, sc, d in itertools.product(range(args.seeds), scales, delays)]
     t_plan = time.monotonic() - t_start
     results = defaultdict(list)
@@ -128,7 +130,10 @@ def main() -> None:
     write_report(args, models, plans, results, t_plan, t_sim, scales, delays)
 
 def write_report(args, models, plans, results, t_plan: float, t_sim: float, scales, delays) -> None:
-    tie_deg = {m: math.degrees(s.pivot_tie) for m, s in models.items()}
+    # the band each model's plans were made with (planning.Planner applies none with friction)
+    tie_deg = {m: next((pl.model["pivot_tie_deg"] for (_, mm, _), (_, pl) in plans.items() if mm == m),
+                       math.degrees(s.pivot_tie)) for m, s in models.items()}
+    section = SECTION if args.mu_max == 0 and args.mu == 0 else f"{SECTION}, plans for [0, {args.mu_max:g}] at mu {args.mu:g}"
     cells: dict = defaultdict(lambda: [0, 0])
     departures: Counter = Counter()
     for (name, model, goal), runs in results.items():
@@ -158,17 +163,18 @@ def write_report(args, models, plans, results, t_plan: float, t_sim: float, scal
             else:
                 departures[(name, f"{tie_deg[model]:g}", "-", "-", "-", f"{outcome}, seen {seen[-1:]}", "-")] += 1
     order = ["planner.yaml", "compare"]
-    lines = [SECTION, "",
+    lines = [section, "",
              f"Generated by `bench/driver_trials.py` ({time.strftime('%Y-%m-%d')}, Python "
              f"{platform.python_version()}, {os.cpu_count()} cores shared with other work; {t_plan:.0f} s planning, "
              f"{t_sim:.0f} s simulating with {args.jobs} processes; {planner_version(Path(palm_planner.__file__).parent)}).",
              "",
-             "Each example part's frictionless all-goals plans, executed as the nodes execute them (the driver's "
+             f"Each part's all-goals plans for friction [0, {args.mu_max:g}], executed as the nodes execute them (the driver's "
              "trajectories at its speed_scale, streamed on the simulator's clock; the simulator node's chunks; "
              "setpoints applied after a delay of "
              f"{' or '.join(str(d) for d in delays)} chunks), at {', '.join(f'{s:g}x' for s in scales)} real time, "
-             f"from {args.seeds} seeded drops each, at mu 0. Plans made with planner.yaml's pivot tie band "
-             f"({tie_deg['planner.yaml']:g} deg) and with a band of {tie_deg['compare']:g} deg:", "",
+             f"from {args.seeds} seeded drops each, the simulated part at mu {args.mu:g}. Plans made with "
+             f"planner.yaml's settings (pivot tie band {tie_deg['planner.yaml']:g} deg) and with a band of "
+             f"{tie_deg['compare']:g} deg:", "",
              "| part | " + " | ".join(f"band {tie_deg[m]:g} deg" for m in order) + " |",
              "|---|" + "---:|" * len(order)]
     for name in list(args.parts) + ["all"]:
@@ -196,7 +202,7 @@ def write_report(args, models, plans, results, t_plan: float, t_sim: float, scal
                   "|---|---:|---|---:|---|---|---:|---:|"]
         for (name, band, motion, margin, before, now, gap), n in sorted(departures.items(), key=lambda kv: -kv[1]):
             lines.append(f"| {name} | {band} | {motion} | {margin} | {before} | {now} | {gap} | {n} |")
-    write_section("\n".join(lines) + "\n", Path(args.out), SECTION)
+    write_section("\n".join(lines) + "\n", Path(args.out), section)
     print("\n".join(lines))
 
 if __name__ == "__main__":

@@ -77,7 +77,8 @@ class PlannerSettings:
     # full tilts at openings closer than this (rad) to a change of their map are not used
     min_margin: float = 0.0
     # a state left where its two pivots fail within this tilt (rad) of each other may fall
-    # either way (mechanics.pivot_gap; 0: always in its pivot's sense)
+    # either way (mechanics.pivot_gap; 0: always in its pivot's sense); frictionless plans only
+    # (planning.Planner)
     pivot_tie: float = 0.0
 
 

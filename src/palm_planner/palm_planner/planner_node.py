@@ -45,7 +45,8 @@ _DESCRIPTIONS = {
     "tilt_speed_deg_s": "tilt (beta) joint speed limit, deg/s (the tilt a fall may take, with fall_time_s)",
     "fall_time_s": "a part that loses its state during a tilt lands within this long, s",
     "min_phi_margin_deg": "full tilts closer than this to a change of their transition map are not used, deg",
-    "pivot_tie_deg": "a state left where its two pivots fail within this tilt of each other may fall either way, deg",
+    "pivot_tie_deg": "frictionless plans: a state left where its two pivots fail within this tilt of each other "
+                     "may fall either way, deg",
 }
 
 

@@ -44,7 +44,10 @@ class Planner:
         self._complete: BackgroundBuild[Planner] | None = None
         self._complete_lock = threading.Lock()
         self.mechanics = ConeMechanics(part, settings.limits.palm_length)
-        self.tracker = Tracker(self.mechanics, settings.friction, settings.fall_lag, settings.pivot_tie)
+        # the pivot tie band only where the model has no friction: with friction its plans met the
+        # friction model's gap at changes of opening that close the cone (docs/reliability.md)
+        tie = settings.pivot_tie if settings.friction.frictionless else 0.0
+        self.tracker = Tracker(self.mechanics, settings.friction, settings.fall_lag, tie)
         with collector_paused():
             self.library = MotionLibrary(self.tracker, settings.limits, settings.resolution,
                                          min_margin=settings.min_margin)
@@ -62,7 +65,7 @@ class Planner:
                 "phi_resolution_deg": round(math.degrees(s.resolution), 9),
                 "fall_lag_deg": round(math.degrees(s.fall_lag), 9),
                 "min_phi_margin_deg": round(math.degrees(s.min_margin), 9),
-                "pivot_tie_deg": round(math.degrees(s.pivot_tie), 9)}
+                "pivot_tie_deg": round(math.degrees(self.tracker.pivot_tie), 9)}
 
     def goal_class(self, goal: int) -> list[int]:
         """States that look the same as the goal (rotational symmetry of hull and com)."""

@@ -338,9 +338,9 @@ def test_graph_labels_overlap_no_label_and_no_node(mu_max):
             nx, ny = min(max(cx, b.x0), b.x1), min(max(cy, b.y0), b.y1)
             hits += (nx - cx) ** 2 + (ny - cy) ** 2 < r * r
         crowded += hits > 0
-    # frictionless (30 arcs): every label is free; with friction (62 arcs with planner.yaml's
-    # pivot tie band, up to 4 intervals each) a few may have to touch a neighbour
-    assert crowded <= (0 if mu_max == 0 else 5), crowded
+    # frictionless (30 arcs): every label is free; with friction (57 arcs, up to 4 intervals
+    # each) a few may have to touch a neighbour
+    assert crowded <= (0 if mu_max == 0 else 4), crowded
 
 
 # --- bad flags ----------------------------------------------------------------------------

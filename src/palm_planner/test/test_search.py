@@ -546,6 +546,17 @@ def test_the_pivot_tie_band_comes_from_planner_yaml(tmp_path):
     assert load_planner_settings(tmp_path).pivot_tie == 0.0
 
 
+def test_the_pivot_tie_band_applies_to_frictionless_plans_only():
+    """With friction the band's plans met the friction model's gap at closing changes of opening
+    (docs/reliability.md): friction planners use none, and their plans say so."""
+    part = load_part(PARTS / "pentagon.yaml")
+    frictionless = Planner(part, load_planner_settings(CONFIG, 0.0, 0.0))
+    friction = Planner(part, load_planner_settings(CONFIG, 0.0, 0.1))
+    assert frictionless.tracker.pivot_tie == pytest.approx(math.radians(3.0))
+    assert frictionless.model["pivot_tie_deg"] == pytest.approx(3.0)
+    assert friction.tracker.pivot_tie == 0.0 and friction.model["pivot_tie_deg"] == 0.0
+
+
 def test_the_minimum_margin_comes_from_planner_yaml(tmp_path):
     assert math.degrees(load_planner_settings(CONFIG).min_margin) == pytest.approx(0.25)
     (tmp_path / "planner.yaml").write_text("palm_planner:\n  ros__parameters:\n    mu_max: 0.1\n")
