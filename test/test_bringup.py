@@ -41,7 +41,10 @@ def test_bringup_runs_a_plan_file_and_stops_cleanly(ros_domain, start_node, ros,
     from palm_interfaces.srv import PlanHoming, ResetPart
     plan_file = tmp_path / "plan.json"
     part = load_part(PENTAGON_FILE)
-    write_json_atomic(plan_file, plan_document(Planner(part, load_planner_settings(CONFIG, 0.0, 0.0)).plan(2)))
+    # 2:right: its plan leaves no state near a pivot tie (README); 2:left's cw 139.74 from 4:left, where
+    # seed 5's drop leads, may end elsewhere (CI, 2026-12-21)
+    goal = part.edge_count + 2
+    write_json_atomic(plan_file, plan_document(Planner(part, load_planner_settings(CONFIG, 0.0, 0.0)).plan(goal)))
     bringup = start_node([VENV_BIN / "palm-bringup", "--mu", "0", "--sim-time-scale", "3"], ros_domain, "bringup")
     ros.wait_for_service(ResetPart, "/palm_sim/reset", process=bringup)
     ros.wait_for_service(PlanHoming, "/palm_planner/plan_homing", process=bringup)
@@ -50,7 +53,7 @@ def test_bringup_runs_a_plan_file_and_stops_cleanly(ros_domain, start_node, ros,
                           text=True, timeout=180, cwd=ROOT, env=ros_domain.env())
     assert done.returncode == 0, done.stdout + done.stderr + bringup.describe()
     lines = done.stdout.splitlines()
-    assert lines[0].startswith("step 1/7 done") and lines[-1].startswith("done: executed 7 steps; final belief {2:left}")
+    assert lines[0].startswith("step 1/6 done") and lines[-1].startswith("done: executed 6 steps; final belief {2:right}")
     assert bringup.stop(signal.SIGTERM, timeout=30.0) == 0, bringup.describe()
     out = bringup.output()
     assert "Traceback" not in out

@@ -25,7 +25,7 @@ pytestmark = pytest.mark.e2e
 
 CONFIG = ROOT / "config"
 PENTAGON = load_part(CONFIG / "parts" / "pentagon.yaml")
-GOAL = 2                       # 2:left: a frictionless plan whose full tilts keep 0.92 deg margins
+GOAL = 2                       # 2:left, from seed 3's drop (2:left), clear of its plan's pivot tie (README)
 TIME_SCALE = 3.0               # simulated seconds per wall second
 JOINT_STATE_TIMEOUT_S = 1.0    # config/driver.yaml
 EXECUTE_PLAN, RESET = "/palm_driver/execute_plan", "/palm_sim/reset"

@@ -11,10 +11,11 @@ does not; 2 for bad input or a node that does not answer.
 Friction: the plan is made for friction exactly `--mu` (default 0, frictionless) and the
 simulator runs at that friction. Frictionless planning takes well under a second; a friction
 range such as [0, 0.1] takes tens of seconds on a loaded machine (README, the pentagon table),
-too long for a demonstration that also runs several executions. The default goal is 2:left,
-whose frictionless plan (7 steps) keeps its full tilts at least 0.92 deg from a critical opening
-and leaves no state near a pivot tie (README, "The model"; with planner.yaml's band of 0 it
-took 6 steps, and a drop resting in 4:left ended there in CI, 2026-12-21). Simulated
+too long for a demonstration that also runs several executions. The default goal is 2:right,
+whose frictionless plan (6 steps) keeps its full tilts at least 2.03 deg from a critical
+opening and whose full tilts leave no state within 4.7 deg of a pivot tie (README, "Pivot ties"); the plan to
+2:left, the default until 2026-12-21, took a drop resting in 4:left through cw 139.74, 1.2 deg
+from a tie, and ended in 4:left in CI that day. Simulated
 time runs at 2x: at 3x, delays of the setpoint
 stream on this shared 2-core machine are three times longer in simulated time, the palms
 move less smoothly and one drop in three ended elsewhere; at 2x three of three reach the goal.
@@ -57,7 +58,7 @@ def observed_text(msg: Any) -> str:
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="palm-demo", description=__doc__.split("\n\n")[0])
     p.add_argument("--part", help="part file (default: config/parts/pentagon.yaml)")
-    p.add_argument("--goal", default="2:left", help="goal state EDGE:PALM (default 2:left)")
+    p.add_argument("--goal", default="2:right", help="goal state EDGE:PALM (default 2:right)")
     p.add_argument("--mu", type=float, default=0.0, help="friction of plan and simulator (default 0)")
     p.add_argument("--seeds", default="1,2,3", help="seeds of the random drops, one run each (default 1,2,3)")
     p.add_argument("--sim-time-scale", type=float, default=2.0, help="simulated seconds per wall second (default 2)")

@@ -4,6 +4,7 @@ breadth-first search says; symmetric parts plan symmetry classes; a known initia
 needs a longer plan; the transition graph."""
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import random
@@ -541,7 +542,9 @@ def test_a_start_that_no_half_tilt_leaves_has_no_plan_and_no_every_map_fallback(
 
 
 def test_the_pivot_tie_band_comes_from_planner_yaml(tmp_path):
-    assert math.degrees(load_planner_settings(CONFIG).pivot_tie) == pytest.approx(3.0)
+    assert load_planner_settings(CONFIG).pivot_tie == 0.0              # off unless asked for (README)
+    (tmp_path / "planner.yaml").write_text("palm_planner:\n  ros__parameters:\n    pivot_tie_deg: 3\n")
+    assert math.degrees(load_planner_settings(tmp_path).pivot_tie) == pytest.approx(3.0)
     (tmp_path / "planner.yaml").write_text("palm_planner:\n  ros__parameters:\n    mu_max: 0.1\n")
     assert load_planner_settings(tmp_path).pivot_tie == 0.0
 
@@ -550,8 +553,9 @@ def test_the_pivot_tie_band_applies_to_frictionless_plans_only():
     """With friction the band's plans met the friction model's gap at closing changes of opening
     (docs/reliability.md): friction planners use none, and their plans say so."""
     part = load_part(PARTS / "pentagon.yaml")
-    frictionless = Planner(part, load_planner_settings(CONFIG, 0.0, 0.0))
-    friction = Planner(part, load_planner_settings(CONFIG, 0.0, 0.1))
+    tie = math.radians(3.0)
+    frictionless = Planner(part, dataclasses.replace(load_planner_settings(CONFIG, 0.0, 0.0), pivot_tie=tie))
+    friction = Planner(part, dataclasses.replace(load_planner_settings(CONFIG, 0.0, 0.1), pivot_tie=tie))
     assert frictionless.tracker.pivot_tie == pytest.approx(math.radians(3.0))
     assert frictionless.model["pivot_tie_deg"] == pytest.approx(3.0)
     assert friction.tracker.pivot_tie == 0.0 and friction.model["pivot_tie_deg"] == 0.0

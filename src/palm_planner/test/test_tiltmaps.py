@@ -122,7 +122,7 @@ def test_a_pivot_tie_makes_the_pentagons_139_7_degree_tilt_set_valued():
     """The pentagon's cw tilt at 139.74 deg from 4:left, step 3 of the demo's plan to 2:left: the
     part leaves 4:left 0.5 deg before the tilt ends, its two pivots 1.2 deg from a tie
     (pivot_gap). The model without a tie band says 4:right; in CI (2026-12-21) the simulated part,
-    driven by the driver node, fell the other way, to 0:right. With planner.yaml's band both."""
+    driven by the driver node, fell the other way, to 0:right. With a band of 3 deg both."""
     part = load_part(CONFIG / "parts" / "pentagon.yaml")
     mech = ConeMechanics(part, 0.3)
     m = part.edge_count
@@ -130,8 +130,7 @@ def test_a_pivot_tie_makes_the_pentagons_139_7_degree_tilt_set_valued():
     cfg = mech.configure_many(phis)
     assert math.degrees(pivot_gap(cfg.margin_coef[0, 4])) == pytest.approx(1.22, abs=0.01)
     h = 0.5 * (math.pi - phis)
-    tie = load_planner_settings(CONFIG).pivot_tie
-    assert tie > math.radians(1.22)
+    tie = math.radians(3.0)
     sets: list = []
     assert _decoded(int(tilt_codes(mech, cfg, False, h, lag=LAG, sets=sets)[0, 4]), mech.n_states, sets) == {m + 4}
     code = int(tilt_codes(mech, cfg, False, h, lag=LAG, sets=sets, tie=tie)[0, 4])
