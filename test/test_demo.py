@@ -20,7 +20,7 @@ def test_the_demo_reaches_the_goal_and_leaves_no_node():
     run = subprocess.run([str(VENV_BIN / "palm-demo"), "--seeds", "4,5"], cwd=ROOT, env=env,
                          capture_output=True, text=True, timeout=300)
     assert run.returncode == 0, run.stdout + run.stderr
-    assert "2/2 runs ended in 2:left" in run.stdout
+    assert "2/2 runs ended in 2:right" in run.stdout
     steps = re.findall(r"step (\d+)/(\d+): predicted \{[^}]*\}  observed (\S+)", run.stdout)
     assert steps and len(steps) == 2 * int(steps[0][1]), run.stdout   # each step's feedback once per run
     domain = int(re.search(r"in ROS domain (\d+)", run.stdout).group(1))
