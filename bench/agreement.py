@@ -488,7 +488,7 @@ def write_report(records: list[dict], libs: dict, parts: list[str], args: argpar
     a, n = rows[("all", columns[0])]
     multi = sum(len(r["predicted"]) > 1 for r in records if r["library"] == "frictionless" and r["failure"] is None)
     lag = next(iter(libs.values()))["fall_lag_deg"]
-    tie = max(v.get("pivot_tie_deg", 0.0) for v in libs.values())
+    tie = max(v["pivot_tie_deg"] for v in libs.values())
     lines += ["", f"Frictionless agreement over the example parts' libraries: **{100.0 * a / n:.1f} %** "
               f"({a}/{n}; target >= 98 %). "
               + (f"The planner's model includes a fall lag of {lag:g} deg "

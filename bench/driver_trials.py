@@ -13,9 +13,10 @@ each --time-scales value; every plan from --seeds random drops.
 The CI run of 2026-12-21 failed here: the demo's plan to 2:left, from a drop that rests in
 4:left, ended in 4:left through the nodes; the cw tilt at 139.74 deg sent the part to 0:right
 where the model said 4:right. Its two pivots were 1.2 deg of tilt from a tie
-(mechanics.pivot_gap). So each part is planned with planner.yaml's pivot tie band and, for
-comparison, without one (--compare-tie-deg); where a run first left its plan's belief, the
-table gives the motion, the state it started from and that state's pivot gap there.
+(mechanics.pivot_gap). So each part is planned with planner.yaml's settings and, for
+comparison, with a pivot tie band of --compare-tie-deg (default 3; planner.yaml's is 0, off);
+where a run first left its plan's belief, the table gives the motion, the state it started
+from and that state's pivot gap there.
 
 Run: .venv/bin/python bench/driver_trials.py [--parts pentagon ...] [--seeds 10] [--mu-max X --mu Y] [--jobs 2]
 Writes the section "## Driver-path trials" of docs/reliability.md (with friction, a section of its own).
@@ -37,12 +38,13 @@ import palm_planner
 from bench_doc import planner_version, write_section
 from palm_driver.execution import PlanExecution
 from palm_driver.limits import DriverSettings, device_values, settings_from_values
+from palm_planner.cli import parse_state
 from palm_planner.config import load_planner_settings, read_params
 from palm_planner.geometry import Part
-from palm_planner.mechanics import PALM_NAMES, pivot_gap
+from palm_planner.mechanics import State, pivot_gap
 from palm_planner.part_io import load_part
 from palm_planner.planning import Planner
-from palm_sim.config import load_params
+from palm_sim.config import DeviceParams, SimParams, load_params
 from palm_sim.device import SimDevice, chunk_for
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -50,17 +52,20 @@ CONFIG = ROOT / "config"
 SECTION = "## Driver-path trials"
 MAX_SIM_S = 600.0          # a run that has not ended after this much simulated time counts as failed
 
+
 def driver_settings() -> DriverSettings:
     """The driver node's settings from config/device.yaml and config/driver.yaml."""
     values = {**device_values(CONFIG), **read_params(CONFIG / "driver.yaml", "palm_driver")}
     return settings_from_values({k: v for k, v in values.items() if not isinstance(v, bool)})
 
+
 def drive(part: Part, mu: float, steps: list[list[tuple[float, float]]], seed: int, time_scale: float,
-          delay_chunks: int, settings: DriverSettings) -> tuple[str, list[str], str]:
+          delay_chunks: int, settings: DriverSettings, sim_config: tuple[DeviceParams, SimParams]
+          ) -> tuple[str, list[str], str]:
     """One drop and the plan's steps through the driver's execution and the simulator node's
-    device: (the state after the drop, the state seen at each completed step, how it ended)."""
-    device_params, sim_params = load_params(CONFIG)
-    device = SimDevice(part, mu, device_params, sim_params, chunk_for(time_scale))
+    device (`sim_config`: palm_sim.config.load_params): (the state after the drop, the state
+    seen at each completed step, how it ended)."""
+    device = SimDevice(part, mu, *sim_config, chunk_for(time_scale))
     start = str(device.reset(True, 0, 0, seed))
     execution = PlanExecution(steps, settings, start=device.world.pose)
     tick = 1.0 / settings.rate_hz
@@ -82,12 +87,11 @@ def drive(part: Part, mu: float, steps: list[list[tuple[float, float]]], seed: i
     outcome = execution.outcome.status if execution.outcome else f"not done after {MAX_SIM_S:g} s"
     return start, seen, outcome
 
-def _run(task: tuple) -> tuple:
-    key, part, mu, steps, seed, scale, delay, settings = task
-    return key, seed, scale, delay, drive(part, mu, steps, seed, scale, delay, settings)
 
-def _name(q: int, m: int) -> str:
-    return f"{q % m}:{PALM_NAMES[q // m]}"
+def _run(task: tuple) -> tuple:
+    key, part, mu, steps, seed, scale, delay, settings, sim_config = task
+    return key, seed, scale, delay, drive(part, mu, steps, seed, scale, delay, settings, sim_config)
+
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -96,7 +100,7 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=10, help="random drops per plan (seeds 0..N-1)")
     ap.add_argument("--time-scales", default="1,2,3", help="simulated seconds per wall second, comma-separated")
     ap.add_argument("--delays", default="0,2", help="setpoint delays in simulator chunks, comma-separated")
-    ap.add_argument("--compare-tie-deg", type=float, default=0.0, help="the pivot tie band to compare with (deg)")
+    ap.add_argument("--compare-tie-deg", type=float, default=3.0, help="the pivot tie band to compare with (deg)")
     ap.add_argument("--mu-max", type=float, default=0.0, help="plans for friction [0, MU_MAX] (default 0)")
     ap.add_argument("--mu", type=float, default=0.0, help="friction of the simulated part (default 0)")
     ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
@@ -107,6 +111,7 @@ def main() -> None:
     base = load_planner_settings(CONFIG, 0.0, args.mu_max)
     models = {"planner.yaml": base, "compare": dataclasses.replace(base, pivot_tie=math.radians(args.compare_tie_deg))}
     settings = driver_settings()
+    sim_config = load_params(CONFIG)
     t_start = time.monotonic()
     plans, tasks = {}, []
     for name in args.parts:
@@ -119,7 +124,7 @@ def main() -> None:
                 key = (name, model, plan.goal)
                 plans[key] = (planner, plan)
                 steps = [[tuple(map(float, w)) for w in st.waypoints] for st in plan.steps]
-                tasks += [(key, part, args.mu, steps, seed, sc, d, settings)
+                tasks += [(key, part, args.mu, steps, seed, sc, d, settings, sim_config)
                           for seed, sc, d in itertools.product(range(args.seeds), scales, delays)]
     t_plan = time.monotonic() - t_start
     results = defaultdict(list)
@@ -128,6 +133,7 @@ def main() -> None:
             results[key].append((seed, scale, delay, run))
     t_sim = time.monotonic() - t_start - t_plan
     write_report(args, models, plans, results, t_plan, t_sim, scales, delays)
+
 
 def write_report(args, models, plans, results, t_plan: float, t_sim: float, scales, delays) -> None:
     # the band each model's plans were made with (planning.Planner applies none with friction)
@@ -139,7 +145,7 @@ def write_report(args, models, plans, results, t_plan: float, t_sim: float, scal
     for (name, model, goal), runs in results.items():
         planner, plan = plans[(name, model, goal)]
         m = planner.part.edge_count
-        cls = {_name(q, m) for q in planner.goal_class(goal)}
+        cls = {str(State.from_index(q, m)) for q in planner.goal_class(goal)}
         for seed, scale, delay, (start, seen, outcome) in runs:
             ok = outcome == "succeeded" and len(seen) == len(plan.steps) and seen[-1] in cls
             for k in ((name, model), ("all", model), (name, model, scale)):
@@ -149,12 +155,11 @@ def write_report(args, models, plans, results, t_plan: float, t_sim: float, scal
                 continue
             before = start
             for k, (step, now) in enumerate(zip(plan.steps, seen)):
-                if now not in {_name(q, m) for q in step.belief}:
-                    edge, palm = before.split(":") if ":" in before else ("?", "?")
+                if now not in {str(State.from_index(q, m)) for q in step.belief}:
                     gap = "-"
-                    if edge != "?":
-                        q = int(edge) + m * PALM_NAMES.index(palm)
-                        coef = planner.mechanics.configure(math.radians(step.phi_deg)).margin_coef[q]
+                    if ":" in before:                 # a state, not 'moving', 'wedged' or 'fell'
+                        coef = planner.mechanics.configure(math.radians(step.phi_deg)).margin_coef[
+                            parse_state(before, m)]
                         gap = f"{math.degrees(float(pivot_gap(coef))):.2f}"
                     departures[(name, f"{tie_deg[model]:g}", f"{step.direction} {step.phi_deg:.2f}",
                                 f"{step.phi_margin_deg:.2f}", before, now, gap)] += 1
@@ -204,6 +209,7 @@ def write_report(args, models, plans, results, t_plan: float, t_sim: float, scal
             lines.append(f"| {name} | {band} | {motion} | {margin} | {before} | {now} | {gap} | {n} |")
     write_section("\n".join(lines) + "\n", Path(args.out), section)
     print("\n".join(lines))
+
 
 if __name__ == "__main__":
     main()

@@ -13,9 +13,9 @@ simulator runs at that friction. Frictionless planning takes well under a second
 range such as [0, 0.1] takes tens of seconds on a loaded machine (README, the pentagon table),
 too long for a demonstration that also runs several executions. The default goal is 2:right,
 whose frictionless plan (6 steps) keeps its full tilts at least 2.03 deg from a critical
-opening and whose full tilts leave no state within 4.7 deg of a pivot tie (README, "Pivot ties"); the plan to
-2:left, the default until 2026-12-21, took a drop resting in 4:left through cw 139.74, 1.2 deg
-from a tie, and ended in 4:left in CI that day. Simulated
+opening and 4.7 deg from any pivot tie (README, "Pivot ties"); the plan to 2:left, the default
+until 2026-12-21, took a drop resting in 4:left through cw 139.74, 1.2 deg from a tie, and ended
+in 4:left in CI that day. Simulated
 time runs at 2x: at 3x, delays of the setpoint
 stream on this shared 2-core machine are three times longer in simulated time, the palms
 move less smoothly and one drop in three ended elsewhere; at 2x three of three reach the goal.

@@ -25,7 +25,8 @@ from part_strategies import convex_parts  # this folder is on sys.path (conftest
 
 CONFIG = Path(__file__).resolve().parents[3] / "config"
 SETTINGS = load_planner_settings(CONFIG, mu_max=0.0)             # with planner.yaml's fall lag
-# (fall lag, pivot tie band): maps that are functions, and planner.yaml's set-valued ones
+# (fall lag, pivot tie band): maps that are functions, and planner.yaml's set-valued ones (its lag;
+# its band is 0 unless set)
 MODELS = [(0.0, 0.0), (SETTINGS.fall_lag, SETTINGS.pivot_tie)]
 
 
@@ -146,7 +147,7 @@ def test_pair_merging_plans_are_valid_and_never_shorter(name, monkeypatch):
 
 @pytest.mark.parametrize("name", ["pentagon", "trapezoid"])
 def test_with_set_valued_tilts_the_goals_the_bfs_leaves_go_to_the_general_greedy_search(name, monkeypatch):
-    """With planner.yaml's fall lag and pivot tie band some tilts map a state to several (no functions, so no pair
+    """With planner.yaml's fall lag (and band, when set) some tilts map a state to several (no functions, so no pair
     merging): a breadth-first search stopped after its first layer says so without a fallback,
     and the planner's general greedy search gives valid plans."""
     planner = _planner(load_part(CONFIG / "parts" / f"{name}.yaml"), MODELS[1])
