@@ -1,13 +1,16 @@
 """`palm-plan`: homing plans for a part file (CONTRACT section 4).
 
 Exit status: 0 done, 1 no plan exists for (some) goal (the file is still written), 2 bad input
-or usage (one line on stderr, nothing written).
+or usage (one line on stderr, nothing written). A reader that closes the output early
+(`palm-plan ... | head`) ends it quietly with 141, as the shell reports a tool that SIGPIPE
+stopped (plan files are written whole or not at all, so nothing is half-written).
 """
 from __future__ import annotations
 
 import argparse
 import json
 import math
+import os
 import sys
 from pathlib import Path
 
@@ -17,6 +20,9 @@ from palm_planner.mechanics import PALM_NAMES
 from palm_planner.part_io import load_part
 from palm_planner.plan_io import GOALS_FORMAT, Plan, plan_document, write_json_atomic
 from palm_planner.planning import Planner
+
+
+EXIT_READER_GONE = 128 + 13   # the shell's status of a tool stopped by SIGPIPE
 
 
 class _Parser(argparse.ArgumentParser):
@@ -160,10 +166,16 @@ def _draw(args: argparse.Namespace, planner: Planner, initial: list[int] | None,
 
 def main(argv: list[str] | None = None) -> int:
     try:
-        return run(argv)
+        status = run(argv)
+        sys.stdout.flush()       # here, so that a reader gone before the last write is met below
+        return status
     except PalmInputError as e:
         print(f"palm-plan: {e}", file=sys.stderr)
         return 2
+    except BrokenPipeError:
+        # the reader is gone: what is left unwritten goes nowhere, also at the interpreter's exit
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_READER_GONE
 
 
 if __name__ == "__main__":

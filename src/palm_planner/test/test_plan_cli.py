@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import json
+import os
 import subprocess
 from pathlib import Path
 
@@ -224,6 +225,19 @@ def test_console_script_runs_as_a_subprocess(tmp_path):
     assert bad.returncode == 2
     assert len(bad.stderr.strip().splitlines()) == 1 and "Traceback" not in bad.stderr
     assert not (tmp_path / "x.json").exists()
+
+
+def test_a_reader_that_closes_the_output_early_ends_it_quietly():
+    """`palm-plan ... | head`: no traceback, and the shell's status of a tool SIGPIPE stopped.
+    The reader is gone before the command has even started, so every write meets a closed
+    pipe, buffered or not."""
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONUNBUFFERED"}
+    proc = subprocess.Popen([str(PALM_PLAN), str(PENTAGON), "--goal", "4:left", *FAST], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, cwd=ROOT, env=env)
+    proc.stdout.close()
+    err = proc.stderr.read().decode()
+    assert proc.wait(120) == 141, err
+    assert "Traceback" not in err and "BrokenPipe" not in err and "Exception ignored" not in err
 
 
 def test_palm_plan_documents_are_the_planner_s_plans(tmp_path, capsys):
