@@ -70,16 +70,8 @@ class NodeProcess:
                                  f"where its threads were:\n{stacks}{self.describe()}") from None
 
     def stacks(self) -> str:
-        """The Python stacks of the running process (py-spy, from the venv), for a failure message."""
-        spy = VENV_BIN / "py-spy"
-        if not spy.exists():
-            return "(no py-spy in the venv)"
-        try:
-            out = subprocess.run([str(spy), "dump", "--pid", str(self.proc.pid)], capture_output=True,
-                                 text=True, timeout=20)
-        except subprocess.TimeoutExpired:
-            return "(py-spy did not answer within 20 s)"
-        return out.stdout + out.stderr
+        """The Python stacks of the running process, for a failure message."""
+        return python_stacks(self.proc.pid)
 
     def kill(self) -> None:
         """SIGKILL to the process group (the node and anything it started)."""
@@ -88,6 +80,18 @@ class NodeProcess:
         except ProcessLookupError:
             pass
         self.proc.wait()
+
+
+def python_stacks(pid: int) -> str:
+    """The Python stacks of a running process (py-spy, from the venv), for a failure message."""
+    spy = VENV_BIN / "py-spy"
+    if not spy.exists():
+        return "(no py-spy in the venv)"
+    try:
+        out = subprocess.run([str(spy), "dump", "--pid", str(pid)], capture_output=True, text=True, timeout=20)
+    except subprocess.TimeoutExpired:
+        return "(py-spy did not answer within 20 s)"
+    return out.stdout + out.stderr
 
 
 class RosSession:

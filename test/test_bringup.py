@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from ros_helpers import ROOT, VENV_BIN
+from ros_helpers import ROOT, VENV_BIN, python_stacks
 
 from palm_planner.config import load_planner_settings
 from palm_planner.part_io import load_part
@@ -86,8 +86,17 @@ def test_no_node_outlives_a_killed_bringup(ros_domain, start_node, ros):
     bringup.proc.kill()
     bringup.proc.wait()
     deadline = time.monotonic() + 15.0
-    while any(Path(f"/proc/{p}").exists() and "Z" not in _state(p) for p in nodes):
-        assert time.monotonic() < deadline, [p for p in nodes if Path(f"/proc/{p}").exists()]
+    while left := [p for p in nodes if _state(p) not in ("gone", "Z")]:
+        if time.monotonic() > deadline:
+            # where a node hangs instead of exiting (seen once in a fresh clone's run), then
+            # the node is killed, so that it does not answer in the next test's domain
+            report = "\n".join(f"pid {p}: {_cmdline(p)}\n{python_stacks(p)}" for p in left)
+            for p in left:
+                try:
+                    os.kill(p, signal.SIGKILL)
+                except ProcessLookupError:
+                    pass
+            pytest.fail(f"{len(left)} node(s) still running 15 s after bringup's SIGKILL:\n{report}")
         time.sleep(0.1)
 
 
@@ -109,6 +118,13 @@ def test_ctrl_c_stops_every_node_and_exits_0(ros_domain, start_node, ros):
     assert "Traceback" not in out and "did not stop" not in out, bringup.describe()
     for name in ("planner", "driver", "sim"):
         assert f"[{name}] " in out
+
+
+def _cmdline(pid: int) -> str:
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace").strip()
+    except OSError:
+        return "(gone)"
 
 
 def _state(pid: int) -> str:
