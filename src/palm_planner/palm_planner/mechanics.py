@@ -145,6 +145,18 @@ class Configurations:
     contact_normals: np.ndarray | None = None   # (K, 2m, 3, 2)
 
 
+def _on_both_palms(n_l: np.ndarray, n_r: np.ndarray, d_l: np.ndarray, d_r: np.ndarray) -> np.ndarray:
+    """The point x with n_l . x = d_l and n_r . x = d_r (the com of a part touching both palm
+    lines), elementwise by Cramer's rule: the same numbers whatever the arrays' shapes, so a
+    few states' configurations are bit for bit those of all (a LAPACK solve's last bits depend
+    on how many right-hand sides it is given)."""
+    n_l, n_r = np.asarray(n_l), np.asarray(n_r)
+    det = n_l[..., 0] * n_r[..., 1] - n_l[..., 1] * n_r[..., 0]
+    x = (d_l * n_r[..., 1] - n_l[..., 1] * d_r) / det
+    y = (n_l[..., 0] * d_r - n_r[..., 0] * d_l) / det
+    return np.stack([x, y], -1)
+
+
 class ConeMechanics:
     """Frictionless statics of one part in the cone; configurations are cached per opening."""
 
@@ -172,27 +184,44 @@ class ConeMechanics:
         r = np.einsum("kij,vj->kvi", _rot(np.asarray(psi)), self.vertices)   # (k, m, 2)
         dl, dr = r @ n_l, r @ n_r
         jl, jr = np.argmin(dl, axis=1), np.argmin(dr, axis=1)
-        rhs = np.stack([-dl[np.arange(len(r)), jl], -dr[np.arange(len(r)), jr]], -1)
-        mat = np.array([n_l, n_r])
-        com = np.linalg.solve(mat, rhs.T).T                                   # (k, 2)
+        com = _on_both_palms(n_l, n_r, -dl[np.arange(len(r)), jl], -dr[np.arange(len(r)), jr])   # (k, 2)
         return r, com, jl, jr
 
-    def slip_rates(self, psi: np.ndarray, phi: float, pushed: tuple | None = None) -> np.ndarray:
+    def slip_rates(self, psi: np.ndarray, phi: float) -> np.ndarray:
         """(k, 2): how fast the left and right contact points slide along their palms, in the
         palm tangent t = (-n_y, n_x), per unit increase of psi, for the part pushed into the
-        cone (both contacts kept; `pushed`: push_into_cone(psi, phi) if known). Sliding
-        friction acts against it."""
-        n_l, n_r = palm_normals(phi)
-        r, _, jl, jr = pushed if pushed is not None else self.push_into_cone(psi, phi)
-        idx = np.arange(len(r))
+        cone (both contacts kept). Sliding friction acts against it."""
+        return self.two_contacts_many(np.asarray(psi, dtype=float)[None, :], np.array([phi]))[2][0]
+
+    def two_contacts_many(self, psi: np.ndarray, phis: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """For the part pushed into the cone at orientations psi (K, J), K openings phis: the
+        left and right contact points relative to the com (K, J, 2, 2), the palm normals
+        (K, 2, 2) and the contacts' slip rates (K, J, 2, as `slip_rates`), in one vectorised
+        step (what the jam rests of many openings need; push_into_cone's vertices, written out
+        as configure_many writes them)."""
+        k_n, j_n = psi.shape
+        h = 0.5 * (math.pi - phis)
+        sh = np.fromiter(map(math.sin, h.tolist()), float, k_n)     # palm_normals uses math.sin
+        ch = np.fromiter(map(math.cos, h.tolist()), float, k_n)
+        n_l, n_r = np.stack([sh, ch], -1), np.stack([-sh, ch], -1)   # (K, 2)
+        c, s = np.cos(psi)[:, :, None], np.sin(psi)[:, :, None]
+        vx, vy = self.vertices[:, 0], self.vertices[:, 1]
+        r = np.stack([c * vx + (-s) * vy, s * vx + c * vy], -1)      # (K, J, m, 2)
+        jl = np.argmin(np.matmul(r, n_l[:, None, :, None])[..., 0], axis=2)
+        jr = np.argmin(np.matmul(r, n_r[:, None, :, None])[..., 0], axis=2)
+        kk, jj = np.arange(k_n)[:, None], np.arange(j_n)[None, :]
+        rl, rr = r[kk, jj, jl], r[kk, jj, jr]                        # (K, J, 2)
         # d/dpsi of a vertex R(psi) v is the perpendicular J r; the com moves so that both
         # contact vertices stay on their palm lines: n . (dcom + J r_j) = 0
-        jrl = np.stack([-r[idx, jl, 1], r[idx, jl, 0]], -1)
-        jrr = np.stack([-r[idx, jr, 1], r[idx, jr, 0]], -1)
-        rhs = np.stack([-(jrl @ n_l), -(jrr @ n_r)], -1)
-        dcom = np.linalg.solve(np.array([n_l, n_r]), rhs.T).T
-        t_l, t_r = np.array([-n_l[1], n_l[0]]), np.array([-n_r[1], n_r[0]])
-        return np.stack([(dcom + jrl) @ t_l, (dcom + jrr) @ t_r], -1)
+        jrl = np.stack([-rl[..., 1], rl[..., 0]], -1)
+        jrr = np.stack([-rr[..., 1], rr[..., 0]], -1)
+        nl, nr = n_l[:, None, :], n_r[:, None, :]
+        dcom = _on_both_palms(nl, nr, -(jrl[..., 0] * nl[..., 0] + jrl[..., 1] * nl[..., 1]),
+                              -(jrr[..., 0] * nr[..., 0] + jrr[..., 1] * nr[..., 1]))
+        vl, vr = dcom + jrl, dcom + jrr
+        rates = np.stack([vl[..., 0] * -nl[..., 1] + vl[..., 1] * nl[..., 0],
+                          vr[..., 0] * -nr[..., 1] + vr[..., 1] * nr[..., 0]], -1)
+        return np.stack([rl, rr], 2), np.stack([n_l, n_r], 1), rates
 
     def com_height(self, theta: float, phi: float, beta: float) -> float:
         """U(theta): height of the centre of mass of the part pushed into the cone at world
@@ -239,20 +268,23 @@ class ConeMechanics:
         return Configuration(phi=phi, psi=psi, contacts=contacts, contact_normals=normals,
                              reach=reach, margin_coef=coef, lo=lo, hi=hi)
 
-    def configure_many(self, phis, chunk_elements: int = 1 << 17) -> "Configurations":
+    def configure_many(self, phis, chunk_elements: int = 1 << 17, states=None) -> "Configurations":
         """`configure` at many openings in one vectorised step: the same numbers as
         `configure(phi)` at each opening, bit for bit (the same operations in the same order;
         test_mechanics checks it), so maps computed from these agree with the tracker's.
         Openings go in chunks of about `chunk_elements` (opening, state, vertex) triples, so
-        the arrays stay in cache."""
+        the arrays stay in cache. `states` (indices): only those states' rows, in that order
+        (the same numbers: every step is elementwise over states), for a question about one
+        state at many poses."""
         phis = np.asarray(phis, dtype=float).reshape(-1)
-        per = max(1, chunk_elements // (self.n_states * self.m))
+        states = np.arange(self.n_states) if states is None else np.asarray(states, dtype=np.intp).reshape(-1)
+        per = max(1, chunk_elements // (max(1, len(states)) * self.m))
         if len(phis) > per:
-            parts = [self._configure_many(phis[i:i + per]) for i in range(0, len(phis), per)]
+            parts = [self._configure_many(phis[i:i + per], states) for i in range(0, len(phis), per)]
             return Configurations(phis, *(np.concatenate([getattr(p, f) for p in parts])
                                           for f in ("psi", "contacts", "reach", "margin_coef", "lo", "hi",
                                                     "contact_normals")))
-        return self._configure_many(phis)
+        return self._configure_many(phis, states)
 
     def configure_each(self, many: "Configurations") -> list[Configuration]:
         """The `Configuration` of each opening of `many` (configure's numbers), kept as
@@ -265,11 +297,11 @@ class ConeMechanics:
                 reach=many.reach[k], margin_coef=many.margin_coef[k], lo=many.lo[k], hi=many.hi[k])))
         return out
 
-    def _configure_many(self, phis: np.ndarray) -> "Configurations":
-        k_n, m, s_n = len(phis), self.m, self.n_states
+    def _configure_many(self, phis: np.ndarray, states: np.ndarray) -> "Configurations":
+        k_n, m, s_n = len(phis), self.m, len(states)
         h = 0.5 * (math.pi - phis)                                  # half_span, elementwise
-        nu = np.tile(self.part.normals, 2)
-        left = self.palms == LEFT
+        nu = np.tile(self.part.normals, 2)[states]
+        left = self.palms[states] == LEFT
         psi = np.where(left, (-0.5 * math.pi - h[:, None]) - nu, (-0.5 * math.pi + h[:, None]) - nu)
         sh = np.fromiter(map(math.sin, h.tolist()), float, k_n)     # palm_normals uses math.sin
         ch = np.fromiter(map(math.cos, h.tolist()), float, k_n)
@@ -283,13 +315,11 @@ class ConeMechanics:
         dr = np.matmul(r, n_r[:, None, :, None])[..., 0]
         jl, jr = np.argmin(dl, axis=2), np.argmin(dr, axis=2)
         kk, ss = np.arange(k_n)[:, None], np.arange(s_n)[None, :]
-        rhs = np.stack([-dl[kk, ss, jl], -dr[kk, ss, jr]], -1)       # (K, S, 2)
-        mat = np.stack([n_l, n_r], 1)                                # (K, 2, 2)
-        com = np.swapaxes(np.linalg.solve(mat, np.swapaxes(rhs, 1, 2)), 1, 2)   # (K, S, 2)
+        com = _on_both_palms(n_l[:, None, :], n_r[:, None, :], -dl[kk, ss, jl], -dr[kk, ss, jr])   # (K, S, 2)
         # _configure
         n_p = np.where(left[None, :, None], n_l[:, None, :], n_r[:, None, :])  # (K, S, 2)
         n_q = np.where(left[None, :, None], n_r[:, None, :], n_l[:, None, :])
-        i0 = self.edges[np.arange(s_n) % m]
+        i0 = self.edges[states % m]
         i1 = (i0 + 1) % m
         j = np.where(left, jr, jl)
         r0, r1, rj = r[kk, ss, i0[None, :]], r[kk, ss, i1[None, :]], r[kk, ss, j]

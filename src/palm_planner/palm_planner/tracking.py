@@ -21,7 +21,7 @@ import numpy as np
 from palm_planner.friction import (FrictionRange, feasible_reactions, held_regions, held_regions_many, roll_of,
                                    roll_possibility)
 from palm_planner.mechanics import (COINCIDENT_TOL, ConeMechanics, Configuration, _clip_to_half_span, clip_interval,
-                                    half_span, palm_normals)
+                                    half_span)
 
 Pose = tuple[float, float]   # (phi, beta), radians
 SAMPLE_STEP = math.radians(0.25)   # sign-change search step along segments whose opening varies
@@ -102,20 +102,9 @@ class Regions:
 
     def _jam_rests(self, mech: ConeMechanics) -> tuple[np.ndarray, np.ndarray]:
         """lo, hi (direction +1 / -1, level, gap, sample) of every jam rest at this opening."""
-        contacts, normals, mus, sense = self.jam_problems(mech)
-        return self.jam_rests_of(*feasible_reactions(contacts, normals, mus, sense))
-
-    def jam_problems(self, mech: ConeMechanics) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """The friction problems of every jam rest at this opening, for feasible_reactions:
-        contacts and normals (level with friction, direction +1 / -1, sample, contact, xy),
-        friction (level, 1, 1, 1, 1) and the slip senses (level, direction, sample, contact)."""
-        contacts, normals, rate = self._jam_geometry(mech)
-        mus = [mu for mu in self.levels if mu > 0.0]     # a fall without friction is never jammed
-        c = np.broadcast_to(contacts, (len(mus), 2) + contacts.shape)
-        n = np.broadcast_to(normals, c.shape)
-        r = rate * np.array([1.0, -1.0])[:, None, None]       # directions +1, -1
-        sense = np.broadcast_to(np.where(np.abs(r) > 1e-12, -np.sign(r), 0.0), c.shape[:-1])
-        return c, n, np.array(mus)[:, None, None, None, None], sense
+        contacts, normals, mus, sense = jam_problems([self], mech)
+        lo, hi = feasible_reactions(contacts, normals, mus, sense)
+        return self.jam_rests_of(lo[0], hi[0])
 
     def jam_rests_of(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """`_jam_rests` from the answers (level with friction, direction, sample) to its problems."""
@@ -124,22 +113,30 @@ class Regions:
         return (np.concatenate([none, lo.transpose(1, 0, 2)], 1).reshape(shape),
                 np.concatenate([none, hi.transpose(1, 0, 2)], 1).reshape(shape))
 
-    def _jam_geometry(self, mech: ConeMechanics) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The two contacts, their palms' normals and their slip rates at every sampled jam
-        orientation (both directions share them)."""
-        psi = self.jam_psi.ravel()
-        pushed = mech.push_into_cone(psi, self.cfg.phi)
-        r, _, jl, jr = pushed
-        idx = np.arange(psi.size)
-        contacts = np.stack([r[idx, jl], r[idx, jr]], 1)
-        return contacts, np.array(palm_normals(self.cfg.phi)), mech.slip_rates(psi, self.cfg.phi, pushed)
-
     def friction_to_hold(self, q: int, beta: float) -> float:
         """The smallest friction level that holds q at beta (mu_max when none does)."""
         for k, mu in enumerate(self.levels):
             if self.held(k, q, beta):
                 return mu
         return self.levels[-1]
+
+
+def jam_problems(regions: list[Regions], mech: ConeMechanics) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The friction problems of every jam rest at the openings of `regions` (one tracker's,
+    so the same friction levels), for feasible_reactions: contacts and normals (opening, level
+    with friction, direction +1 / -1, sample, contact, xy), friction (level, 1, 1, 1, 1) and
+    the slip senses (opening, level, direction, sample, contact). The geometry of every
+    opening in one vectorised step (ConeMechanics.two_contacts_many), so an opening's problems
+    are the same numbers in a batch of many as alone."""
+    psi = np.stack([reg.jam_psi.ravel() for reg in regions])
+    contacts, normals, rate = mech.two_contacts_many(psi, np.array([reg.cfg.phi for reg in regions]))
+    mus = [mu for mu in regions[0].levels if mu > 0.0]     # a fall without friction is never jammed
+    k_n, j_n = psi.shape
+    c = np.broadcast_to(contacts[:, None, None], (k_n, len(mus), 2, j_n, 2, 2))
+    n = np.broadcast_to(normals[:, None, None, None], c.shape)
+    r = rate[:, None] * np.array([1.0, -1.0])[None, :, None, None]     # directions +1, -1
+    sense = np.broadcast_to(np.where(np.abs(r) > 1e-12, -np.sign(r), 0.0)[:, None], c.shape[:-1])
+    return c, n, np.array(mus)[:, None, None, None, None], sense
 
 
 @dataclass(frozen=True)
@@ -230,9 +227,7 @@ class Tracker:
         per = max(1, PREPARE_PROBLEMS // (2 * self._with_friction.size * regions[0].jam_psi.size))
         for i in range(0, len(regions), per):
             chunk = regions[i:i + per]
-            problems = [reg.jam_problems(self.mech) for reg in chunk]
-            lo, hi = feasible_reactions(np.stack([p[0] for p in problems]), np.stack([p[1] for p in problems]),
-                                        problems[0][2], np.stack([p[3] for p in problems]))
+            lo, hi = feasible_reactions(*jam_problems(chunk, self.mech))
             for k, reg in enumerate(chunk):
                 reg.jam_tables["rests"] = reg.jam_rests_of(lo[k], hi[k])
 
@@ -281,18 +276,18 @@ class Tracker:
     def held_at(self, level: int, q: int, phis: np.ndarray, betas: np.ndarray) -> np.ndarray:
         """`regions(phi).held(level, q, beta)` at many poses in one vectorised step, on the
         same numbers bit for bit (configure_many, and q's row of held_regions at that level)."""
-        cfg = self.mech.configure_many(phis)
+        cfg = self.mech.configure_many(phis, states=[q])
         mu = self.levels[level]
         if mu == 0.0:
-            lo, hi = cfg.lo[:, q], cfg.hi[:, q]
+            lo, hi = cfg.lo[:, 0], cfg.hi[:, 0]
         else:
-            lo, hi = feasible_reactions(cfg.contacts[:, q], cfg.contact_normals[:, q], mu)
+            lo, hi = feasible_reactions(cfg.contacts[:, 0], cfg.contact_normals[:, 0], mu)
             lo, hi = _clip_to_half_span(lo, hi, 0.5 * (math.pi - cfg.phi))
         return (lo <= betas) & (betas <= hi)
 
     def reach_at(self, q: int, phis: np.ndarray) -> np.ndarray:
         """`regions(phi).cfg.reach[q]` at many openings in one vectorised step."""
-        return self.mech.configure_many(phis).reach[:, q]
+        return self.mech.configure_many(phis, states=[q]).reach[:, 0]
 
     def stays(self, q: int, a: Pose, b: Pose) -> bool:
         """Whether tracking q along a segment whose opening changes surely ends in q alone:

@@ -43,14 +43,18 @@ class _GeneralZeroFriction(FrictionRange):
 
 
 @PROPERTY
-@given(any_part, openings)
-def test_configure_many_is_configure_bit_for_bit(part, phis):
+@given(any_part, openings, st.data())
+def test_configure_many_is_configure_bit_for_bit(part, phis, data):
     mech = ConeMechanics(part, 10.0)
     many = mech.configure_many(phis, chunk_elements=64)       # several chunks
+    # some states only, in any order (Tracker.held_at and reach_at ask about one)
+    states = data.draw(st.lists(st.integers(0, mech.n_states - 1), min_size=1, max_size=3))
+    few = mech.configure_many(phis, chunk_elements=64, states=states)
     for k, phi in enumerate(phis):
         one = mech.configure(float(phi))
         for name in ("psi", "contacts", "contact_normals", "reach", "margin_coef", "lo", "hi"):
             assert np.array_equal(getattr(one, name), getattr(many, name)[k], equal_nan=True), name
+            assert np.array_equal(getattr(one, name)[states], getattr(few, name)[k], equal_nan=True), name
 
 
 def _tracker_map(tracker: Tracker, phi: float, beta_a: float, beta_b: float) -> dict:
