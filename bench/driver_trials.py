@@ -14,7 +14,7 @@ The CI run of 2026-12-21 failed here: the demo's plan to 2:left, from a drop tha
 4:left, ended in 4:left through the nodes; the cw tilt at 139.74 deg sent the part to 0:right
 where the model said 4:right. Its two pivots were 1.2 deg of tilt from a tie
 (mechanics.pivot_gap). So each part is planned with planner.yaml's settings and, for
-comparison, with a pivot tie band of --compare-tie-deg (default 3; planner.yaml's is 0, off);
+comparison, with a pivot tie band of --compare-tie-deg (default 0: none; planner.yaml's is 3);
 where a run first left its plan's belief, the table gives the motion, the state it started
 from and that state's pivot gap there.
 
@@ -100,7 +100,7 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=10, help="random drops per plan (seeds 0..N-1)")
     ap.add_argument("--time-scales", default="1,2,3", help="simulated seconds per wall second, comma-separated")
     ap.add_argument("--delays", default="0,2", help="setpoint delays in simulator chunks, comma-separated")
-    ap.add_argument("--compare-tie-deg", type=float, default=3.0, help="the pivot tie band to compare with (deg)")
+    ap.add_argument("--compare-tie-deg", type=float, default=0.0, help="the pivot tie band to compare with (deg; default 0: none)")
     ap.add_argument("--mu-max", type=float, default=0.0, help="plans for friction [0, MU_MAX] (default 0)")
     ap.add_argument("--mu", type=float, default=0.0, help="friction of the simulated part (default 0)")
     ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1)

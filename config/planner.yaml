@@ -8,4 +8,4 @@ palm_planner:
     search_time_budget_s: 60.0  # the node: one request (motion library + search) gets this long; palm-plan: one search, s
     fall_time_s: 0.4            # a falling part lands within this long while the palms turn on (12 deg at device.yaml's 30 deg/s), s
     min_phi_margin_deg: 0.25    # full tilts closer than this to a change of their map are not used (the simulator disagreed there), deg
-    pivot_tie_deg: 0.0          # opt-in, frictionless plans: a state left where its two pivots fail within this tilt of each other may fall either way (README "Pivot ties": 3 fixes the pentagon, costs large parts their plans), deg
+    pivot_tie_deg: 3.0          # frictionless plans: a state left where its two pivots fail within this tilt of each other may fall either way (README "Pivot ties"), deg

@@ -3,8 +3,9 @@ every state the search can meet unmoved by the change of opening before a tilt (
 stable edge on the horizontal palm whose contacts stay on the palms). Then a search node is a
 belief on one palm, a bitset over that palm's edges, and a tilt maps it through a table per
 byte of the bitset; the device alternates palms (a cw tilt starts on the left palm and ends
-on the right). Without a fall lag each image is one state (a function); with one it may be
-several, which the tables handle alike, but pair merging below needs functions.
+on the right). Without a fall lag or pivot tie each image is one state (a function); with one
+it may be several, which the tables handle alike; pair merging below follows functions, so it
+leaves out a tilt from the states it may take to several.
 
 Two methods, decided by size:
 
@@ -52,15 +53,15 @@ class Automaton:
     """The tilts as maps from edges to sets of edges: for each palm P (0 left, 1 right), the
     full tilts that start with P horizontal (cw from the left), and `bits[P][j, e]`, the
     edges (a bitset, on the other palm) that tilt j may take edge e on P to, or the FAIL bit
-    if the tilt must not be used from it. Without a fall lag every image is one edge, and
-    `f[P][j, e]` is that edge (-1: not allowed); with one, an image may hold several edges
-    and `f` is None (the breadth-first search needs only the bitsets, greedy pair merging
-    needs functions)."""
+    if the tilt must not be used from it. Without a fall lag or pivot tie every image is one
+    edge; with one, an image may hold several. `f[P][j, e]` is the image edge where it is one
+    (-1: not allowed, or several): the breadth-first searches use the bitsets, greedy pair
+    merging the functions."""
 
     m: int
     moves: list[list[Motion]]
     bits: list[np.ndarray]
-    f: list[np.ndarray] | None
+    f: list[np.ndarray]
     margins: list[np.ndarray]
     half: list[Motion]
     alive: list[np.ndarray]          # per palm: edges a belief on it can hold
@@ -193,14 +194,14 @@ def _bits_of(mask: int) -> list[int]:
     return [k for k in range(mask.bit_length()) if (mask >> k) & 1]
 
 
-def _functions(bits: list[np.ndarray]) -> list[np.ndarray] | None:
-    """The image edge of each (tilt, edge), -1 where not allowed, when every image is one
-    edge; else None."""
+def _functions(bits: list[np.ndarray]) -> list[np.ndarray]:
+    """The image edge of each (tilt, edge), -1 where the tilt is not allowed or may end in
+    several edges (fall lag, pivot tie): greedy pair merging follows functions, so it uses
+    only the tilts that take each state of its pair to one state (its plans stay valid; the
+    breadth-first searches use every tilt's whole image)."""
     out = []
     for b in bits:
-        ok = (b & _FAIL) == 0
-        if (ok & ((b & (b - np.uint64(1))) != 0)).any():
-            return None
+        ok = ((b & _FAIL) == 0) & ((b & (b - np.uint64(1))) == 0)
         out.append(np.where(ok, np.log2(np.where(ok, b, 1).astype(float)).astype(np.int64), -1))
     return out
 

@@ -276,10 +276,6 @@ class HomingSearch:
         shortest = frozenset(g for g, p in plans.items() if p is not None)
         if res.exhausted:
             return SearchResult(plans, res.nodes, True, shortest)
-        if auto.f is None:
-            # with a fall lag a tilt may map a state to several: pair merging needs functions,
-            # so the goals left go to the planner's general greedy search
-            return SearchResult(plans, res.nodes, False, shortest)
         left = {g: todo[g] for g in todo if plans[g] is None}
         merged = self._merge_plans(engine, initial, left, goal_classes, deadline)
         for g, steps in merged.items():

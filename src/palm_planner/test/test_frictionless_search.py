@@ -4,7 +4,7 @@ fallback gives valid plans (replayed by the tracker from every initial state alo
 waypoints) that are never shorter than the shortest; a fallback that finds nothing says the
 search stopped, never that no plan exists. With a fall lag (planner.yaml's) the tilts map a
 state to a set of states: the breadth-first search still gives the general search's plans,
-and pair merging, which needs functions, is left to the general greedy search."""
+and pair merging follows the tilts that are functions on the states of its pair."""
 from __future__ import annotations
 
 import dataclasses
@@ -25,8 +25,7 @@ from part_strategies import convex_parts  # this folder is on sys.path (conftest
 
 CONFIG = Path(__file__).resolve().parents[3] / "config"
 SETTINGS = load_planner_settings(CONFIG, mu_max=0.0)             # with planner.yaml's fall lag
-# (fall lag, pivot tie band): maps that are functions, and planner.yaml's set-valued ones (its lag;
-# its band is 0 unless set)
+# (fall lag, pivot tie band): maps that are functions, and planner.yaml's set-valued ones
 MODELS = [(0.0, 0.0), (SETTINGS.fall_lag, SETTINGS.pivot_tie)]
 
 
@@ -146,28 +145,43 @@ def test_pair_merging_plans_are_valid_and_never_shorter(name, monkeypatch):
 
 
 @pytest.mark.parametrize("name", ["pentagon", "trapezoid"])
-def test_with_set_valued_tilts_the_goals_the_bfs_leaves_go_to_the_general_greedy_search(name, monkeypatch):
-    """With planner.yaml's fall lag (and band, when set) some tilts map a state to several (no functions, so no pair
-    merging): a breadth-first search stopped after its first layer says so without a fallback,
-    and the planner's general greedy search gives valid plans."""
+def test_with_set_valued_tilts_pair_merging_follows_the_tilts_that_are_functions(name, monkeypatch):
+    """With planner.yaml's fall lag and pivot tie band some tilts map a state to several:
+    pair merging's functions leave exactly those out (-1, as a tilt not allowed), and a
+    breadth-first search stopped after its first layer still gets valid plans from them; the
+    planner's general greedy search, which follows sets, gives valid plans too."""
     planner = _planner(load_part(CONFIG / "parts" / f"{name}.yaml"), MODELS[1])
-    assert planner.search.automaton is not None and planner.search.automaton.f is None
+    auto = planner.search.automaton
+    multi = 0
+    for bits, f in zip(auto.bits, auto.f):
+        for j, e in np.ndindex(bits.shape):
+            b = int(bits[j, e])
+            allowed = not b & int(fs._FAIL)
+            if allowed and bin(b).count("1") > 1:
+                multi += 1
+            assert f[j, e] == (b.bit_length() - 1 if allowed and bin(b).count("1") == 1 else -1)
+    assert multi > 0                                   # the model has set-valued tilts here
     monkeypatch.setattr(fs, "EXACT_BELIEFS", 0)
     monkeypatch.setattr(fs, "PREFIX_BELIEFS", 2)
     monkeypatch.setattr(fs, "PREFIX_IMAGES", 0)
     init = planner.initial_belief(None)
-    res = planner.search.search(init, {g: planner.goal_class(g) for g in planner.goal_states})
-    assert not res.exhausted and not res.fallback
-    plans = planner.plan_goals(planner.goal_states)
-    assert all(p.steps is not None for p in plans)
-    greedy = planner.search.greedy(init, {g: planner.goal_class(g) for g in planner.goal_states}, 30.0)
+    classes = {g: planner.goal_class(g) for g in planner.goal_states}
+    res = planner.search.search(init, classes)
+    assert not res.exhausted and res.fallback
+    planned = {g: p for g, p in res.plans.items() if p is not None}
+    assert planned
+    for g, steps in planned.items():
+        _replay(planner, init, g, steps)
+    greedy = planner.search.greedy(init, classes, 30.0)
     for g, steps in greedy.items():
         _replay(planner, init, g, steps)
 
 
-def test_a_24_gon_gets_a_valid_plan_for_every_goal():
-    """Too big for the whole breadth-first search; pair merging plans every goal."""
-    planner = _planner(_polygon(24, 7))
+@pytest.mark.parametrize("model", MODELS)
+def test_a_24_gon_gets_a_valid_plan_for_every_goal(model):
+    """Too big for the whole breadth-first search; pair merging plans every goal, with
+    planner.yaml's set-valued tilts too (their band used to leave it no functions at all)."""
+    planner = _planner(_polygon(24, 7), model)
     plans = planner.plan_goals(planner.goal_states)
     assert all(p.steps is not None for p in plans)
     init = planner.initial_belief(None)

@@ -542,11 +542,11 @@ def test_a_start_that_no_half_tilt_leaves_has_no_plan_and_no_every_map_fallback(
 
 
 def test_the_pivot_tie_band_comes_from_planner_yaml(tmp_path):
-    assert load_planner_settings(CONFIG).pivot_tie == 0.0              # off unless asked for (README)
-    (tmp_path / "planner.yaml").write_text("palm_planner:\n  ros__parameters:\n    pivot_tie_deg: 3\n")
-    assert math.degrees(load_planner_settings(tmp_path).pivot_tie) == pytest.approx(3.0)
+    assert math.degrees(load_planner_settings(CONFIG).pivot_tie) == pytest.approx(3.0)   # README "Pivot ties"
+    (tmp_path / "planner.yaml").write_text("palm_planner:\n  ros__parameters:\n    pivot_tie_deg: 1.5\n")
+    assert math.degrees(load_planner_settings(tmp_path).pivot_tie) == pytest.approx(1.5)
     (tmp_path / "planner.yaml").write_text("palm_planner:\n  ros__parameters:\n    mu_max: 0.1\n")
-    assert load_planner_settings(tmp_path).pivot_tie == 0.0
+    assert load_planner_settings(tmp_path).pivot_tie == 0.0          # a file without the key: no band
 
 
 def test_the_pivot_tie_band_applies_to_frictionless_plans_only():
