@@ -100,6 +100,26 @@ class Regions:
         k = 0 if direction > 0 else 1
         return tables[0][k, :, gap], tables[1][k, :, gap]
 
+    def jam_rows(self, direction: int, gap: int, level: int, mech: ConeMechanics) -> tuple[list, list]:
+        """`jams(direction, gap)` at one friction level as lists (a fall reads them number by
+        number, and the same few come up again and again), kept."""
+        key = ("rows", direction, gap, level)
+        rows = self.jam_tables.get(key)
+        if rows is None:
+            lo, hi = self.jams(direction, gap, mech)
+            rows = self.jam_tables[key] = (lo[level].tolist(), hi[level].tolist())
+        return rows
+
+    def jam_offsets(self, p: int, direction: int, gap: int) -> list[float]:
+        """How far (rad, in `direction`) past the ring's p-th orientation each jam orientation
+        sampled in `gap` lies, kept."""
+        key = ("offsets", p, direction, gap)
+        out = self.jam_tables.get(key)
+        if out is None:
+            psi = self.rows.ring_psi[p]
+            out = self.jam_tables[key] = [((x - psi) * direction) % TWO_PI for x in self.rows.jam_psi[gap]]
+        return out
+
     def _jam_rests(self, mech: ConeMechanics) -> tuple[np.ndarray, np.ndarray]:
         """lo, hi (direction +1 / -1, level, gap, sample) of every jam rest at this opening."""
         contacts, normals, mus, sense = jam_problems([self], mech)
@@ -371,12 +391,11 @@ class Tracker:
             if COINCIDENT_TOL < width < TWO_PI - COINCIDENT_TOL and mu > 0:
                 # (a gap of no width lies between two labels of one rest flush on both palms:
                 # the two-vertex rest there is that flush rest itself, not a jam)
-                jam_lo, jam_hi = reg.jams(direction, gap, self.mech)
-                jam_lo, jam_hi = jam_lo[cap].tolist(), jam_hi[cap].tolist()
-                offsets = [((x - psi_q) * direction) % TWO_PI for x in rows.jam_psi[gap]]
+                jam_lo, jam_hi = reg.jam_rows(direction, gap, cap, self.mech)
+                offsets = reg.jam_offsets(p, direction, gap)
                 order = range(len(offsets)) if direction > 0 else range(len(offsets) - 1, -1, -1)
                 for j in order:
-                    if offsets[j] > start and _intersect(falling, jam_lo[j], jam_hi[j]):
+                    if offsets[j] > start and _meets(falling, jam_lo[j], jam_hi[j]):
                         result.jams.append((offsets[j], jam_lo[j], jam_hi[j]))
                         break
             if t in twins or ((ring_psi[(p + direction * k) % n] - psi_q) * direction) % TWO_PI <= start:
@@ -570,6 +589,7 @@ class _FixedOpening:
         self.reg = tracker.regions(self.phi)
         self._intervals: dict[tuple[int, int], tuple[float, float]] = {}
         self._spans: dict[tuple[int, float, float], list[tuple[float, float, float]]] = {}
+        self._cuts: dict[int, list[float]] = {}
 
     def pose(self, u: float) -> Pose:
         return self.phi, self.beta_a + u * self.span
@@ -627,14 +647,7 @@ class _FixedOpening:
     def _exit_spans(self, q: int, x_lo: float, x_hi: float) -> list[tuple[float, float, float]]:
         top = min(x_hi, 1.0)
         cuts = {x_lo, top}
-        for level in range(len(self.reg.levels)):
-            u = self.exit(level, q, x_lo)
-            if x_lo < u < top:
-                cuts.add(u)
-        diff = self.reg.cfg.margin_coef[q][0] - self.reg.cfg.margin_coef[q][1]
-        c = math.atan2(diff[0], diff[1])     # m0 - m1 = R cos(beta - c): zero at c +- pi/2
-        for beta in (c - 0.5 * math.pi, c + 0.5 * math.pi):
-            u = self._u(beta)
+        for u in self._cut_candidates(q):
             if x_lo < u < top:
                 cuts.add(u)
         pts = sorted(cuts)
@@ -642,8 +655,22 @@ class _FixedOpening:
             return [(pts[0], pts[0], self.friction_to_hold(q, pts[0]))]
         return [(u0, u1, self.friction_to_hold(q, u1)) for u0, u1 in zip(pts[:-1], pts[1:])]
 
+    def _cut_candidates(self, q: int) -> list[float]:
+        """Where along the tilt q's held region ends at each friction level, and where its
+        pivot changes (the two zeros of m0 - m1 = R cos(beta - c), at c +- pi/2), kept."""
+        out = self._cuts.get(q)
+        if out is None:
+            out = [self.exit(level, q, 0.0) for level in range(len(self.reg.levels))]
+            diff = self.reg.cfg.margin_coef[q][0] - self.reg.cfg.margin_coef[q][1]
+            c = math.atan2(diff[0], diff[1])
+            out += [self._u(beta) for beta in (c - 0.5 * math.pi, c + 0.5 * math.pi)]
+            self._cuts[q] = out
+        return out
+
     def u_range(self, lo: float, hi: float, u0: float, u1: float) -> tuple[float, float]:
-        a, b = sorted((self._u(lo), self._u(hi)))
+        a, b = self._u(lo), self._u(hi)
+        if b < a:
+            a, b = b, a
         return max(a, u0), min(b, u1)
 
     def late(self, u: float) -> float:
@@ -816,6 +843,16 @@ def _intersect(intervals: list[tuple[float, float]], lo: float, hi: float) -> li
     if not lo <= hi:
         return []
     return [(max(a, lo), min(b, hi)) for a, b in intervals if max(a, lo) <= min(b, hi)]
+
+
+def _meets(intervals: list[tuple[float, float]], lo: float, hi: float) -> bool:
+    """Whether `_intersect(intervals, lo, hi)` is not empty."""
+    if not lo <= hi:
+        return False
+    for a, b in intervals:
+        if max(a, lo) <= min(b, hi):
+            return True
+    return False
 
 
 def _subtract(intervals: list[tuple[float, float]], lo: float, hi: float) -> list[tuple[float, float]]:
