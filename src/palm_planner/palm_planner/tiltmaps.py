@@ -333,12 +333,19 @@ def chain_sets(steps: np.ndarray, starts: np.ndarray, sets: list[frozenset[int]]
     count = ends.sum(axis=1)
     one = ~fail & (count == 1)
     codes[one] = np.argmax(ends[one], axis=1)
-    for i in np.flatnonzero(~fail & (count > 1)):
-        v = frozenset(np.flatnonzero(ends[i]).tolist())
-        if v not in index:
-            index[v] = len(sets)
-            sets.append(v)
-        codes[i] = s_n + index[v]
+    multi = np.flatnonzero(~fail & (count > 1))
+    if len(multi):
+        # the distinct sets once each (rows packed to bytes), in the order they are first met
+        _, first, inverse = np.unique(np.packbits(ends[multi], axis=1), axis=0, return_index=True,
+                                      return_inverse=True)
+        code = np.empty(len(first), dtype=np.int64)
+        for u in np.argsort(first, kind="stable").tolist():
+            v = frozenset(np.flatnonzero(ends[multi[first[u]]]).tolist())
+            if v not in index:
+                index[v] = len(sets)
+                sets.append(v)
+            code[u] = s_n + index[v]
+        codes[multi] = code[inverse.reshape(-1)]
     res[kk, q0] = codes
     return res
 
