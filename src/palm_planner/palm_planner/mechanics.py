@@ -377,9 +377,8 @@ class ConeMechanics:
     def pivot_direction(self, q: int, phi: float, beta: float) -> int:
         """Sense (+1 ccw, -1 cw) in which the part turns when state q is lost at this pose:
         about the edge's start vertex when that margin is the smaller one, else its end."""
-        (a0, b0), (a1, b1) = self.configure(phi).margin_coef[q].tolist()   # floats: numpy scalars cost more
-        sb, cb = math.sin(beta), math.cos(beta)
-        return 1 if a0 * sb + b0 * cb < a1 * sb + b1 * cb else -1
+        m = self.configure(phi).margin_coef[q] @ np.array([math.sin(beta), math.cos(beta)])
+        return 1 if m[0] < m[1] else -1
 
     def pivot_senses(self, q: int, phi: float, beta: float, tie: float) -> tuple[int, ...]:
         """The senses the part may turn in when state q is lost at this pose: the pivot's, and
