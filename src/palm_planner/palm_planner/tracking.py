@@ -66,7 +66,8 @@ class Regions:
     ring_psi: np.ndarray     # their orientations, increasing, in [0, 2 pi)
     jam_psi: np.ndarray      # (2m, J) orientations sampled between ring[g] and ring[g+1]
     # "rests" -> the jam rests (Regions.jams): with those of many openings by Tracker.prepare,
-    # or when a fall first needs them
+    # or when a fall first needs them; ("rows", ...) and ("offsets", ...) -> what falls read of
+    # them (jam_rows, jam_offsets)
     jam_tables: dict = field(default_factory=dict, compare=False, repr=False)
     twins: tuple[tuple[int, ...], ...] = ()   # per state: the others with its orientation (flush on both palms)
 
