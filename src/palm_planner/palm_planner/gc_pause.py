@@ -6,6 +6,12 @@ walks every one, which cost about a fifth of the planning time with friction. Th
 makes almost no reference cycles (an example without a plan: 744 cycle objects after 8 s),
 so reference counting frees its garbage anyway. Pauses nest and may come from several
 threads; the collector runs again as soon as no planning is going on.
+
+When it does, everything the planning allocated is still in the youngest generation, so the
+first collection after the pause would walk all of it (150-190 ms after the pentagon's friction
+library, 200-335 ms per all-goals planning, collecting nothing). So the pause hands those
+objects to the oldest generation first (`gc.freeze()` then `gc.unfreeze()`, two list splices):
+they are walked only by the next full collection, which frees any cycle among them as usual.
 """
 from __future__ import annotations
 
@@ -34,4 +40,6 @@ def collector_paused() -> Iterator[None]:
         with _lock:
             _active -= 1
             if _active == 0 and _paused_here:
+                gc.freeze()       # every tracked object to the permanent generation, and from
+                gc.unfreeze()     # there to the oldest one: none left for a young collection
                 gc.enable()

@@ -1,9 +1,11 @@
 """gc_pause: the cyclic collector is off while any planning section runs (nested, from
-several threads) and back as it was once the last one ends."""
+several threads) and back as it was once the last one ends; what the section allocated is then
+in the oldest generation (no young collection walks it), and cycles among it are still freed."""
 from __future__ import annotations
 
 import gc
 import threading
+import weakref
 
 from palm_planner.gc_pause import collector_paused
 
@@ -50,3 +52,22 @@ def test_the_collector_comes_back_when_the_last_thread_is_done_even_after_an_err
     for t in threads:
         t.join()
     assert gc.isenabled()
+
+
+class _Node:
+    def __init__(self) -> None:
+        self.other: _Node | None = None
+
+
+def test_what_a_pause_allocated_goes_to_the_oldest_generation_and_cycles_are_still_freed():
+    with collector_paused():
+        kept = [_Node() for _ in range(1000)]
+        a, b = _Node(), _Node()
+        a.other, b.other = b, a                    # a cycle, garbage once the names go
+    assert not any(o is kept[0] for o in gc.get_objects(generation=0))
+    assert any(o is kept[0] for o in gc.get_objects(generation=2))
+    gone = weakref.ref(a)
+    del a, b
+    gc.collect()
+    assert gone() is None
+
