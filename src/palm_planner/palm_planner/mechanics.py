@@ -197,18 +197,10 @@ class ConeMechanics:
         """For the part pushed into the cone at orientations psi (K, J), K openings phis: the
         left and right contact points relative to the com (K, J, 2, 2), the palm normals
         (K, 2, 2) and the contacts' slip rates (K, J, 2, as `slip_rates`), in one vectorised
-        step (what the jam rests of many openings need; push_into_cone's vertices, written out
-        as configure_many writes them)."""
+        step (what the jam rests of many openings need; the vertices as configure_many finds
+        them, `_pushed_many`)."""
         k_n, j_n = psi.shape
-        h = 0.5 * (math.pi - phis)
-        sh = np.fromiter(map(math.sin, h.tolist()), float, k_n)     # palm_normals uses math.sin
-        ch = np.fromiter(map(math.cos, h.tolist()), float, k_n)
-        n_l, n_r = np.stack([sh, ch], -1), np.stack([-sh, ch], -1)   # (K, 2)
-        c, s = np.cos(psi)[:, :, None], np.sin(psi)[:, :, None]
-        vx, vy = self.vertices[:, 0], self.vertices[:, 1]
-        r = np.stack([c * vx + (-s) * vy, s * vx + c * vy], -1)      # (K, J, m, 2)
-        jl = np.argmin(np.matmul(r, n_l[:, None, :, None])[..., 0], axis=2)
-        jr = np.argmin(np.matmul(r, n_r[:, None, :, None])[..., 0], axis=2)
+        n_l, n_r, r, _, _, jl, jr = self._pushed_many(psi, 0.5 * (math.pi - phis))
         kk, jj = np.arange(k_n)[:, None], np.arange(j_n)[None, :]
         rl, rr = r[kk, jj, jl], r[kk, jj, jr]                        # (K, J, 2)
         # d/dpsi of a vertex R(psi) v is the perpendicular J r; the com moves so that both
@@ -297,23 +289,30 @@ class ConeMechanics:
                 reach=many.reach[k], margin_coef=many.margin_coef[k], lo=many.lo[k], hi=many.hi[k])))
         return out
 
+    def _pushed_many(self, psi: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, ...]:
+        """push_into_cone at K openings (half spans h, (K,)), each with its own orientations
+        psi (K, X), written out: palm normals n_l, n_r (K, 2), rotated vertices r (K, X, m, 2),
+        their distances along each palm's normal dl, dr (K, X, m) and the support vertices jl,
+        jr (K, X)."""
+        k_n = len(h)
+        sh = np.fromiter(map(math.sin, h.tolist()), float, k_n)     # palm_normals uses math.sin
+        ch = np.fromiter(map(math.cos, h.tolist()), float, k_n)
+        n_l = np.stack([sh, ch], -1)                                 # (K, 2)
+        n_r = np.stack([-sh, ch], -1)
+        c, s = np.cos(psi)[:, :, None], np.sin(psi)[:, :, None]       # _rot, then the einsum
+        vx, vy = self.vertices[:, 0], self.vertices[:, 1]            # of push_into_cone written out
+        r = np.stack([c * vx + (-s) * vy, s * vx + c * vy], -1)      # (K, X, m, 2)
+        dl = np.matmul(r, n_l[:, None, :, None])[..., 0]             # (K, X, m)
+        dr = np.matmul(r, n_r[:, None, :, None])[..., 0]
+        return n_l, n_r, r, dl, dr, np.argmin(dl, axis=2), np.argmin(dr, axis=2)
+
     def _configure_many(self, phis: np.ndarray, states: np.ndarray) -> "Configurations":
         k_n, m, s_n = len(phis), self.m, len(states)
         h = 0.5 * (math.pi - phis)                                  # half_span, elementwise
         nu = np.tile(self.part.normals, 2)[states]
         left = self.palms[states] == LEFT
         psi = np.where(left, (-0.5 * math.pi - h[:, None]) - nu, (-0.5 * math.pi + h[:, None]) - nu)
-        sh = np.fromiter(map(math.sin, h.tolist()), float, k_n)     # palm_normals uses math.sin
-        ch = np.fromiter(map(math.cos, h.tolist()), float, k_n)
-        n_l = np.stack([sh, ch], -1)                                 # (K, 2)
-        n_r = np.stack([-sh, ch], -1)
-        # push_into_cone, for every opening at once
-        c, s = np.cos(psi)[:, :, None], np.sin(psi)[:, :, None]       # _rot, then the einsum
-        vx, vy = self.vertices[:, 0], self.vertices[:, 1]            # of push_into_cone written out
-        r = np.stack([c * vx + (-s) * vy, s * vx + c * vy], -1)      # (K, S, m, 2)
-        dl = np.matmul(r, n_l[:, None, :, None])[..., 0]             # (K, S, m)
-        dr = np.matmul(r, n_r[:, None, :, None])[..., 0]
-        jl, jr = np.argmin(dl, axis=2), np.argmin(dr, axis=2)
+        n_l, n_r, r, dl, dr, jl, jr = self._pushed_many(psi, h)
         kk, ss = np.arange(k_n)[:, None], np.arange(s_n)[None, :]
         com = _on_both_palms(n_l[:, None, :], n_r[:, None, :], -dl[kk, ss, jl], -dr[kk, ss, jr])   # (K, S, 2)
         # _configure

@@ -661,7 +661,7 @@ class _FixedOpening:
         pivot changes (the two zeros of m0 - m1 = R cos(beta - c), at c +- pi/2), kept."""
         out = self._cuts.get(q)
         if out is None:
-            out = [self.exit(level, q, 0.0) for level in range(len(self.reg.levels))]
+            out = [self.interval(level, q)[1] for level in range(len(self.reg.levels))]
             diff = self.reg.cfg.margin_coef[q][0] - self.reg.cfg.margin_coef[q][1]
             c = math.atan2(diff[0], diff[1])
             out += [self._u(beta) for beta in (c - 0.5 * math.pi, c + 0.5 * math.pi)]
