@@ -9,6 +9,8 @@ rclpy node in the test process to talk to them. The fixtures in conftest.py wrap
   with a signal and, failing that, killed with its whole group.
 - `RosSession`: an rclpy context and node in the test process, spun by a background thread:
   `wait_for_service`, `call`, `call_async` + `result`.
+- `confirm_goal_path()`: a goal the server ends at once, sent until its response and its result
+  come back: after it, a test's own goal is neither lost nor answered into the void.
 - `quiet_session()`: a leased domain that no other node is seen in, and a RosSession in it (for
   tests that must be the only publisher of a topic, such as /joint_states).
 """
@@ -26,8 +28,8 @@ from typing import Any
 
 from palm_driver.ros_domain import SETTLE_S, DomainLease, lease_domain, quiet_lease
 
-__all__ = ["ROOT", "VENV_BIN", "DomainLease", "lease_domain", "NodeProcess", "RosSession", "quiet_session",
-           "quiet_domain"]
+__all__ = ["ROOT", "VENV_BIN", "DomainLease", "lease_domain", "NodeProcess", "RosSession", "confirm_goal_path",
+           "quiet_session", "quiet_domain"]
 
 ROOT = Path(__file__).resolve().parents[1]
 VENV_BIN = ROOT / ".venv" / "bin"
@@ -152,6 +154,34 @@ class RosSession:
         rclpy.try_shutdown(context=self.context)
         self._thread.join(timeout=5.0)
 
+
+def confirm_goal_path(session: RosSession, client: Any, goal: Any, ready: Any = lambda result: True,
+                      attempt_s: float = 3.0, within_s: float = 60.0) -> Any:
+    """The result of `goal` (one the server ends at once, such as a plan with no steps), sent
+    again until a response and a result come back and `ready(result)` holds; AssertionError
+    after `within_s`. wait_for_server returns once the test sees the server's endpoints, but
+    Fast DDS drops a request sent before the server's request reader has matched the test's
+    writer, and a response or result sent before the server has matched the test's reader
+    (a CI run lost a goal response after wait_for_server and 3 s more): once one goal has gone
+    the whole way, the test's own goals do. An unanswered probe may still have run; it ends at
+    once, as its kind of goal does."""
+    deadline = time.monotonic() + within_s
+    attempts, last = 0, "no answer"
+    while time.monotonic() < deadline:
+        attempts += 1
+        try:
+            handle = session.result(client.send_goal_async(goal), timeout=attempt_s)
+            if handle.accepted:
+                result = session.result(handle.get_result_async(), timeout=attempt_s).result
+                if ready(result):
+                    return result
+                last = f"not ready: {result}"
+            else:
+                last = "rejected"
+        except AssertionError:
+            last = "no answer"
+        time.sleep(0.2)
+    raise AssertionError(f"no goal answered within {within_s:g} s ({attempts} sent, the last: {last})")
 
 
 def quiet_session(log_dir: Path, name: str, settle: float = SETTLE_S) -> tuple[DomainLease, RosSession]:

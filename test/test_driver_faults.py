@@ -27,7 +27,7 @@ import time
 
 import pytest
 
-from ros_helpers import ROOT, VENV_BIN, quiet_domain
+from ros_helpers import ROOT, VENV_BIN, confirm_goal_path, quiet_domain
 
 from palm_planner.config import load_planner_settings
 from palm_planner.part_io import load_part
@@ -229,10 +229,11 @@ def driver(session, domain, start_node, msgs, device, request):
                       domain, "driver-faults")
     client = ActionClient(session.node, msgs[0], EXECUTE_PLAN)
     assert client.wait_for_server(timeout_sec=20.0), node.describe()
-    # the driver must have heard the fake device's joint states (start pose) too, and have discovered
-    # the client's response readers: a goal response sent before that is lost (a fresh-clone run
-    # waited 20 s in vain for one after 1 s of this)
-    time.sleep(3.0)
+    # a plan with no steps, until the driver answers it and has heard the fake device's joint
+    # states (it checks them first): then the goal, its response and its result get through
+    probe = confirm_goal_path(session, client, msgs[0].Goal(steps=[]),
+                              ready=lambda result: "no recent /joint_states" not in result.message)
+    assert not probe.success, probe
     yield node, client
     client.destroy()
     if node.alive:

@@ -14,7 +14,7 @@ import time
 
 import pytest
 
-from ros_helpers import ROOT, VENV_BIN
+from ros_helpers import ROOT, VENV_BIN, confirm_goal_path
 
 from palm_planner.config import load_planner_settings
 from palm_planner.part_io import load_part
@@ -104,6 +104,9 @@ def action(ros, nodes, msgs):
     from rclpy.action import ActionClient
     client = ActionClient(ros.node, msgs[0], EXECUTE_PLAN)
     assert client.wait_for_server(timeout_sec=15.0), nodes[1].describe()
+    probe = confirm_goal_path(ros, client, msgs[0].Goal(steps=[]),
+                              ready=lambda result: "no recent /joint_states" not in result.message)
+    assert not probe.success, probe
     yield client
     client.destroy()
 
