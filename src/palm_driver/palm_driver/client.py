@@ -12,14 +12,17 @@ written); execute: 0 the plan was executed, 1 the driver aborted it (or it was c
 --wait bounds each wait for the node to be there: at the start, and (plan) when the planner has
 left the graph with a request unanswered; a plan request is sent again to a planner that comes
 back (or replaces it), and when it is unanswered after 10 s and 20 s more (a response Fast DDS
-lost), within --timeout in all. A driver that leaves the graph during an
-execution ends the command at once (exit 2): its goal is not sent again.
+lost), within --timeout in all. An execute goal unanswered is sent again with the same goal id
+(after 2 s, then 4 s more, ...) within --wait: the driver takes a goal id once, so the plan runs
+once. A driver that leaves the graph during an execution ends the command at once (exit 2): its
+goal is not sent again.
 Each subcommand is a parser (`add_*`) and a `run_*(args, ros_args)` function.
 """
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
 from collections.abc import Iterator
@@ -27,11 +30,16 @@ from contextlib import contextmanager
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
+from uuid import uuid4
 
 import numpy as np
 import rclpy
-from rclpy.executors import SingleThreadedExecutor
+from action_msgs.msg import GoalStatus, GoalStatusArray
 from rclpy.action import ActionClient
+from rclpy.action.client import ClientGoalHandle
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import qos_profile_action_status_default
+from unique_identifier_msgs.msg import UUID
 
 from palm_interfaces.action import ExecutePlan
 from palm_interfaces.srv import PlanHoming
@@ -85,6 +93,10 @@ def ros_node(ros_args: list[str], name: str = "palm_client") -> Iterator[Any]:
 POLL_S = 0.5      # how often a pending call looks at the graph for its server
 RESEND_S = 10.0   # first wait before a request seemingly lost is sent again (each next wait twice as long)
 RESENDS = 2       # ... at most this often: the planner holds a thread for each copy until it answers
+GOAL_RESEND_S = 2.0     # first wait before an unanswered goal is sent again (the same goal id; then twice as long)
+RESULT_GRACE_S = 3.0    # how long a result may come after the driver lists its goal as ended
+SPIN_S = 0.05
+ENDED = (GoalStatus.STATUS_SUCCEEDED, GoalStatus.STATUS_CANCELED, GoalStatus.STATUS_ABORTED)
 
 
 def call_service(node: Any, srv_type: Any, name: str, request: Any, wait: float, timeout: float) -> Any:
@@ -143,41 +155,99 @@ def call_service(node: Any, srv_type: Any, name: str, request: Any, wait: float,
 EXECUTE_PLAN = "/palm_driver/execute_plan"   # the driver node's action (CONTRACT section 5)
 
 
+class _GoalStatuses:
+    """The driver's goal statuses by goal id, from its action's status topic (transient local:
+    the newest list arrives however late this subscription matches)."""
+
+    def __init__(self, node: Any):
+        self.by_id: dict[bytes, int] = {}
+        self.sub = node.create_subscription(GoalStatusArray, f"{EXECUTE_PLAN}/_action/status", self._on,
+                                            qos_profile_action_status_default)
+
+    def _on(self, msg: Any) -> None:
+        for s in msg.status_list:
+            self.by_id[bytes(s.goal_info.goal_id.uuid)] = s.status
+
+
+def _send_goal(client: Any, executor: Any, statuses: _GoalStatuses, goal: Any, on_feedback: Any,
+               wait: float) -> Any:
+    """The driver's handle of `goal`, accepted; ServiceError when it is rejected or not answered
+    within `wait`. Fast DDS drops a request the server's reader has not matched yet, and a
+    response sent before the server has matched the client's reader (a test lost a goal
+    response so, right after wait_for_server), so a goal unanswered after GOAL_RESEND_S (then
+    twice that, ...) is sent again with the same goal id. An action server takes a goal id once,
+    so the plan runs once whichever copy gets through; a later copy refused because an earlier
+    one was accepted with its response lost is told by the driver's goal status, which then
+    lists the id: the goal is followed from there."""
+    goal_id = UUID(uuid=list(uuid4().bytes))
+    key = bytes(goal_id.uuid)
+    deadline = time.monotonic() + wait
+    copies: list[Any] = []
+    resend_in, resend_at = GOAL_RESEND_S, time.monotonic()
+    refused_copy = False
+    while True:
+        now = time.monotonic()
+        if now >= resend_at and not refused_copy:
+            copies.append(client.send_goal_async(goal, feedback_callback=lambda msg: on_feedback(msg.feedback),
+                                                 goal_uuid=goal_id))
+            resend_at, resend_in = now + resend_in, 2 * resend_in
+        executor.spin_once(timeout_sec=SPIN_S)
+        for k, sent in enumerate(copies):
+            if sent.done():
+                if sent.result().accepted:
+                    return sent.result()
+                if k == 0:    # the first copy: a refusal of this goal, not of a copy of it
+                    raise ServiceError(f"{EXECUTE_PLAN} rejected the goal (is another plan executing?)")
+                refused_copy = True
+        if key in statuses.by_id:
+            return ClientGoalHandle(client, goal_id, ExecutePlan.Impl.SendGoalService.Response(accepted=True))
+        if time.monotonic() > deadline:
+            if refused_copy:
+                raise ServiceError(f"{EXECUTE_PLAN} rejected the goal (is another plan executing?)")
+            raise ServiceError(f"{EXECUTE_PLAN} did not answer the goal within {wait:g} s"
+                               + (f" ({len(copies)} copies sent)" if len(copies) > 1 else ""))
+
+
 def execute_steps(node: Any, steps: list[Any], on_feedback: Any, wait: float, timeout: float) -> Any:
     """Send the PlanStep messages to the driver's action and wait for the result (an
     ExecutePlan.Result; its `success` says whether the plan ran to the end). `on_feedback` gets
     each ExecutePlan.Feedback. ServiceError when the driver is not there, rejects the goal or
     does not finish within `timeout` (then the goal is canceled), or leaves the graph while the goal
-    runs (killed: once its discovery lease runs out; the goal is not sent again)."""
+    runs (killed: once its discovery lease runs out; the goal is not sent again). The goal is
+    sent again while unanswered (`_send_goal`), and the result asked for again when the driver's
+    status says the goal has ended and no result has come within RESULT_GRACE_S (a lost result)."""
     client = ActionClient(node, ExecutePlan, EXECUTE_PLAN)
     executor = SingleThreadedExecutor(context=node.context)
     executor.add_node(node)
+    statuses = _GoalStatuses(node)
     try:
         if not client.wait_for_server(timeout_sec=wait):
             raise ServiceError(f"no action server {EXECUTE_PLAN} after {wait:g} s (is the driver running, "
                                "with the same ROS_DOMAIN_ID?)")
-        sent = client.send_goal_async(ExecutePlan.Goal(steps=steps),
-                                      feedback_callback=lambda msg: on_feedback(msg.feedback))
-        executor.spin_until_future_complete(sent, timeout_sec=wait)
-        if not sent.done():
-            raise ServiceError(f"{EXECUTE_PLAN} did not answer the goal within {wait:g} s")
-        handle = sent.result()
-        if not handle.accepted:
-            raise ServiceError(f"{EXECUTE_PLAN} rejected the goal (is another plan executing?)")
-        done = handle.get_result_async()
+        handle = _send_goal(client, executor, statuses, ExecutePlan.Goal(steps=steps), on_feedback, wait)
+        key = bytes(handle.goal_id.uuid)
+        asked = [handle.get_result_async()]
         deadline = time.monotonic() + timeout
-        while not done.done() and time.monotonic() < deadline:
-            executor.spin_until_future_complete(done, timeout_sec=min(POLL_S, max(deadline - time.monotonic(), 0.0)))
-            if not done.done() and not client.server_is_ready():
+        ended_at = math.inf
+        while not any(f.done() for f in asked) and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=SPIN_S)
+            now = time.monotonic()
+            if statuses.by_id.get(key) in ENDED:
+                ended_at = min(ended_at, now)
+                if now - ended_at > RESULT_GRACE_S * len(asked):
+                    asked.append(handle.get_result_async())
+            elif not client.server_is_ready():
                 # a goal is not sent again: the device has moved, the plan no longer starts where it is
                 raise ServiceError(f"{EXECUTE_PLAN} went away during the execution: the result is unknown "
                                    "(the device holds the last setpoint it got)")
-        if not done.done():
+        done = next((f for f in asked if f.done()), None)
+        if done is None:
             cancel = handle.cancel_goal_async()
             executor.spin_until_future_complete(cancel, timeout_sec=wait)
             raise ServiceError(f"{EXECUTE_PLAN} did not finish within {timeout:g} s: goal canceled")
         return done.result().result
     finally:
+        node.destroy_subscription(statuses.sub)
         executor.shutdown()
         client.destroy()
 
