@@ -253,7 +253,9 @@ def lag_step_table(mech: ConeMechanics, cfg: Configurations, up: bool, lag: floa
         e = exit_2d.ravel()[todo]
         at, twin = _twins_taking_over(cfg, ring, kk, qq, e, up)    # as in step_table
         landed[at, twin] = True
-        walk = np.flatnonzero(~landed.any(axis=1))
+        falling = np.ones(len(todo), dtype=bool)
+        falling[at] = False
+        walk = np.flatnonzero(falling)
         sense = _pivot_sense(cfg, todo[walk], e[walk])
         if tie > 0.0:
             tied = pivot_gap(cfg.margin_coef.reshape(-1, 2, 2)[todo[walk]]) < tie
@@ -293,11 +295,11 @@ def lag_step_table(mech: ConeMechanics, cfg: Configurations, up: bool, lag: floa
             a_ = np.take_along_axis(pa[keep], order, axis=1)
             b_ = np.take_along_axis(pb[keep], order, axis=1)
             walk, pos, sense, base = walk[keep], pos[keep], sense[keep], base[keep]
-    extra = int(landed.sum(axis=1).max(initial=1))
-    out = np.full((k_n * s_n, extra), -1)
-    out[:, 0] = first
     live = first[todo] != FAIL
     rows, cols = np.nonzero(landed[live])
+    extra = int(np.bincount(rows).max(initial=1)) if len(rows) else 1
+    out = np.full((k_n * s_n, extra), -1)
+    out[:, 0] = first
     rank = np.arange(len(rows)) - np.searchsorted(rows, rows)    # cols come sorted per row
     out[todo[live][rows], rank] = cols
     return out.reshape(k_n, s_n, extra)
@@ -316,6 +318,9 @@ def chain_sets(steps: np.ndarray, starts: np.ndarray, sets: list[frozenset[int]]
     reach[np.arange(n), q0] = True
     ends = np.zeros((n, s_n), dtype=bool)
     fail = np.zeros(n, dtype=bool)
+    # the next frontier without repeats: each (chain, state) once, the last candidate that
+    # writes its slot (no sort; the frontier's order does not matter)
+    slot = np.empty(n * s_n, dtype=np.int64)
     front_n, front_s = np.arange(n), q0
     while len(front_n):
         nxt = steps[kk[front_n], front_s]                      # (F, D)
@@ -326,8 +331,11 @@ def chain_sets(steps: np.ndarray, starts: np.ndarray, sets: list[frozenset[int]]
         new = ~reach[cand_n, cand_s]
         cand_n, cand_s = cand_n[new], cand_s[new]
         reach[cand_n, cand_s] = True
-        key = np.unique(cand_n * s_n + cand_s)
-        front_n, front_s = np.divmod(key, s_n)
+        flat = cand_n * s_n + cand_s
+        idx = np.arange(len(flat))
+        slot[flat] = idx
+        once = slot[flat] == idx
+        front_n, front_s = cand_n[once], cand_s[once]
     index = {v: i for i, v in enumerate(sets)}
     codes = np.full(n, FAIL)
     count = ends.sum(axis=1)
