@@ -113,6 +113,23 @@ def _merge_samples(phis: np.ndarray, codes: np.ndarray, new_phis: np.ndarray, ne
     return phis[order], codes[order]
 
 
+def _halvings(a: np.ndarray, b: np.ndarray, fine: float) -> np.ndarray:
+    """The midpoints bisection would put into each bracket (a, b) until its parts are no wider
+    than `fine`, every level at once: the same numbers (each the mean of its two neighbours)."""
+    out = []
+    ends = np.stack([a, b], axis=1)          # per bracket: its points so far, in order
+    while len(ends):
+        ends = ends[ends[:, 1] - ends[:, 0] > fine * (1.0 + 1e-9)]     # its parts are still wide
+        if not len(ends):
+            break
+        mid = 0.5 * (ends[:, :-1] + ends[:, 1:])
+        out.append(mid.ravel())
+        both = np.empty((len(ends), 2 * ends.shape[1] - 1))
+        both[:, 0::2], both[:, 1::2] = ends, mid
+        ends = both
+    return np.concatenate(out) if out else a[:0]
+
+
 class MotionLibrary:
     """Every motion the search may use, for one part, device and friction range."""
 
@@ -311,10 +328,11 @@ class MotionLibrary:
 
     def _frictionless_full_motions(self) -> dict[str, list[Motion]]:
         """Motions for the maximal runs of equal sampled maps, both directions at once. Between
-        two neighbouring samples whose maps differ, the bracket is bisected (every bracket at
-        once, level by level) down to a quarter of the sample step, so maps holding over part of
-        a bracket are found too (as the grid-and-bisection library found them); a change is cut
-        in the middle of its last bracket. Each motion's map is the exact one at its interval's
+        two neighbouring samples whose maps differ, the bracket is halved down to a quarter of the
+        sample step, every bracket and every level in one batch (`_halvings`: each part is
+        sampled, also where a half's two ends agree), so maps holding over part of a bracket are
+        found too (as the grid-and-bisection library found them); a change is cut in the middle
+        of its last bracket. Each motion's map is the exact one at its interval's
         middle; where that differs from the run's samples the middle becomes a sample too and
         the cuts are redone."""
         lo, hi = self.limits.phi_min, self.limits.phi_max
@@ -333,7 +351,7 @@ class MotionLibrary:
                 for d, (phis, codes) in samples.items():
                     change = np.flatnonzero((codes[1:] != codes[:-1]).any(axis=1))
                     wide = change[phis[change + 1] - phis[change] > fine * (1.0 + 1e-9)]
-                    mids[d] = 0.5 * (phis[wide] + phis[wide + 1])
+                    mids[d] = _halvings(phis[wide], phis[wide + 1], fine)
                 if not any(len(v) for v in mids.values()):
                     break
                 self._sample_more(samples, mids, exact=False)

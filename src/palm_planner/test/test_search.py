@@ -15,13 +15,16 @@ import tempfile
 from pathlib import Path
 
 import networkx as nx
+import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from palm_planner.config import PlannerSettings, load_planner_settings
 from palm_planner.errors import PalmInputError
 from palm_planner.friction import FrictionRange
 from palm_planner.mechanics import LEFT, RIGHT, ConeMechanics
-from palm_planner.motions import CCW, CW, MotionLibrary, landing_palm, tilt_end, tilt_start
+from palm_planner.motions import CCW, CW, MotionLibrary, _halvings, landing_palm, tilt_end, tilt_start
 from palm_planner.part_io import load_part
 from palm_planner.plan_io import Plan, plan_document, plan_from_document
 from palm_planner.planning import Planner
@@ -346,6 +349,26 @@ def test_library_motions_lie_in_resolved_intervals(name):
         for motion in lib.full[direction]:
             assert motion.phi_hi - motion.phi_lo >= lib.resolution
             assert motion.margin >= 0.5 * lib.resolution, math.degrees(motion.phi)
+
+
+@given(st.lists(st.tuples(st.floats(20.0, 160.0), st.floats(0.005, 3.0)), min_size=1, max_size=6),
+       st.floats(0.005, 0.05))
+def test_all_bisection_levels_at_once_are_the_midpoints_bisection_takes(brackets, fine):
+    """motions._halvings: the points halving each bracket (of its own width) until its parts are
+    no wider than `fine`, as repeated halving makes them (each the mean of its neighbours, bit
+    for bit)."""
+    a = np.radians(np.array([lo for lo, _ in brackets]))
+    b = a + np.radians(np.array([w for _, w in brackets]))
+    fine = math.radians(fine)
+    expected = []
+    work = list(zip(a.tolist(), b.tolist()))
+    while work:
+        lo, hi = work.pop()
+        if hi - lo > fine * (1.0 + 1e-9):
+            mid = 0.5 * (lo + hi)
+            expected.append(mid)
+            work += [(lo, mid), (mid, hi)]
+    assert sorted(_halvings(a, b, fine).tolist()) == sorted(expected)
 
 
 def test_a_friction_library_map_holds_wherever_it_was_sampled_in_its_interval():
