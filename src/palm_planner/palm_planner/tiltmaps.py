@@ -318,8 +318,9 @@ def chain_sets(steps: np.ndarray, starts: np.ndarray, sets: list[frozenset[int]]
     reach[np.arange(n), q0] = True
     ends = np.zeros((n, s_n), dtype=bool)
     fail = np.zeros(n, dtype=bool)
-    # the next frontier without repeats: each (chain, state) once, the last candidate that
-    # writes its slot (no sort; the frontier's order does not matter)
+    # the next frontier without repeats, each (chain, state) once: of the candidates writing
+    # one slot, the one whose write stayed (numpy leaves open which; any will do, the
+    # frontier's order does not matter), no sort
     slot = np.empty(n * s_n, dtype=np.int64)
     front_n, front_s = np.arange(n), q0
     while len(front_n):
