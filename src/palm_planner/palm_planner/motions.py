@@ -96,6 +96,11 @@ class Motion:
 
 
 FINE_DIVISIONS = 4   # frictionless: changes are bisected down to the sample step / this
+# frictionless: up to this many changing brackets are halved through every level in one batch
+# (one batch of tilt codes less per level, which is most of a small part's cost); past it, the
+# points that bisection would skip (parts whose two ends agree) cost more than a batch does (a
+# random 48-gon: 5436 points in one batch took 756 ms, 1812 + 2474 in two 673 ms)
+ALL_LEVELS_BRACKETS = 256
 MAX_ROUNDS = 4       # times the cuts are redone after a middle's map differed from its samples
 
 
@@ -329,8 +334,9 @@ class MotionLibrary:
     def _frictionless_full_motions(self) -> dict[str, list[Motion]]:
         """Motions for the maximal runs of equal sampled maps, both directions at once. Between
         two neighbouring samples whose maps differ, the bracket is halved down to a quarter of the
-        sample step, every bracket and every level in one batch (`_halvings`: each part is
-        sampled, also where a half's two ends agree), so maps holding over part of a bracket are
+        sample step, every bracket at once, and every level in one batch too while the brackets
+        are few (`_halvings`: each part is sampled, also where a half's two ends agree; else
+        level by level), so maps holding over part of a bracket are
         found too (as the grid-and-bisection library found them); a change is cut in the middle
         of its last bracket. Each motion's map is the exact one at its interval's
         middle; where that differs from the run's samples the middle becomes a sample too and
@@ -347,11 +353,13 @@ class MotionLibrary:
         fine = self._sample_step() / FINE_DIVISIONS
         for r in range(MAX_ROUNDS):
             for _ in range(64):
-                mids = {}
+                brackets = {}
                 for d, (phis, codes) in samples.items():
                     change = np.flatnonzero((codes[1:] != codes[:-1]).any(axis=1))
                     wide = change[phis[change + 1] - phis[change] > fine * (1.0 + 1e-9)]
-                    mids[d] = _halvings(phis[wide], phis[wide + 1], fine)
+                    brackets[d] = (phis[wide], phis[wide + 1])
+                every_level = sum(len(a) for a, _ in brackets.values()) <= ALL_LEVELS_BRACKETS
+                mids = {d: _halvings(a, b, fine) if every_level else 0.5 * (a + b) for d, (a, b) in brackets.items()}
                 if not any(len(v) for v in mids.values()):
                     break
                 self._sample_more(samples, mids, exact=False)

@@ -305,6 +305,22 @@ def lag_step_table(mech: ConeMechanics, cfg: Configurations, up: bool, lag: floa
     return out.reshape(k_n, s_n, extra)
 
 
+def _once_each(chain: np.ndarray, state: np.ndarray, s_n: int) -> tuple[np.ndarray, np.ndarray]:
+    """The distinct (chain, state) pairs, `chain` sorted (non-decreasing) in and out: each
+    chain's states marked in one row per chain present (no sort, and memory for the chains
+    present only)."""
+    if not len(chain):
+        return chain, state
+    starts = np.empty(len(chain), dtype=bool)
+    starts[0] = True
+    np.not_equal(chain[1:], chain[:-1], out=starts[1:])
+    row = np.cumsum(starts) - 1
+    hit = np.zeros((int(row[-1]) + 1, s_n), dtype=bool)
+    hit[row, state] = True
+    rows, states = np.nonzero(hit)
+    return chain[starts][rows], states
+
+
 def chain_sets(steps: np.ndarray, starts: np.ndarray, sets: list[frozenset[int]]) -> np.ndarray:
     """(K, S) int: `chain_maps` of a set-valued step table (`lag_step_table`): the states
     every chain may end in, FAIL where some chain fails, ABSENT off `starts`. One end state is
@@ -318,10 +334,6 @@ def chain_sets(steps: np.ndarray, starts: np.ndarray, sets: list[frozenset[int]]
     reach[np.arange(n), q0] = True
     ends = np.zeros((n, s_n), dtype=bool)
     fail = np.zeros(n, dtype=bool)
-    # the next frontier without repeats, each (chain, state) once: of the candidates writing
-    # one slot, the one whose write stayed (numpy leaves open which; any will do, the
-    # frontier's order does not matter), no sort
-    slot = np.empty(n * s_n, dtype=np.int64)
     front_n, front_s = np.arange(n), q0
     while len(front_n):
         nxt = steps[kk[front_n], front_s]                      # (F, D)
@@ -332,11 +344,7 @@ def chain_sets(steps: np.ndarray, starts: np.ndarray, sets: list[frozenset[int]]
         new = ~reach[cand_n, cand_s]
         cand_n, cand_s = cand_n[new], cand_s[new]
         reach[cand_n, cand_s] = True
-        flat = cand_n * s_n + cand_s
-        idx = np.arange(len(flat))
-        slot[flat] = idx
-        once = slot[flat] == idx
-        front_n, front_s = cand_n[once], cand_s[once]
+        front_n, front_s = _once_each(cand_n, cand_s, s_n)
     index = {v: i for i, v in enumerate(sets)}
     codes = np.full(n, FAIL)
     count = ends.sum(axis=1)

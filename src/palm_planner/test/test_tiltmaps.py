@@ -18,7 +18,7 @@ from palm_planner.friction import FrictionRange
 from palm_planner.mechanics import ConeMechanics, half_span, pivot_gap
 from palm_planner.motions import CCW, CW, MotionLibrary
 from palm_planner.part_io import load_part
-from palm_planner.tiltmaps import ABSENT, FAIL, fast_configurations, tilt_codes
+from palm_planner.tiltmaps import ABSENT, FAIL, _once_each, fast_configurations, tilt_codes
 from palm_planner.tracking import Tracker
 from part_strategies import any_part  # this folder is on sys.path (conftest.py)
 from pathlib import Path
@@ -289,3 +289,17 @@ def test_library_has_every_map_of_the_grid_and_bisection_library_on_random_parts
             assert m_.transitions in have or width < new._sample_step() / 4 or unresolved, (d, math.degrees(m_.phi))
         for m_ in new.full[d]:
             assert m_.transitions == new.tilt_map(d, m_.phi)
+
+
+@given(st.lists(st.tuples(st.integers(0, 30), st.integers(0, 9)), max_size=60))
+def test_a_frontier_keeps_each_chain_and_state_once_in_chain_order(pairs):
+    """_once_each: the distinct (chain, state) pairs of a frontier sorted by chain, still
+    sorted by chain (chain_sets relies on it)."""
+    pairs.sort(key=lambda p: p[0])
+    chain = np.array([c for c, _ in pairs], dtype=np.int64)
+    state = np.array([s for _, s in pairs], dtype=np.int64)
+    out_chain, out_state = _once_each(chain, state, 10)
+    got = list(zip(out_chain.tolist(), out_state.tolist()))
+    assert sorted(got) == sorted(set(pairs))
+    assert len(got) == len(set(got))
+    assert out_chain.tolist() == sorted(out_chain.tolist())
