@@ -56,6 +56,8 @@ class HomingSearch:
         self._tables: dict[tuple[int, int], list[int]] = {}
         self._fail = 1 << tracker.mech.n_states
         self._changes: dict[tuple[int, int, float, float], int | None] = {}
+        self._arrays: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._rows: dict[tuple[int, int, float], tuple[np.ndarray, np.ndarray]] = {}
         self.opening_invariant = self._opening_invariant()
         # frictionless, every tilt a function on the states the search meets: the fast search
         self.automaton = fs.Automaton.build(library, self.opening_invariant)
@@ -140,17 +142,77 @@ class HomingSearch:
             return self.library.half
         return self.library.full[CW if side == LEFT else CCW]
 
+    def _side_tables(self, side: int) -> tuple[np.ndarray, np.ndarray]:
+        """The full tilts from palm `side` horizontal as arrays, kept: (M, S, S) bool, the
+        states each motion may take each state to, and (M, S) bool, the states it must not be
+        used from (no outcome, or a failure)."""
+        tables = self._arrays.get(side)
+        if tables is None:
+            n = self.library.tracker.mech.n_states
+            moves = self._moves(side)
+            to = np.zeros((len(moves), n, n), dtype=bool)
+            banned = np.ones((len(moves), n), dtype=bool)
+            for i, motion in enumerate(moves):
+                for q, out in motion.transitions.items():
+                    if not out.failure:
+                        banned[i, q] = False
+                        to[i, q, list(out.states)] = True
+            tables = self._arrays[side] = (to, banned)
+        return tables
+
+    def _change_rows(self, q: int, side: int, phi: float, deadline: float) -> tuple[np.ndarray, np.ndarray]:
+        """Where state q goes when the opening changes from phi to each full tilt's from palm
+        `side` horizontal: (M, S) bool, and (M,) bool where that change must not be made; kept."""
+        key = (q, side, phi)
+        rows = self._rows.get(key)
+        if rows is None:
+            moves = self._moves(side)
+            moved = np.zeros((len(moves), self.library.tracker.mech.n_states), dtype=bool)
+            banned = np.zeros(len(moves), dtype=bool)
+            for i, motion in enumerate(moves):
+                r = self._changes.get((q, side, phi, motion.phi), _UNKNOWN)
+                if r is _UNKNOWN:
+                    r = self._opening_change(q, side, phi, motion.phi, deadline)
+                if r is None:
+                    banned[i] = True
+                else:
+                    moved[i, list(bits(r))] = True
+            rows = self._rows[key] = (moved, banned)
+        return rows
+
+    def _full_images(self, belief: int, side: int, phi: float | None, deadline: float) -> list[int | None]:
+        """`image` of `belief` under every full tilt from palm `side` horizontal, at once (numpy
+        over the motions): the same sets, in the order of `_moves(side)`."""
+        to, banned = self._side_tables(side)
+        fixed = belief & self.opening_invariant[side] if phi is not None else belief
+        moved = np.zeros(banned.shape, dtype=bool)
+        moved[:, list(bits(fixed))] = True
+        refused = np.zeros(len(banned), dtype=bool)
+        for q in bits(belief & ~fixed):
+            rows, no = self._change_rows(q, side, phi, deadline)
+            moved |= rows
+            refused |= no
+        refused |= (moved & banned).any(axis=1)
+        img = np.matmul(moved[:, None, :].astype(np.uint8), to.astype(np.uint8))[:, 0, :] > 0
+        packed = np.packbits(img, axis=1, bitorder="little")
+        return [None if no else int.from_bytes(row.tobytes(), "little") for no, row in zip(refused.tolist(), packed)]
+
     def _children(self, node: tuple, deadline: float = math.inf):
         """(child node, motion) for every motion allowed from a node; none more once past the
-        deadline (with friction one node's images, opening changes and all, can take minutes)."""
+        deadline (with friction one node's images, opening changes and all, can take minutes).
+        Full tilts are imaged all at once (`_full_images`), half tilts one by one."""
         belief, side, phi = node
-        for motion in self._moves(side):
-            try:
-                if time.monotonic() > deadline:
-                    raise OutOfTime
-                img = self.image(belief, side, phi, motion, deadline)
-            except OutOfTime:
-                return
+        moves = self._moves(side)
+        try:
+            if time.monotonic() > deadline:
+                raise OutOfTime
+            if side is None:
+                images = [self.image(belief, side, phi, motion, deadline) for motion in moves]
+            else:
+                images = self._full_images(belief, side, phi, deadline)
+        except OutOfTime:
+            return
+        for motion, img in zip(moves, images):
             if img:
                 palm = landing_palm(motion.direction)
                 key_phi = None if not img & ~self.opening_invariant[palm] else motion.phi

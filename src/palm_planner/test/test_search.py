@@ -176,6 +176,32 @@ def test_search_tracks_opening_changes_of_leaning_states():
     assert changed, "some opening change moves or wedges a leaning state"
 
 
+def test_full_tilts_imaged_at_once_are_the_images_one_by_one():
+    """HomingSearch._full_images (numpy over the motions, as _children uses it) gives the belief
+    `image` gives for each full tilt, failures included, from beliefs with leaning states and
+    without, at the start opening and at library openings. (The coarse library of the test
+    above keeps this fast.)"""
+    settings = load_planner_settings(CONFIG, mu_min=0.0, mu_max=0.1)
+    tracker = tracker_for("pentagon", 0.1)
+    lib = MotionLibrary(tracker, settings.limits, math.radians(1.0), math.radians(10.0))
+    search, n = HomingSearch(lib), tracker.mech.n_states
+    rng = random.Random(7)
+    refused = 0
+    for side in (LEFT, RIGHT):
+        moves = search._moves(side)
+        for phi in [lib.limits.start[0], None] + [m.phi for m in moves[::4]]:
+            for _ in range(6):
+                belief = rng.randrange(1, 1 << n)
+                if phi is None:
+                    belief &= search.opening_invariant[side]
+                    if not belief:
+                        continue
+                want = [search.image(belief, side, phi, motion) for motion in moves]
+                assert search._full_images(belief, side, phi, math.inf) == want
+                refused += want.count(None)
+    assert refused, "some belief has a tilt it must not be used from"
+
+
 @pytest.mark.parametrize("mu_max", [0.1, 0.2])
 def test_an_opening_change_leg_by_leg_is_the_change_tracked_in_one_segment(mu_max):
     """The library tracks opening changes between grid openings and reuses the outcomes from
