@@ -56,8 +56,8 @@ class HomingSearch:
         self._tables: dict[tuple[int, int], list[int]] = {}
         self._fail = 1 << tracker.mech.n_states
         self._changes: dict[tuple[int, int, float, float], int | None] = {}
-        self._arrays: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-        self._rows: dict[tuple[int, int, float], tuple[np.ndarray, np.ndarray]] = {}
+        self._arrays: dict[int, tuple[np.ndarray, np.ndarray]] = {}     # _side_tables
+        self._rows: dict[tuple[int, int, float], tuple[np.ndarray, np.ndarray]] = {}   # _change_rows
         self.opening_invariant = self._opening_invariant()
         # frictionless, every tilt a function on the states the search meets: the fast search
         self.automaton = fs.Automaton.build(library, self.opening_invariant)
@@ -143,20 +143,20 @@ class HomingSearch:
         return self.library.full[CW if side == LEFT else CCW]
 
     def _side_tables(self, side: int) -> tuple[np.ndarray, np.ndarray]:
-        """The full tilts from palm `side` horizontal as arrays, kept: (M, S, S) bool, the
-        states each motion may take each state to, and (M, S) bool, the states it must not be
-        used from (no outcome, or a failure)."""
+        """The full tilts from palm `side` horizontal as arrays, kept: (M, S, S) 0/1 (uint16, to
+        be summed over states), the states each motion may take each state to, and (M, S)
+        bool, the states it must not be used from (no outcome, or a failure)."""
         tables = self._arrays.get(side)
         if tables is None:
             n = self.library.tracker.mech.n_states
             moves = self._moves(side)
-            to = np.zeros((len(moves), n, n), dtype=bool)
+            to = np.zeros((len(moves), n, n), dtype=np.uint16)
             banned = np.ones((len(moves), n), dtype=bool)
             for i, motion in enumerate(moves):
                 for q, out in motion.transitions.items():
                     if not out.failure:
                         banned[i, q] = False
-                        to[i, q, list(out.states)] = True
+                        to[i, q, list(out.states)] = 1
             tables = self._arrays[side] = (to, banned)
         return tables
 
@@ -193,7 +193,7 @@ class HomingSearch:
             moved |= rows
             refused |= no
         refused |= (moved & banned).any(axis=1)
-        img = np.matmul(moved[:, None, :].astype(np.uint8), to.astype(np.uint8))[:, 0, :] > 0
+        img = np.matmul(moved[:, None, :].astype(np.uint16), to)[:, 0, :] > 0
         packed = np.packbits(img, axis=1, bitorder="little")
         return [None if no else int.from_bytes(row.tobytes(), "little") for no, row in zip(refused.tolist(), packed)]
 
