@@ -153,6 +153,7 @@ def call_service(node: Any, srv_type: Any, name: str, request: Any, wait: float,
 
 
 EXECUTE_PLAN = "/palm_driver/execute_plan"   # the driver node's action (CONTRACT section 5)
+_REJECTED = f"{EXECUTE_PLAN} rejected the goal (is another plan executing?)"
 
 
 class _GoalStatuses:
@@ -197,13 +198,13 @@ def _send_goal(client: Any, executor: Any, statuses: _GoalStatuses, goal: Any, o
                 if sent.result().accepted:
                     return sent.result()
                 if k == 0:    # the first copy: a refusal of this goal, not of a copy of it
-                    raise ServiceError(f"{EXECUTE_PLAN} rejected the goal (is another plan executing?)")
+                    raise ServiceError(_REJECTED)
                 refused_copy = True
         if key in statuses.by_id:
             return ClientGoalHandle(client, goal_id, ExecutePlan.Impl.SendGoalService.Response(accepted=True))
         if time.monotonic() > deadline:
             if refused_copy:
-                raise ServiceError(f"{EXECUTE_PLAN} rejected the goal (is another plan executing?)")
+                raise ServiceError(_REJECTED)
             raise ServiceError(f"{EXECUTE_PLAN} did not answer the goal within {wait:g} s"
                                + (f" ({len(copies)} copies sent)" if len(copies) > 1 else ""))
 

@@ -123,7 +123,7 @@ def _halvings(a: np.ndarray, b: np.ndarray, fine: float) -> np.ndarray:
     than `fine`, every level at once: the same numbers (each the mean of its two neighbours)."""
     out = []
     ends = np.stack([a, b], axis=1)          # per bracket: its points so far, in order
-    while len(ends):
+    while True:
         ends = ends[ends[:, 1] - ends[:, 0] > fine * (1.0 + 1e-9)]     # its parts are still wide
         if not len(ends):
             break
@@ -336,11 +336,10 @@ class MotionLibrary:
         two neighbouring samples whose maps differ, the bracket is halved down to a quarter of the
         sample step, every bracket at once, and every level in one batch too while the brackets
         are few (`_halvings`: each part is sampled, also where a half's two ends agree; else
-        level by level), so maps holding over part of a bracket are
-        found too (as the grid-and-bisection library found them); a change is cut in the middle
-        of its last bracket. Each motion's map is the exact one at its interval's
-        middle; where that differs from the run's samples the middle becomes a sample too and
-        the cuts are redone."""
+        level by level), so maps holding over part of a bracket are found too (as the
+        grid-and-bisection library found them); a change is cut in the middle of its last
+        bracket. Each motion's map is the exact one at its interval's middle; where that differs
+        from the run's samples the middle becomes a sample too and the cuts are redone."""
         lo, hi = self.limits.phi_min, self.limits.phi_max
         if hi - lo <= self.resolution:
             mid = 0.5 * (lo + hi)

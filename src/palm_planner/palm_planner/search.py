@@ -170,9 +170,7 @@ class HomingSearch:
             moved = np.zeros((len(moves), self.library.tracker.mech.n_states), dtype=bool)
             banned = np.zeros(len(moves), dtype=bool)
             for i, motion in enumerate(moves):
-                r = self._changes.get((q, side, phi, motion.phi), _UNKNOWN)
-                if r is _UNKNOWN:
-                    r = self._opening_change(q, side, phi, motion.phi, deadline)
+                r = self._opening_change(q, side, phi, motion.phi, deadline)
                 if r is None:
                     banned[i] = True
                 else:

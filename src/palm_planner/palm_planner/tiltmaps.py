@@ -297,7 +297,7 @@ def lag_step_table(mech: ConeMechanics, cfg: Configurations, up: bool, lag: floa
             walk, pos, sense, base = walk[keep], pos[keep], sense[keep], base[keep]
     live = first[todo] != FAIL
     rows, cols = np.nonzero(landed[live])
-    extra = int(np.bincount(rows).max(initial=1)) if len(rows) else 1
+    extra = int(np.bincount(rows).max(initial=1))
     out = np.full((k_n * s_n, extra), -1)
     out[:, 0] = first
     rank = np.arange(len(rows)) - np.searchsorted(rows, rows)    # cols come sorted per row
