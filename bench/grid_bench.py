@@ -1,13 +1,15 @@
-"""Completeness of the friction motion library: which distinct transition maps its 1-degree
-sampling grid misses, measured against a library sampled at every `phi_resolution_deg`.
+"""Completeness of the friction motion library: which distinct transition maps its sampling
+grid misses, measured against a library sampled at every `phi_resolution_deg`.
 
 With friction the library samples each tilt's map on a grid of openings (motions.py,
-`grid_step`, 1 deg) and bisects every change it sees down to the resolution; a map that
-comes and goes between two grid points is not seen. Frictionless maps are sampled at the
-resolution itself (tiltmaps), which is too slow with friction. This script builds, for each
-example part, the complete library (min_phi_margin_deg 0: every distinct map, the paper's
-completeness condition) twice, with the product's grid and with a grid as fine as the
-resolution (the reference), and reports:
+`full_grid_step`) and bisects every change it sees down to the resolution; a map that comes
+and goes between two grid points is not seen. With a smallest margin the grid is
+2 min_phi_margin_deg - phi_resolution_deg (0.45 deg), fine enough for every map the margin
+lets the library keep; the library of every distinct map (margin 0, the planner's fallback)
+samples every `grid_step` (1 deg). Frictionless maps are sampled at the resolution itself
+(tiltmaps), which is too slow with friction. This script builds, for each example part,
+both libraries twice, with the product's grid and with a grid as fine as the resolution (the
+reference), and reports:
 
 - distinct maps per direction in each, and the reference's maps the product lacks (with the
   opening intervals they hold over);
@@ -49,9 +51,9 @@ def map_key(motion) -> tuple:
     return tuple(sorted((q, tuple(sorted(o.states)), o.failure) for q, o in motion.transitions.items()))
 
 
-def build(part, settings, grid_deg: float):
-    """The complete library (no smallest margin) with the given grid, its build time, and the
-    all-goals search over it: (library, seconds, {goal: plan length or None})."""
+def build(part, settings, grid_deg: float, min_margin: float):
+    """The library with the given grid and smallest margin, its build time, and the all-goals
+    search over it: (library, seconds, {goal: plan length or None})."""
     from palm_planner.mechanics import ConeMechanics
     from palm_planner.motions import MotionLibrary
     from palm_planner.search import HomingSearch
@@ -59,7 +61,8 @@ def build(part, settings, grid_deg: float):
     mech = ConeMechanics(part, settings.limits.palm_length)
     tracker = Tracker(mech, settings.friction, settings.fall_lag)
     t0 = time.perf_counter()
-    lib = MotionLibrary(tracker, settings.limits, settings.resolution, grid_step=math.radians(grid_deg))
+    lib = MotionLibrary(tracker, settings.limits, settings.resolution, grid_step=math.radians(grid_deg),
+                        min_margin=min_margin)
     seconds = time.perf_counter() - t0
     m = part.edge_count
     goals = {p * m + e: [p * m + s for s in part.symmetric_edges(e)] for p in (0, 1) for e in part.stable_edges}
@@ -70,25 +73,40 @@ def build(part, settings, grid_deg: float):
     return lib, seconds, lengths
 
 
-def compare(name: str, mu_max: float, grid_deg: float) -> dict:
+def why_missed(motion, prod, direction: str) -> str:
+    """What the product library has over a reference motion's interval whose map it lacks."""
+    lo, hi = motion.phi_lo, motion.phi_hi
+    inner = [(a, b) for a, b in prod.unresolved[direction] if lo < a and b < hi]
+    if inner:
+        return ("the product finds changes closer together than the resolution inside it, at "
+                + ", ".join(f"{math.degrees(a):.3f}-{math.degrees(b):.3f}" for a, b in inner) + " deg")
+    narrow = [(a, b) for a, b in prod.narrow[direction] if min(b, hi) - max(a, lo) > 0.5 * (hi - lo)]
+    if narrow:
+        return ("the product measures it " + ", ".join(f"{math.degrees(a):.3f}-{math.degrees(b):.3f}" for a, b in narrow)
+                + " deg, narrower than twice the margin")
+    return "not explained"
+
+
+def compare(name: str, mu_max: float, grid_deg: float, min_margin: float) -> dict:
     from palm_planner.config import load_planner_settings
     from palm_planner.part_io import load_part
     part = load_part(PARTS_DIR / f"{name}.yaml")
     settings = load_planner_settings(ROOT / "config", mu_min=0.0, mu_max=mu_max)
     res_deg = math.degrees(settings.resolution)
-    log(f"{name} [0, {mu_max:g}]: grid {grid_deg:g} deg")
-    prod, t_prod, plans_prod = build(part, settings, grid_deg)
-    log(f"{name} [0, {mu_max:g}]: grid {res_deg:g} deg (reference)")
-    ref, t_ref, plans_ref = build(part, settings, res_deg)
+    log(f"{name} [0, {mu_max:g}], margin {math.degrees(min_margin):g} deg: grid_step {grid_deg:g} deg")
+    prod, t_prod, plans_prod = build(part, settings, grid_deg, min_margin)
+    log(f"{name} [0, {mu_max:g}], margin {math.degrees(min_margin):g} deg: grid {res_deg:g} deg (reference)")
+    ref, t_ref, plans_ref = build(part, settings, res_deg, min_margin)
     row = {"part": name, "mu": mu_max, "t_prod": t_prod, "t_ref": t_ref, "dirs": {},
-           "plans_prod": plans_prod, "plans_ref": plans_ref}
+           "grid": math.degrees(prod.full_grid_step), "plans_prod": plans_prod, "plans_ref": plans_ref}
     for d in ("cw", "ccw"):
         r_maps = {map_key(mv) for mv in ref.full[d]}
         p_maps = {map_key(mv) for mv in prod.full[d]}
         missed = r_maps - p_maps
-        missed_at = [(math.degrees(mv.phi_lo), math.degrees(mv.phi_hi)) for mv in ref.full[d] if map_key(mv) in missed]
+        missed_at = [(math.degrees(mv.phi_lo), math.degrees(mv.phi_hi), why_missed(mv, prod, d))
+                     for mv in ref.full[d] if map_key(mv) in missed]
         cuts = sorted({mv.phi_lo for mv in ref.full[d]} | {mv.phi_hi for mv in ref.full[d]}
-                      | {x for ab in ref.unresolved[d] for x in ab})
+                      | {x for ab in ref.unresolved[d] + ref.narrow[d] for x in ab})
         inside = [mv for mv in prod.full[d]
                   if any(mv.phi_lo + settings.resolution < c < mv.phi_hi - settings.resolution for c in cuts)]
         row["dirs"][d] = {"ref": len(r_maps), "prod": len(p_maps), "missed": len(missed), "missed_at": missed_at,
@@ -102,21 +120,12 @@ def plan_cell(plans: dict) -> str:
     return got + (f" ({lengths[0]}/{lengths[len(lengths) // 2]}/{lengths[-1]} steps)" if lengths else "")
 
 
-def render(rows: list[dict], grid_deg: float, res_deg: float, wall: float) -> str:
-    out = [SECTION, "",
-           f"Run {datetime.date.today().isoformat()} on {machine_line()}; library at {code_version()}; "
-           f"{wall:.0f} s wall clock.", "",
-           f"Each part's complete friction library (min_phi_margin_deg 0: every distinct map) built with "
-           f"the product's grid of {grid_deg:g} deg and with a reference grid of {res_deg:g} deg (the "
-           "resolution), other settings from config/. *distinct maps*: per direction, reference / "
-           "product; *missed*: distinct maps of the reference that the product library lacks (the "
-           "intervals of openings they hold over in the reference); *not in ref*: maps of the product "
-           "that the reference lacks (at the product's interval middle the map differs from every "
-           "reference interval's, i.e. the map changes there on a scale below the resolution); "
-           f"*change inside*: product motions whose interval holds a change that the reference finds "
-           f"more than {res_deg:g} deg inside it (the motion's margin is smaller than it says). "
-           "*plans*: all-goals search from the unknown initial state with each complete library, "
-           "goals planned (shortest/median/longest steps).", "",
+def table(rows: list[dict], margin_deg: float, res_deg: float) -> list[str]:
+    """One library's table, the list of the maps it missed, and whether that cost plans."""
+    which = ("every distinct map (min_phi_margin_deg 0)" if margin_deg == 0 else
+             f"the product's library (min_phi_margin_deg {margin_deg:g}: the maps of intervals at least "
+             f"{2 * margin_deg:g} deg wide)")
+    out = [f"### {which[0].upper() + which[1:]}, grid {rows[0]['grid']:.3g} deg", "",
            "| part | mu_max | distinct maps cw | missed cw | not in ref cw | change inside cw | "
            "distinct maps ccw | missed ccw | not in ref ccw | change inside ccw | plans (product) | "
            "plans (reference) | library (product) | library (reference) |",
@@ -130,29 +139,54 @@ def render(rows: list[dict], grid_deg: float, res_deg: float, wall: float) -> st
         cells += [plan_cell(r["plans_prod"]), plan_cell(r["plans_ref"]), f"{r['t_prod']:.2f} s", f"{r['t_ref']:.2f} s"]
         out.append("| " + " | ".join(cells) + " |")
     out.append("")
-    missed = [(r["part"], r["mu"], d, a, b) for r in rows for d in ("cw", "ccw") for a, b in r["dirs"][d]["missed_at"]]
+    missed = [(r["part"], r["mu"], d, a, b, why) for r in rows for d in ("cw", "ccw")
+              for a, b, why in r["dirs"][d]["missed_at"]]
     total = sum(r["dirs"][d]["ref"] for r in rows for d in ("cw", "ccw"))
     n_missed = sum(r["dirs"][d]["missed"] for r in rows for d in ("cw", "ccw"))
-    same = all(r["plans_prod"] == r["plans_ref"] for r in rows)
     line = f"Missed: {n_missed} of {total} distinct maps of the reference libraries"
     if missed:
-        widest = max(b - a for _, _, _, a, b in missed)
+        widest = max(b - a for _, _, _, a, b, _ in missed)
         line += (f", which hold there over {len(missed)} intervals of openings (a map may recur), the widest "
-                 f"{widest:.2f} deg: " + "; ".join(f"{p} [0, {mu:g}] {d} {a:.2f}-{b:.2f} deg ({b - a:.2f} wide)"
-                                                   for p, mu, d, a, b in missed))
-    out.append(line + ".")
-    out.append("")
-    out.append("Plans: " + ("every goal has the same plan length with both libraries (the maps the "
-                            "product misses cost no goal its plan and no plan a step)." if same else
-                            "the libraries give different plan lengths for some goals (see the table)."))
-    return "\n".join(out) + "\n"
+                 f"{widest:.2f} deg: " + "; ".join(f"{p} [0, {mu:g}] {d} {a:.2f}-{b:.2f} deg ({b - a:.2f} wide"
+                                                   + ("" if margin_deg == 0 else f"; {why}") + ")"
+                                                   for p, mu, d, a, b, why in missed))
+    out += [line + ".", ""]
+    same = all(r["plans_prod"] == r["plans_ref"] for r in rows)
+    out += ["Plans: " + ("every goal has the same plan length with both libraries (the maps the "
+                         "product misses cost no goal its plan and no plan a step)." if same else
+                         "the libraries give different plan lengths for some goals (see the table)."), ""]
+    return out
+
+
+def render(tables: list[tuple[float, list[dict]]], res_deg: float, wall: float) -> str:
+    out = [SECTION, "",
+           f"Run {datetime.date.today().isoformat()} on {machine_line()}; library at {code_version()}; "
+           f"{wall:.0f} s wall clock.", "",
+           "Each part's friction library built with the product's grid and with a reference grid of "
+           f"{res_deg:g} deg (the resolution), other settings from config/: the product's library (with "
+           "the smallest margin of planner.yaml) and the library of every distinct map (margin 0, which "
+           "the planner builds for goals the margin leaves without a plan). *distinct maps*: per "
+           "direction, reference / product; *missed*: distinct maps of the reference that the product "
+           "library lacks (the intervals of openings they hold over in the reference); *not in ref*: "
+           "maps of the product that the reference lacks (at the product's interval middle the map "
+           "differs from every reference interval's: the map changes there on a scale below the "
+           "resolution, or between two of the reference's samples); "
+           f"*change inside*: product motions whose interval holds a change that the reference finds "
+           f"more than {res_deg:g} deg inside it (the motion's margin is smaller than it says). "
+           "*plans*: all-goals search from the unknown initial state with each library, "
+           "goals planned (shortest/median/longest steps). A map the reference keeps at the margin's "
+           "width (twice the margin) may be a little narrower as the product measures it, each end "
+           "being known to half the resolution, and so be left out there.", ""]
+    for margin_deg, rows in tables:
+        out += table(rows, margin_deg, res_deg)
+    return "\n".join(out)
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--mu-max", type=float, nargs="+", default=[0.2])
     ap.add_argument("--parts", nargs="+", default=list(PARTS))
-    ap.add_argument("--grid-deg", type=float, default=None, help="the product library's grid (default: motions.py's)")
+    ap.add_argument("--grid-deg", type=float, default=None, help="the product library's grid_step (default: motions.py's)")
     ap.add_argument("--no-write", action="store_true")
     args = ap.parse_args()
     sys.path.insert(0, str(ROOT / "src" / "palm_planner"))
@@ -160,10 +194,12 @@ def main() -> None:
     from palm_planner.motions import MotionLibrary
     if args.grid_deg is None:
         args.grid_deg = math.degrees(inspect.signature(MotionLibrary).parameters["grid_step"].default)
-    res_deg = math.degrees(load_planner_settings(ROOT / "config").resolution)
+    settings = load_planner_settings(ROOT / "config")
+    res_deg = math.degrees(settings.resolution)
     t0 = time.perf_counter()
-    rows = [compare(p, mu, args.grid_deg) for mu in args.mu_max for p in args.parts]
-    text = render(rows, args.grid_deg, res_deg, time.perf_counter() - t0)
+    tables = [(math.degrees(margin), [compare(p, mu, args.grid_deg, margin) for mu in args.mu_max for p in args.parts])
+              for margin in (settings.min_margin, 0.0)]
+    text = render(tables, res_deg, time.perf_counter() - t0)
     print(text)
     if not args.no_write:
         write_section(text, DOC, SECTION)

@@ -144,6 +144,12 @@ class MotionLibrary:
         self.limits = limits
         self.resolution = resolution
         self.grid_step = grid_step
+        # with friction, full tilts are sampled on a grid and every change seen is bisected, so
+        # a map is found wherever its interval is at least one grid step wide. A motion is kept
+        # when its interval, each end located to half the resolution, is at least 2 min_margin
+        # wide: a grid of 2 min_margin - resolution samples every map the library may keep
+        self.full_grid_step = (max(resolution, min(grid_step, 2.0 * min_margin - resolution)) if min_margin > 0.0
+                               else grid_step)
         # full tilts whose opening is closer than this to a map change are left out: next to a
         # critical opening the simulated part disagreed with the model (the rectangle's ccw
         # 20.625, margin 0.047 deg, failed 48 trials); the half tilts start where the device is
@@ -219,7 +225,7 @@ class MotionLibrary:
         if hi - lo <= self.resolution:
             mid = 0.5 * (lo + hi)
             return [Motion("full", direction, mid, lo, hi, self.tilt_map(direction, mid))]
-        n = max(1, math.ceil((hi - lo) / self.grid_step))
+        n = max(1, math.ceil((hi - lo) / self.full_grid_step))
         grid = [lo + (hi - lo) * k / n for k in range(n + 1)]
         # per state: opening -> its outcome there (None: it cannot rest at the tilt's start)
         known: list[dict[float, Outcome | None]] = [{} for _ in range(self.tracker.mech.n_states)]

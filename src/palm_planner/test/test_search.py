@@ -403,7 +403,7 @@ def test_a_friction_library_map_holds_wherever_it_was_sampled_in_its_interval():
     unresolved and narrow ones (none overlap, none is left out)."""
     lib = planner_for("pentagon", 0.2).library
     lo, hi = lib.limits.phi_min, lib.limits.phi_max
-    n = math.ceil((hi - lo) / lib.grid_step)
+    n = math.ceil((hi - lo) / lib.full_grid_step)
     grid = [lo + (hi - lo) * k / n for k in range(n + 1)]
     for direction in (CW, CCW):
         for motion in lib.full[direction]:
@@ -413,6 +413,32 @@ def test_a_friction_library_map_holds_wherever_it_was_sampled_in_its_interval():
                        + lib.unresolved[direction] + lib.narrow[direction])
         assert spans[0][0] == lo and spans[-1][1] == hi
         assert all(b == c for (_, b), (c, _) in zip(spans[:-1], spans[1:]))
+
+
+def test_a_friction_library_with_a_margin_has_every_map_its_margin_admits():
+    """The grid a friction library samples at is fine enough for every map wide enough to be
+    kept (2 min_margin): the pentagon's ccw map of 84.28-84.97 deg at [0, 0.2] (the 1 degree
+    grid of openings 83-87 passed it by) is in the library of 83-87 deg, and so is every
+    map a reference sampled at the resolution finds over at least 2 min_margin."""
+    settings = load_planner_settings(CONFIG, mu_max=0.2)
+    assert math.degrees(settings.min_margin) == pytest.approx(0.25)
+    part = load_part(PARTS / "pentagon.yaml")
+    limits = dataclasses.replace(settings.limits, phi_min=math.radians(83.0), phi_max=math.radians(87.0),
+                                 start=(math.radians(85.0), 0.0))
+    tracker = Tracker(ConeMechanics(part, limits.palm_length), settings.friction, settings.fall_lag)
+    lib = MotionLibrary(tracker, limits, settings.resolution, min_margin=settings.min_margin)
+    assert lib.full_grid_step <= 2.0 * settings.min_margin - settings.resolution
+    kept = [motion.transitions for motion in lib.full[CCW]]
+    reference = [lib.tilt_map(CCW, math.radians(83.0 + 0.05 * k)) for k in range(81)]
+    runs = [(k, j) for k in range(81) for j in range(k, 81)
+            if all(reference[i] == reference[k] for i in range(k, j + 1))
+            and (k == 0 or reference[k - 1] != reference[k]) and (j == 80 or reference[j + 1] != reference[k])]
+    wide = [k for k, j in runs if 0.05 * (j - k) >= 2.0 * math.degrees(settings.min_margin)]
+    assert any(math.isclose(83.0 + 0.05 * k, 84.3, abs_tol=0.06) for k in wide)   # the map of 84.28-84.97
+    for k in wide:
+        assert reference[k] in kept, 83.0 + 0.05 * k
+    # a 1 degree grid samples none of it
+    assert all(lib.tilt_map(CCW, math.radians(p)) != reference[32] for p in (83.0, 84.0, 85.0, 86.0, 87.0))
 
 
 @pytest.mark.parametrize("name", ["pentagon", "trapezoid"])
