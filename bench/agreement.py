@@ -134,8 +134,8 @@ def library_cases(part: Part, label: str, friction: FrictionRange, mus: list[flo
     settings = load_planner_settings(ROOT / "config", mu_min=friction.mu_min, mu_max=friction.mu_max)
     t0 = time.perf_counter()
     # the planner's own tracker and library (its fall lag and pivot tie band; without the full
-    # tilts it leaves out next to map changes)
-    planner = Planner(part, settings)
+    # tilts it leaves out next to map changes, with them where no plan can start)
+    planner = Planner(part, settings, defer_blocked=False)
     mech, tracker, lib = planner.mechanics, planner.tracker, planner.library
     info = {"build_s": time.perf_counter() - t0, "resolution_deg": math.degrees(settings.resolution),
             "motions": {d: len(lib.full[d]) for d in (CW, CCW)}, "fall_lag_deg": math.degrees(tracker.fall_lag),

@@ -125,6 +125,7 @@ def one_run(part, settings, stage: list) -> dict:
     lib = planner.library
     stage[:] = ["search", {"library_s": t1 - t0, "motions_cw": len(lib.full["cw"]),
                            "motions_ccw": len(lib.full["ccw"]), "restable": len(lib.initial_states),
+                           "deferred": lib.full_deferred,
                            "goals": len(planner.goal_states)}]
     results = []
     inner = planner.search.search
@@ -426,7 +427,9 @@ def row_md(spec: dict, res: dict, budget: float) -> str:
     lengths = res.get("lengths")
     steps = (f"{lengths[0]}/{lengths[len(lengths) // 2]}/{lengths[-1]}" if lengths else "-") if lengths is not None else ""
     shortest = f"{res['shortest']}/{res['planned']}" if res.get("shortest") is not None else ""
-    return (f"{head} {res['restable']} | {mu} | {res['motions_cw']}+{res['motions_ccw']} | "
+    motions = ("none: no plan can start (half tilts only)" if res.get("deferred")
+               else f"{res['motions_cw']}+{res['motions_ccw']}")
+    return (f"{head} {res['restable']} | {mu} | {motions} | "
             f"{fmt_t(res['library_s'])} | {fmt_t(res['search_s'])} | **{fmt_t(res['total_s'])}** | "
             f"{nodes} | {res['planned']}/{res['goals']} | {steps} | {shortest} |")
 

@@ -156,9 +156,9 @@ def _draw(args: argparse.Namespace, planner: Planner, initial: list[int] | None,
         drawing.plan_picture(planner, plan, args.draw)
     if args.draw_graph:
         plans = plans or planner.plan_goals(planner.goal_states, planner.initial_belief(initial))
-        drawing.graph_picture(planner, plans, args.draw_graph)
+        drawing.graph_picture(planner.with_full_tilts(), plans, args.draw_graph)
     if args.draw_regions:
-        drawing.regions_picture(planner, args.draw_regions)
+        drawing.regions_picture(planner.with_full_tilts(), args.draw_regions)
     for path in (args.draw, args.draw_graph, args.draw_regions):
         if path:
             print(f"picture written to {path}", file=sys.stderr)

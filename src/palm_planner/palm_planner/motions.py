@@ -95,6 +95,12 @@ class Motion:
         return [pose, end] if pose == start else [pose, start, end]
 
 
+def allowed_from(motion: Motion, belief) -> bool:
+    """Whether a motion may be made from a belief: every state of it has an outcome, and
+    none a failure."""
+    return all(motion.transitions.get(q) is not None and not motion.transitions[q].failure for q in belief)
+
+
 FINE_DIVISIONS = 4   # frictionless: changes are bisected down to the sample step / this
 # frictionless: up to this many changing brackets are halved through every level in one batch
 # (one batch of tilt codes less per level, which is most of a small part's cost); past it, the
@@ -139,7 +145,7 @@ class MotionLibrary:
     """Every motion the search may use, for one part, device and friction range."""
 
     def __init__(self, tracker: Tracker, limits: DeviceLimits, resolution: float = math.radians(0.05),
-                 grid_step: float = math.radians(1.0), min_margin: float = 0.0):
+                 grid_step: float = math.radians(1.0), min_margin: float = 0.0, defer_blocked: bool = False):
         self.tracker = tracker
         self.limits = limits
         self.resolution = resolution
@@ -172,9 +178,18 @@ class MotionLibrary:
             self.motion_reach: dict[float, np.ndarray] = {}
             self.codes: dict = {}
             self.half = self._frictionless_half_motions()
-            self.full = self._frictionless_full_motions()
         else:
             self.half = [self._half_motion(d) for d in (CW, CCW)]
+        # with defer_blocked, no full tilts when no plan from the unknown initial state can
+        # start (every plan begins with a half tilt): the planner builds them only for an
+        # initial belief a half tilt is allowed from (random 12- to 48-gons at [0, 0.2] spent
+        # 5-116 s on a library no plan could use)
+        self.full_deferred = defer_blocked and not any(allowed_from(m, self.initial_states) for m in self.half)
+        if self.full_deferred:
+            self.full: dict[str, list[Motion]] = {CW: [], CCW: []}
+        elif tracker.friction.frictionless:
+            self.full = self._frictionless_full_motions()
+        else:
             self.full = {d: self._critical_motions(d) for d in (CW, CCW)}
 
     def half_map(self, direction: str, phi: float) -> dict[int, Outcome]:

@@ -6,6 +6,7 @@ import math
 import threading
 import time
 from dataclasses import replace
+from typing import Callable
 
 from palm_planner.background import BackgroundBuild, BuildLimit, BuildsBusy
 from palm_planner.config import PlannerSettings
@@ -13,7 +14,7 @@ from palm_planner.errors import PalmInputError
 from palm_planner.gc_pause import collector_paused
 from palm_planner.geometry import Part
 from palm_planner.mechanics import ConeMechanics, State
-from palm_planner.motions import MotionLibrary
+from palm_planner.motions import MotionLibrary, allowed_from
 from palm_planner.plan_io import Plan, PlanStep
 from palm_planner.search import MAX_NODES, HomingSearch, PlannedStep
 from palm_planner.tracking import Tracker
@@ -34,15 +35,22 @@ class Planner:
     planned again with every distinct map (the paper's complete library, built once when first
     needed), so the margin never costs a goal its plan: that plan's model says margin 0. With
     `builds` that build counts against its limit, and while the limit is reached such a goal
-    is answered "busy" instead (asked again, it is started then)."""
+    is answered "busy" instead (asked again, it is started then).
 
-    def __init__(self, part: Part, settings: PlannerSettings, builds: BuildLimit | None = None):
+    When no plan from the unknown initial state can start (neither half tilt is allowed from
+    it), the library has no full tilts (`MotionLibrary.full_deferred`), and an initial belief
+    a half tilt is allowed from is planned by a planner with them, built in the same way when
+    first needed (`defer_blocked=False` builds them at once)."""
+
+    def __init__(self, part: Part, settings: PlannerSettings, builds: BuildLimit | None = None,
+                 defer_blocked: bool = True):
         self.part = part
         self.settings = settings
         self._builds = builds
-        # every distinct map, for goals the margin leaves without a plan: built when first needed
-        self._complete: BackgroundBuild[Planner] | None = None
-        self._complete_lock = threading.Lock()
+        # built when first needed: every distinct map, for goals the margin leaves without a
+        # plan ("complete"), and the full tilts, when the library defers them ("full")
+        self._background: dict[str, BackgroundBuild[Planner]] = {}
+        self._background_lock = threading.Lock()
         self.mechanics = ConeMechanics(part, settings.limits.palm_length)
         # the pivot tie band only where the model has no friction: with friction its plans met the
         # friction model's gap at changes of opening that close the cone (docs/reliability.md)
@@ -50,7 +58,7 @@ class Planner:
         self.tracker = Tracker(self.mechanics, settings.friction, settings.fall_lag, tie)
         with collector_paused():
             self.library = MotionLibrary(self.tracker, settings.limits, settings.resolution,
-                                         min_margin=settings.min_margin)
+                                         min_margin=settings.min_margin, defer_blocked=defer_blocked)
             self.search = HomingSearch(self.library)
         m = part.edge_count
         self.goal_states = [p * m + e for p in (0, 1) for e in part.stable_edges]
@@ -106,6 +114,8 @@ class Planner:
             self.check_state(g, "goal")
         belief = self.initial_belief(initial)
         classes = {g: self.goal_class(g) for g in goals}
+        if self.library.full_deferred and self._blocked_at_start(belief) is None:
+            return self._plan_with_full_tilts(goals, initial, belief, budget)
         started = time.monotonic()
         # the exhaustive search gets half the budget; a greedy search the rest if it runs out
         result = self.search.search(belief, classes, 0.5 * budget)
@@ -162,18 +172,55 @@ class Planner:
         return plans
 
     def _complete_build(self) -> BackgroundBuild[Planner]:
-        """The build of the library of every distinct map: started when first needed (or again
-        after it failed), through the build limit if there is one (BuildsBusy when it is full)."""
-        with self._complete_lock:
-            if self._complete is None or self._complete.failed:
-                settings = replace(self.settings, min_margin=0.0)
+        """The planner with the library of every distinct map, being built."""
+        settings = replace(self.settings, min_margin=0.0)
+        # (only asked for where a half tilt is allowed: so with the full tilts at once)
+        return self._background_build("complete", lambda: Planner(self.part, settings, defer_blocked=False),
+                                      "complete-library", build_description(self.part, settings))
 
-                def make() -> Planner:
-                    return Planner(self.part, settings)
+    def _full_tilts_build(self) -> BackgroundBuild[Planner]:
+        """The planner whose library has the full tilts this one's defers, being built."""
+        return self._background_build("full", lambda: Planner(self.part, self.settings, self._builds,
+                                                              defer_blocked=False),
+                                      "full-tilts", build_description(self.part, self.settings) + ", full tilts")
 
-                self._complete = (self._builds.start(make, "complete-library", build_description(self.part, settings))
-                                  if self._builds else BackgroundBuild(make, name="complete-library"))
-            return self._complete
+    def _background_build(self, slot: str, make: Callable[[], Planner], name: str,
+                          what: str) -> BackgroundBuild[Planner]:
+        """A planner built on a thread: started when first needed (or again after it failed),
+        through the build limit if there is one (BuildsBusy when it is full)."""
+        with self._background_lock:
+            build = self._background.get(slot)
+            if build is None or build.failed:
+                build = self._background[slot] = (self._builds.start(make, name, what) if self._builds
+                                                  else BackgroundBuild(make, name=name))
+            return build
+
+    def with_full_tilts(self) -> Planner:
+        """This planner, or when its library defers the full tilts, the one with them (waiting
+        for its build): for pictures of every tilt."""
+        if not self.library.full_deferred:
+            return self
+        build = self._full_tilts_build()
+        build.wait()
+        return build.result()
+
+    def _plan_with_full_tilts(self, goals: list[int], initial: list[int] | None, belief: list[int],
+                              budget: float) -> list[Plan]:
+        """plan_goals by the planner with full tilts, within the budget (its build included)."""
+        started = time.monotonic()
+        try:
+            build = self._full_tilts_build()
+        except BuildsBusy as e:
+            why = f"building them for this initial belief was not started ({e}; ask again when one is done)"
+        else:
+            if build.wait(budget):
+                return build.result().plan_goals(goals, initial, max(budget - (time.monotonic() - started), 0.0))
+            why = "the time budget ran out while they were built for this initial belief (ask again: the build goes on)"
+        friction = f"friction {self.settings.friction.mu_min:g}-{self.settings.friction.mu_max:g}"
+        reason = (f"not searched: no plan from the unknown initial state can start, so the motion library has no "
+                  f"full tilts, and {why} ({friction})")
+        return [Plan(self.part, self.model, self._start_deg(), belief, g, None,
+                     self.goal_class(g) if self.part.symmetry_order > 1 else None, reason) for g in goals]
 
     def plan(self, goal: int, initial: list[int] | None = None, time_budget: float | None = None) -> Plan:
         return self.plan_goals([goal], initial, time_budget)[0]
@@ -185,10 +232,10 @@ class Planner:
         belief when some state of it has no outcome or a failure (as in the search)."""
         why = []
         for m in self.library.half:
+            if allowed_from(m, belief):
+                return None
             failing = [(q, m.transitions.get(q)) for q in belief
                        if m.transitions.get(q) is None or m.transitions[q].failure]
-            if not failing:
-                return None
             (q, out), more = failing[0], len(failing) - 1
             others = f" (and {more} more initial state{'s' if more > 1 else ''})" if more else ""
             why.append(f"{m.direction} from {State.from_index(q, self.part.edge_count)}: "

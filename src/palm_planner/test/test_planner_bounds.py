@@ -250,7 +250,7 @@ def test_the_library_of_every_distinct_map_counts_against_max_builds(monkeypatch
     assert ("no homing sequence under the smallest margin reaches this goal, and the library of every distinct map "
             "was not started (busy: 1 motion library is being built (hexagon, 6 vertices, friction 0-0), at most 1 "
             "at once (max_builds); ask again when one is done)") in reply.message, reply.message
-    assert planner._complete is None and service.cache.builds.running == 1
+    assert "complete" not in planner._background and service.cache.builds.running == 1
     release.set()
     deadline = time.monotonic() + 30.0
     while service.cache.builds.running and time.monotonic() < deadline:
@@ -274,4 +274,4 @@ def test_a_planner_without_a_build_limit_builds_every_distinct_map_unbounded():
     assert plan.steps is None and "busy: 1 motion library is being built (something else)" in plan.reason
     release.set()
     other.wait(30.0)
-    assert limited.plan(9).steps is not None and isinstance(limited._complete, BackgroundBuild)
+    assert limited.plan(9).steps is not None and isinstance(limited._background["complete"], BackgroundBuild)

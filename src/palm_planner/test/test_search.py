@@ -608,12 +608,71 @@ def test_a_start_that_no_half_tilt_leaves_has_no_plan_and_no_every_map_fallback(
     assert all("every plan starts with a half tilt from the start pose, and neither is allowed" in p.reason
                and "cw from " in p.reason and "ccw from " in p.reason and "wedged on two vertices" in p.reason
                and "\n" not in p.reason for p in plans), plans[0].reason
-    assert planner._complete is None                                   # not built
-    complete = Planner(part, replace(settings, min_margin=0.0))
+    assert "complete" not in planner._background                       # not built
+    complete = Planner(part, replace(settings, min_margin=0.0), defer_blocked=False)
     result = complete.search.search(complete.initial_belief(None), {g: [g] for g in complete.goal_states}, 60.0)
     assert result.exhausted and result.nodes == 1 and all(v is None for v in result.plans.values())
     # a start that one half tilt leaves is searched as before
     assert Planner(part, load_planner_settings(CONFIG, 0.0, 0.0)).plan(0).steps is not None
+
+
+def test_no_full_tilts_are_built_until_an_initial_belief_a_half_tilt_is_allowed_from_needs_them():
+    """Where no plan from the unknown initial state can start, the library has the half tilts
+    only; its plans are those of a library with every full tilt, for that belief and for known
+    initial states alike (those a half tilt is allowed from are planned by a planner with the
+    full tilts, built then)."""
+    from palm_planner.geometry import make_part
+
+    part = make_part(WEDGED_AT_START, units="mm")
+    # no smallest margin (goals it leaves without a plan would be planned again with every map),
+    # and openings near the start only: a smaller library, the same half tilts
+    settings = load_planner_settings(CONFIG, 0.0, 0.2)
+    limits = dataclasses.replace(settings.limits, phi_min=math.radians(80.0), phi_max=math.radians(100.0))
+    settings = dataclasses.replace(settings, min_margin=0.0, limits=limits)
+    deferred = Planner(part, settings)
+    eager = Planner(part, settings, defer_blocked=False)
+    assert deferred.library.full_deferred and deferred.library.full == {CW: [], CCW: []}
+    assert not eager.library.full_deferred and eager.library.full[CW] and eager.library.full[CCW]
+    goals = deferred.goal_states
+
+    def documents(planner, initial):
+        return [plan_document(p) for p in planner.plan_goals(goals, initial)]
+
+    for initial in (None, [0, 3]):          # cw may wedge state 3 and ccw state 0: no plan can start
+        assert documents(deferred, initial) == documents(eager, initial)
+    assert "full" not in deferred._background
+    for initial in ([0], [1], [3, 4]):      # a half tilt is allowed from each
+        assert documents(deferred, initial) == documents(eager, initial), initial
+    assert any(p.steps for p in deferred.plan_goals(goals, [0]))
+    with_full = deferred.with_full_tilts()
+    assert with_full is deferred._background["full"].result() and not with_full.library.full_deferred
+    assert [m.transitions for m in with_full.library.full[CCW]] == [m.transitions for m in eager.library.full[CCW]]
+    assert eager.with_full_tilts() is eager
+
+
+def test_full_tilts_refused_by_the_build_limit_or_late_for_the_budget_say_so():
+    import threading
+    import time
+
+    from palm_planner.background import BuildLimit
+    from palm_planner.geometry import make_part
+
+    release = threading.Event()
+    builds = BuildLimit(1)
+    builds.start(release.wait, "other", "another part")
+    planner = Planner(make_part(WEDGED_AT_START, units="mm"), load_planner_settings(CONFIG, 0.0, 0.2), builds)
+    plans = planner.plan_goals(planner.goal_states, [0])
+    assert all(p.steps is None and p.reason.startswith(
+        "not searched: no plan from the unknown initial state can start, so the motion library has no full tilts, "
+        "and building them for this initial belief was not started (busy: 1 motion library is being built "
+        "(another part)") for p in plans), plans[0].reason
+    release.set()
+    while builds.running:
+        time.sleep(0.01)
+    plans = planner.plan_goals(planner.goal_states, [0], time_budget=0.0)
+    assert all(p.steps is None and "the time budget ran out while they were built for this initial belief "
+               "(ask again: the build goes on)" in p.reason for p in plans), plans[0].reason
+    assert any(p.steps for p in planner.plan_goals(planner.goal_states, [0]))     # asked again
 
 
 def test_the_pivot_tie_band_comes_from_planner_yaml(tmp_path):
