@@ -507,11 +507,8 @@ class Tracker:
         return d
 
     def _events(self, q: int, a: Pose, b: Pose, deadline: float = math.inf) -> Outcome:
-        """The general event loop of `_track_segment`: exits, falls, rolls, jams. A pure tilt's
-        segment keeps what each item of work led to: the states of a tilt map meet the same
-        items (a quarter of the library's are repeats)."""
+        """The general event loop of `_track_segment`: exits, falls, rolls, jams."""
         seg = self._pure_tilt(a, b) if a[0] == b[0] else _VaryingOpening(self, a, b)
-        kept = seg.expansions if a[0] == b[0] else None
         # the sense beta moves in, for the fall's twin rule (where the opening changes, the
         # fall is taken just past the exit, so the state left no longer holds: either sense)
         ahead = float(np.sign(b[1] - a[1])) if a[0] == b[0] else 0.0
@@ -528,85 +525,58 @@ class Tracker:
                 raise OutOfTime
             if len(seen) > MAX_EVENTS:
                 return Outcome(frozenset(), "tracking did not settle (too many events)")
-            step = kept.get((t, ua, ub)) if kept is not None else None
-            if step is None:
-                step = self._expand(seg, t, ua, ub, ahead, deadline)
-                if kept is not None:
-                    kept[(t, ua, ub)] = step
-            if len(seen) + step.pending > MAX_EVENTS:
-                return Outcome(frozenset(), "tracking did not settle (too many events)")
-            if step.failure:
-                return Outcome(frozenset(), step.failure)
-            if step.stays:
+            failure = seg.off_palm(t, ua)
+            if failure:
+                return Outcome(frozenset(), failure)
+            held_low = seg.held_over(0, t, ua, ub)
+            x_hi = seg.exit(-1, t, ub) if seg.held_over(-1, t, ub, ub) else ub
+            x_lo = min(max(ua, seg.exit(0, t, ua)) if held_low else ua, x_hi)
+            spans: list[tuple[float, float, float, int]] = []   # u range, friction, sense
+            kind = self.roll_kind[t]
+            u_roll = seg.roll(t, ua) if kind != "none" else math.inf
+            if u_roll <= min(x_hi, 1.0):
+                spans.append((u_roll, u_roll, self.friction.mu_max, self.rolls[t].direction))
+                if kind == "certain":
+                    x_hi = u_roll
+            if x_hi > 1.0:
                 ends.add(t)
-            work.extend(step.entries)
+            if x_lo <= 1.0 and not (kind == "certain" and x_lo >= u_roll):
+                spans += [(u0, u1, mu, 0) for u0, u1, mu in seg.exit_spans(t, ua, x_lo, x_hi)]
+            falls = [(u0, u1, mu, sense, 0.0) for u0, u1, mu, sense in spans]
+            entries: dict[int, tuple[float, float]] = {}
+            jammed: set[tuple[float, float]] = set()
+            while falls:
+                if time.monotonic() > deadline:
+                    raise OutOfTime
+                if len(seen) + len(falls) > MAX_EVENTS:
+                    return Outcome(frozenset(), "tracking did not settle (too many events)")
+                u0, u1, mu, sense, start = falls.pop()
+                phi, b0 = seg.pose(u0)
+                b1 = seg.pose(u1)[1]
+                if not sense:      # an exit: its pivot's sense, and near a pivot tie the other one too
+                    sense, *others = self.pivots(t, phi, 0.5 * (b0 + b1))
+                    falls.extend((u0, u1, mu, other, start) for other in others)
+                d = sense
+                u_late = seg.late(u1)          # the landing may come up to fall_lag later
+                b_late = seg.pose(u_late)[1]
+                result = self.fall(t, phi, (min(b0, b1, b_late), max(b0, b1, b_late)), d, mu, start, ahead)
+                if result.failure:
+                    return Outcome(frozenset(), result.failure)
+                for s, (lo, hi) in result.landings.items():
+                    # one entry per landing state, spanning every exit that leads there:
+                    # following it from the whole span covers each of them
+                    e0, e1 = seg.u_range(lo, hi, u0, u_late)
+                    old = entries.get(s, (e0, e1))
+                    entries[s] = (min(old[0], e0), max(old[1], e1))
+                for offset, lo, hi in result.jams:
+                    u_release = seg.release(lo, hi, u1)
+                    if u_release > 1.0:
+                        return Outcome(frozenset(), f"may end wedged on two vertices after leaving state {t}")
+                    if (round(offset, 12), round(u_release, 12)) not in jammed:
+                        jammed.add((round(offset, 12), round(u_release, 12)))
+                        falls.append((u_release, u_release, mu, d, offset))
+            work.extend((s, lo, hi) for s, (lo, hi) in entries.items())
         return Outcome(frozenset(ends))
-
-    def _expand(self, seg: "_FixedOpening | _VaryingOpening", t: int, ua: float, ub: float, ahead: float,
-                deadline: float) -> "_Expansion":
-        """One item of `_events`' work: state t entered over [ua, ub] of the segment."""
-        failure = seg.off_palm(t, ua)
-        if failure:
-            return _Expansion(failure)
-        held_low = seg.held_over(0, t, ua, ub)
-        x_hi = seg.exit(-1, t, ub) if seg.held_over(-1, t, ub, ub) else ub
-        x_lo = min(max(ua, seg.exit(0, t, ua)) if held_low else ua, x_hi)
-        spans: list[tuple[float, float, float, int]] = []   # u range, friction, sense
-        kind = self.roll_kind[t]
-        u_roll = seg.roll(t, ua) if kind != "none" else math.inf
-        if u_roll <= min(x_hi, 1.0):
-            spans.append((u_roll, u_roll, self.friction.mu_max, self.rolls[t].direction))
-            if kind == "certain":
-                x_hi = u_roll
-        stays = x_hi > 1.0
-        if x_lo <= 1.0 and not (kind == "certain" and x_lo >= u_roll):
-            spans += [(u0, u1, mu, 0) for u0, u1, mu in seg.exit_spans(t, ua, x_lo, x_hi)]
-        falls = [(u0, u1, mu, sense, 0.0) for u0, u1, mu, sense in spans]
-        entries: dict[int, tuple[float, float]] = {}
-        jammed: set[tuple[float, float]] = set()
-        pending = 0
-        while falls:
-            if time.monotonic() > deadline:
-                raise OutOfTime
-            pending = max(pending, len(falls))
-            u0, u1, mu, sense, start = falls.pop()
-            phi, b0 = seg.pose(u0)
-            b1 = seg.pose(u1)[1]
-            if not sense:      # an exit: its pivot's sense, and near a pivot tie the other one too
-                sense, *others = self.pivots(t, phi, 0.5 * (b0 + b1))
-                falls.extend((u0, u1, mu, other, start) for other in others)
-            d = sense
-            u_late = seg.late(u1)          # the landing may come up to fall_lag later
-            b_late = seg.pose(u_late)[1]
-            result = self.fall(t, phi, (min(b0, b1, b_late), max(b0, b1, b_late)), d, mu, start, ahead)
-            if result.failure:
-                return _Expansion(result.failure, pending=pending)
-            for s, (lo, hi) in result.landings.items():
-                # one entry per landing state, spanning every exit that leads there:
-                # following it from the whole span covers each of them
-                e0, e1 = seg.u_range(lo, hi, u0, u_late)
-                old = entries.get(s, (e0, e1))
-                entries[s] = (min(old[0], e0), max(old[1], e1))
-            for offset, lo, hi in result.jams:
-                u_release = seg.release(lo, hi, u1)
-                if u_release > 1.0:
-                    return _Expansion(f"may end wedged on two vertices after leaving state {t}", pending=pending)
-                if (round(offset, 12), round(u_release, 12)) not in jammed:
-                    jammed.add((round(offset, 12), round(u_release, 12)))
-                    falls.append((u_release, u_release, mu, d, offset))
-        return _Expansion(None, stays, [(s, lo, hi) for s, (lo, hi) in entries.items()], pending)
-
-
-@dataclass(frozen=True)
-class _Expansion:
-    """What one item of the event loop led to: a failure, or whether the state is still held at
-    the segment's end and the states entered on the way (state, u range); `pending`, the most
-    falls it had waiting at once (the event limit counts them)."""
-
-    failure: str | None
-    stays: bool = False
-    entries: list[tuple[int, float, float]] = field(default_factory=list)
-    pending: int = 0
 
 
 class _FixedOpening:
@@ -621,7 +591,6 @@ class _FixedOpening:
         self._intervals: dict[tuple[int, int], tuple[float, float]] = {}
         self._spans: dict[tuple[int, float, float], list[tuple[float, float, float]]] = {}
         self._cuts: dict[int, list[float]] = {}
-        self.expansions: dict[tuple[int, float, float], _Expansion] = {}   # Tracker._events
 
     def pose(self, u: float) -> Pose:
         return self.phi, self.beta_a + u * self.span

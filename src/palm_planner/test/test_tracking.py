@@ -461,24 +461,3 @@ def test_regions_prepared_in_one_step_are_the_regions_of_each_opening(part, phis
             for gap in range(len(a.ring)):
                 for x, y in zip(a.jams(direction, gap, one.mech), b.jams(direction, gap, many.mech)):
                     np.testing.assert_array_equal(x, y)
-
-
-@pytest.mark.parametrize("limit", [2, 5, 12, tracking.MAX_EVENTS])
-def test_a_tilt_map_that_reuses_kept_work_items_tracks_as_each_state_alone(monkeypatch, limit):
-    """A pure tilt's segment keeps what each item of the event loop led to, and the states of a
-    tilt map share it: every state's outcome is the one a tracker of its own gives, the event
-    limit included (reached by some states at the small limits)."""
-    monkeypatch.setattr(tracking, "MAX_EVENTS", limit)
-    mech = ConeMechanics(make_part(PENTAGON, units="mm"), PALM)
-    friction = FrictionRange(0.0, 0.2)
-    shared = Tracker(mech, friction)
-    limited = 0
-    for phi_deg in (40.0, 84.6, 121.0):
-        phi = math.radians(phi_deg)
-        a, b = (phi, half_span(phi)), (phi, -half_span(phi))
-        for q in shared.restable(a):
-            alone = Tracker(mech, friction).track(q, [a, b])
-            assert shared.track(q, [a, b]) == alone, (phi_deg, q)
-            limited += alone.failure == "tracking did not settle (too many events)"
-        assert shared._pure_tilt(a, b).expansions
-    assert (limited > 0) == (limit <= 12)
