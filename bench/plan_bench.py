@@ -798,13 +798,19 @@ def report(run: dict) -> str:
     def cases(n, mu):
         return [r for sp, r in results if sp["kind"] == "random" and sp["n"] == n and sp["mu"] == mu]
 
+    def built(n, mu):
+        """The cases of a size whose library has its full tilts (not those where no plan can
+        start: their half tilts alone are no measure of the library's cost)."""
+        return [r for r in cases(n, mu) if not r.get("deferred")]
+
     def value(r, key):
         if key in r:
             return r[key]
         return r.get("over_budget", {}).get(key)   # library time of a run whose search ran over
 
     out += ["Medians over the three random parts of each size (a part over budget counts as slower "
-            "than the others; '-' where fewer than two of three have the figure), and a least-squares "
+            "than the others; a part no plan can start from is left out; '-' where fewer than two of "
+            "three have the figure), and a least-squares "
             "fit t = c n^k to the medians:", "",
             "| mu_max | time | " + " | ".join(f"n={n}" for n in sizes) + " | k |",
             "|---|---|" + "---:|" * len(sizes) + "---:|"]
@@ -812,7 +818,7 @@ def report(run: dict) -> str:
     mus = meta.get("mus", list(MUS))
     for mu in mus:
         for key, what in (("total_s", "total"), ("library_s", "library"), ("search_s", "search")):
-            med = {n: median_or_none([value(r, key) for r in cases(n, mu)]) for n in sizes}
+            med = {n: median_or_none([value(r, key) for r in built(n, mu)]) for n in sizes}
             f = power_fit([(n, t) for n, t in med.items() if t is not None])
             fits[(mu, key)] = (f, med)
             out.append(f"| {mu:g} | {what} | " + " | ".join(fmt_t(med[n]) for n in sizes)
@@ -855,19 +861,26 @@ def report(run: dict) -> str:
                                   "search)" if merged else ""))
         # sizes where every part finished and every search answered (ran to its end, or pair
         # merging answered what a partial breadth-first search left: then the time is an answer's)
-        answered = [n for n in sizes if cases(n, mu) and all("total_s" in r and (r.get("exhausted") or r.get("fallback"))
-                                                             for r in cases(n, mu))]
+        answered = [n for n in sizes if built(n, mu) and all("total_s" in r and (r.get("exhausted") or r.get("fallback"))
+                                                             for r in built(n, mu))]
         complete = answered
         stopped = [n for n in sizes if any("total_s" in r and r.get("exhausted") is False and not r.get("fallback")
                                            for r in cases(n, mu))]
         notes = []
+        deferred = {n: [r for r in cases(n, mu) if r.get("deferred")] for n in sizes}
+        for n, rs in deferred.items():
+            if rs:
+                notes.append(f"at n = {n} {len(rs)} of {len(cases(n, mu))} parts have no plan from the unknown "
+                             "initial state because neither half tilt is allowed from it, so only their half "
+                             f"tilts were built ({fmt_t(min(r['total_s'] for r in rs))}-"
+                             f"{fmt_t(max(r['total_s'] for r in rs))}): left out of the medians and fits")
         if stopped:
             notes.append(f"at n = {', '.join(map(str, stopped))} some searches stopped at their limit, so the "
                          "search and total medians there are capped by that limit (an answer would cost more) "
                          "and a fit through them is not the growth of the cost of an answer")
         if len(complete) >= 2:
             f_c = power_fit([(n, fits[(mu, "total_s")][1][n]) for n in complete])
-            cheap = all(r["search_s"] < 0.01 * r["total_s"] for n in complete for r in cases(n, mu))
+            cheap = all(r["search_s"] < 0.01 * r["total_s"] for n in complete for r in built(n, mu))
             notes.append(f"over the sizes where every search answered (n = {', '.join(map(str, complete))}) "
                          f"the total grows as n^{f_c[0]:.1f}"
                          + (", and there the search is under 1 % of it: the total is the library" if cheap else ""))
