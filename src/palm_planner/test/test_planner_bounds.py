@@ -20,6 +20,7 @@ from palm_planner.errors import PalmInputError
 from palm_planner.geometry import make_part
 from palm_planner import homing_service
 from palm_planner.homing_service import BAD_REQUEST, FAILED, NO_PLAN, PLANNED, HomingService
+from palm_planner.motions import CCW
 from palm_planner.part_io import load_part
 from palm_planner.ros_convert import MessageTypes, homing_request, part_from_request
 
@@ -275,3 +276,24 @@ def test_a_planner_without_a_build_limit_builds_every_distinct_map_unbounded():
     release.set()
     other.wait(30.0)
     assert limited.plan(9).steps is not None and isinstance(limited._background["complete"], BackgroundBuild)
+
+
+def test_a_part_no_plan_can_start_from_is_answered_at_once_and_a_known_start_is_planned():
+    """With friction, a part from whose unknown initial state neither half tilt is allowed (each
+    may leave some state wedged) is cached with its half tilts only and answered NO_PLAN with
+    that reason; a known initial state a half tilt is allowed from is planned, by a planner with
+    the full tilts built for it."""
+    part = make_part(np.array([[40.48, -1.11], [-12.57, 39.43], [-37.06, -15.53], [-8.83, -37.96]]),
+                     name="wedged", units="mm")       # test_search.WEDGED_AT_START
+    settings = load_planner_settings(ROOT / "config", 0.0, 0.2)
+    narrow = replace(settings.limits, phi_min=math.radians(80.0), phi_max=math.radians(100.0))   # a small library
+    service = HomingService(replace(settings, limits=narrow, min_margin=0.0), max_builds=1)
+    unknown = service.handle(homing_request(part, 0, None, (0.0, 0.2), TYPES), TYPES)
+    assert unknown.status == NO_PLAN, unknown.message
+    assert "every plan starts with a half tilt from the start pose, and neither is allowed" in unknown.message
+    planner, cached = service.cache.get(part_from_request(homing_request(part, 0, None, (0.0, 0.2), TYPES)),
+                                        replace(settings, limits=narrow, min_margin=0.0), timeout=30.0)
+    assert cached and planner.library.full_deferred and service.cache.builds.running == 0
+    known = service.handle(homing_request(part, 5, [0], (0.0, 0.2), TYPES), TYPES)
+    assert known.status == PLANNED and json.loads(known.plan_json)["steps"], known.message
+    assert planner._background["full"].result().library.full[CCW]       # planned with the full tilts
