@@ -109,8 +109,13 @@ def compare(name: str, mu_max: float, grid_deg: float, min_margin: float) -> dic
                       | {x for ab in ref.unresolved[d] + ref.narrow[d] for x in ab})
         inside = [mv for mv in prod.full[d]
                   if any(mv.phi_lo + settings.resolution < c < mv.phi_hi - settings.resolution for c in cuts)]
+        # their margins as claimed and as far as the nearest change the reference finds inside
+        overstated = [(math.degrees(mv.margin), math.degrees(min(abs(c - mv.phi) for c in cuts
+                                                                  if mv.phi_lo < c < mv.phi_hi)))
+                      for mv in inside]
         row["dirs"][d] = {"ref": len(r_maps), "prod": len(p_maps), "missed": len(missed), "missed_at": missed_at,
-                          "not_in_ref": len(p_maps - r_maps), "motions": len(prod.full[d]), "cut_inside": len(inside)}
+                          "not_in_ref": len(p_maps - r_maps), "motions": len(prod.full[d]), "cut_inside": len(inside),
+                          "overstated": overstated}
     return row
 
 
@@ -151,6 +156,16 @@ def table(rows: list[dict], margin_deg: float, res_deg: float) -> list[str]:
                                                    + ("" if margin_deg == 0 else f"; {why}") + ")"
                                                    for p, mu, d, a, b, why in missed))
     out += [line + ".", ""]
+    over = [(r["part"], d, c, t) for r in rows for d in ("cw", "ccw") for c, t in r["dirs"][d]["overstated"]]
+    if over:
+        below = [x for x in over if margin_deg > 0 and x[3] < margin_deg]
+        out += [f"Change inside: {len(over)} product motions, whose margin is smaller than they say (as far as "
+                "the nearest change the reference finds inside the interval)"
+                + (f"; {len(below)} of them closer than min_phi_margin_deg {margin_deg:g} to a change, so the "
+                   "library would have left them out had it seen it" if margin_deg > 0 else "")
+                + ". The five that lose the most, claimed -> measured: "
+                + "; ".join(f"{p} {d} {c:.2f} -> {t:.2f} deg" for p, d, c, t in
+                            sorted(over, key=lambda x: x[3] - x[2])[:5]) + ".", ""]
     same = all(r["plans_prod"] == r["plans_ref"] for r in rows)
     out += ["Plans: " + ("every goal has the same plan length with both libraries (the maps the "
                          "product misses cost no goal its plan and no plan a step)." if same else
