@@ -20,6 +20,7 @@ its own (`end_sets`), so maps still compare as arrays.
 """
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass
 
@@ -265,9 +266,13 @@ class MotionLibrary:
             kept = [(a, b) for a, b in intervals if b - a >= self.resolution and 0.5 * (b - a) >= self.min_margin]
             self.tracker.prepare([0.5 * (a + b) for a, b in kept])
             consistent = True
+            # each state's known openings in order, to find those inside an interval by bisection
+            # (a scan of all of them per interval was quadratic in the grid)
+            order = [sorted(seen) for seen in known]
             for a, b in kept:
                 here = full_map(0.5 * (a + b))
-                consistent &= all(seen[p] == here.get(q) for q, seen in enumerate(known) for p in seen if a < p < b)
+                consistent &= all(seen[p] == here.get(q) for q, (seen, ps) in enumerate(zip(known, order))
+                                  for p in ps[bisect.bisect_right(ps, a):bisect.bisect_left(ps, b)])
             if consistent:
                 break
         # changes closer together than the resolution (each cut is only known to half of it):
