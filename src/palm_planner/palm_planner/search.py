@@ -25,7 +25,6 @@ from palm_planner.tiltmaps import fast_configurations
 from palm_planner.tracking import OutOfTime
 
 MAX_NODES = 500_000
-_UNKNOWN = object()   # a change not asked for yet
 
 
 @dataclass(frozen=True)
@@ -53,10 +52,9 @@ class HomingSearch:
         self.library = library
         tracker = library.tracker
         self.m = tracker.mech.m
-        self._tables: dict[tuple[int, int], list[int]] = {}
         self._fail = 1 << tracker.mech.n_states
         self._changes: dict[tuple[int, int, float, float], int | None] = {}
-        self._arrays: dict[int, tuple[np.ndarray, np.ndarray]] = {}     # _side_tables
+        self._arrays: dict[int | None, tuple[np.ndarray, np.ndarray]] = {}     # _move_tables
         self._rows: dict[tuple[int, int, float], tuple[np.ndarray, np.ndarray]] = {}   # _change_rows
         self.opening_invariant = self._opening_invariant()
         # frictionless, every tilt a function on the states the search meets: the fast search
@@ -88,23 +86,6 @@ class HomingSearch:
                 masks[q // self.m] |= 1 << q
         return masks[0], masks[1]
 
-    def _chunk_table(self, motion: Motion, chunk: int) -> list[int]:
-        """Images of every subset of the states 8*chunk .. 8*chunk+7 under `motion`, as
-        bitsets; the FAIL bit marks a subset with a state the motion must not be used from."""
-        key = (id(motion), chunk)
-        table = self._tables.get(key)
-        if table is None:
-            masks = []
-            for q in range(8 * chunk, 8 * chunk + 8):
-                out = motion.transitions.get(q)
-                masks.append(self._fail if out is None or out.failure else mask_of(out.states))
-            table = [0] * 256
-            for v in range(1, 256):
-                low = v & -v
-                table[v] = table[v ^ low] | masks[low.bit_length() - 1]
-            self._tables[key] = table
-        return table
-
     def _opening_change(self, q: int, side: int, phi_from: float, phi_to: float,
                         deadline: float = math.inf) -> int | None:
         if (self.opening_invariant[side] >> q) & 1 or phi_from == phi_to:
@@ -115,37 +96,16 @@ class HomingSearch:
             self._changes[key] = None if out.failure else mask_of(out.states)
         return self._changes[key]
 
-    def image(self, belief: int, side: int | None, phi: float | None, motion: Motion,
-              deadline: float = math.inf) -> int | None:
-        """The belief after `motion` from `belief`, or None if the motion is not allowed for
-        some state of it; OutOfTime past `deadline`."""
-        if motion.kind == "full" and belief & ~self.opening_invariant[side] and phi != motion.phi:
-            moved = belief & self.opening_invariant[side]       # states no change moves
-            for q in bits(belief & ~self.opening_invariant[side]):
-                r = self._changes.get((q, side, phi, motion.phi), _UNKNOWN)
-                if r is _UNKNOWN:
-                    r = self._opening_change(q, side, phi, motion.phi, deadline)
-                if r is None:
-                    return None
-                moved |= r
-            belief = moved
-        out, chunk = 0, 0
-        while belief:
-            if belief & 255:
-                out |= self._chunk_table(motion, chunk)[belief & 255]
-            belief >>= 8
-            chunk += 1
-        return None if out & self._fail else out
-
     def _moves(self, side: int | None) -> list[Motion]:
         if side is None:
             return self.library.half
         return self.library.full[CW if side == LEFT else CCW]
 
-    def _side_tables(self, side: int) -> tuple[np.ndarray, np.ndarray]:
-        """The full tilts from palm `side` horizontal as arrays, kept: (M, S, S) 0/1 (uint16, to
-        be summed over states), the states each motion may take each state to, and (M, S)
-        bool, the states it must not be used from (no outcome, or a failure)."""
+    def _move_tables(self, side: int | None) -> tuple[np.ndarray, np.ndarray]:
+        """The motions from palm `side` horizontal (None: the half tilts) as arrays, kept:
+        (M, S, S) 0/1 (uint16, to be summed over states), the states each motion may take each
+        state to, and (M, S) bool, the states it must not be used from (no outcome, or a
+        failure)."""
         tables = self._arrays.get(side)
         if tables is None:
             n = self.library.tracker.mech.n_states
@@ -178,10 +138,13 @@ class HomingSearch:
             rows = self._rows[key] = (moved, banned)
         return rows
 
-    def _full_images(self, belief: int, side: int, phi: float | None, deadline: float) -> list[int | None]:
-        """`image` of `belief` under every full tilt from palm `side` horizontal, at once (numpy
-        over the motions): the same sets, in the order of `_moves(side)`."""
-        to, banned = self._side_tables(side)
+    def _images(self, belief: int, side: int | None, phi: float | None, deadline: float) -> list[int | None]:
+        """The belief after each motion from palm `side` horizontal (None: the half tilts from
+        the start pose) at once, numpy over the motions, in the order of `_moves(side)`; None
+        for a motion not allowed from some state of the belief. Before a full tilt the opening
+        changes from phi to the tilt's, which may move the states of the belief outside
+        `opening_invariant` (phi None: there are none); OutOfTime past `deadline`."""
+        to, banned = self._move_tables(side)
         fixed = belief & self.opening_invariant[side] if phi is not None else belief
         moved = np.zeros(banned.shape, dtype=bool)
         moved[:, list(bits(fixed))] = True
@@ -197,17 +160,13 @@ class HomingSearch:
 
     def _children(self, node: tuple, deadline: float = math.inf):
         """(child node, motion) for every motion allowed from a node; none more once past the
-        deadline (with friction one node's images, opening changes and all, can take minutes).
-        Full tilts are imaged all at once (`_full_images`), half tilts one by one."""
+        deadline (with friction one node's images, opening changes and all, can take minutes)."""
         belief, side, phi = node
         moves = self._moves(side)
         try:
             if time.monotonic() > deadline:
                 raise OutOfTime
-            if side is None:
-                images = [self.image(belief, side, phi, motion, deadline) for motion in moves]
-            else:
-                images = self._full_images(belief, side, phi, deadline)
+            images = self._images(belief, side, phi, deadline)
         except OutOfTime:
             return
         for motion, img in zip(moves, images):

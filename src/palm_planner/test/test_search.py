@@ -20,6 +20,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+from palm_planner.bitsets import bits, mask_of
 from palm_planner.config import PlannerSettings, load_planner_settings
 from palm_planner.errors import PalmInputError
 from palm_planner.friction import FrictionRange
@@ -176,9 +177,26 @@ def test_search_tracks_opening_changes_of_leaning_states():
     assert changed, "some opening change moves or wedges a leaning state"
 
 
+def image_one_by_one(search: HomingSearch, belief: int, side, phi, motion) -> int | None:
+    """The belief after one motion, state by state: each state moved by the change of opening
+    (none before a half tilt, or for a state no change moves), then the motion's outcome of
+    every state it may be in; None where some state has no outcome or a failure."""
+    out = 0
+    for q in bits(belief):
+        moved = 1 << q if side is None or phi is None else search._opening_change(q, side, phi, motion.phi)
+        if moved is None:
+            return None
+        for r in bits(moved):
+            step = motion.transitions.get(r)
+            if step is None or step.failure:
+                return None
+            out |= mask_of(step.states)
+    return out
+
+
 def test_full_tilts_imaged_at_once_are_the_images_one_by_one():
-    """HomingSearch._full_images (numpy over the motions, as _children uses it) gives the belief
-    `image` gives for each full tilt, failures included, from beliefs with leaning states and
+    """HomingSearch._images (numpy over the motions, as _children uses it) gives the belief
+    each full tilt gives, state by state, failures included, from beliefs with leaning states and
     without, at the start opening and at library openings. (The coarse library of the test
     above keeps this fast.)"""
     settings = load_planner_settings(CONFIG, mu_min=0.0, mu_max=0.1)
@@ -196,9 +214,14 @@ def test_full_tilts_imaged_at_once_are_the_images_one_by_one():
                     belief &= search.opening_invariant[side]
                     if not belief:
                         continue
-                want = [search.image(belief, side, phi, motion) for motion in moves]
-                assert search._full_images(belief, side, phi, math.inf) == want
+                want = [image_one_by_one(search, belief, side, phi, motion) for motion in moves]
+                assert search._images(belief, side, phi, math.inf) == want
                 refused += want.count(None)
+    for _ in range(12):                          # the half tilts, from the start pose
+        belief = rng.randrange(1, 1 << n)
+        want = [image_one_by_one(search, belief, None, None, motion) for motion in lib.half]
+        assert search._images(belief, None, None, math.inf) == want
+        refused += want.count(None)
     assert refused, "some belief has a tilt it must not be used from"
 
 
