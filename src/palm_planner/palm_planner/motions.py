@@ -96,10 +96,10 @@ class Motion:
         return [pose, end] if pose == start else [pose, start, end]
 
 
-def allowed_from(motion: Motion, belief) -> bool:
-    """Whether a motion may be made from a belief: every state of it has an outcome, and
-    none a failure."""
-    return all(motion.transitions.get(q) is not None and not motion.transitions[q].failure for q in belief)
+def refused_from(motion: Motion, belief) -> list[int]:
+    """The states of a belief a motion must not be made from (it may be made from the belief
+    when there are none): those with no outcome, or a failure."""
+    return [q for q in belief if motion.transitions.get(q) is None or motion.transitions[q].failure]
 
 
 FINE_DIVISIONS = 4   # frictionless: changes are bisected down to the sample step / this
@@ -185,7 +185,7 @@ class MotionLibrary:
         # start (every plan begins with a half tilt): the planner builds them only for an
         # initial belief a half tilt is allowed from (random 12- to 48-gons at [0, 0.2] spent
         # 5-116 s on a library no plan could use)
-        self.full_deferred = defer_blocked and not any(allowed_from(m, self.initial_states) for m in self.half)
+        self.full_deferred = defer_blocked and all(refused_from(m, self.initial_states) for m in self.half)
         if self.full_deferred:
             self.full: dict[str, list[Motion]] = {CW: [], CCW: []}
         elif tracker.friction.frictionless:

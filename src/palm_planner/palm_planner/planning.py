@@ -14,7 +14,7 @@ from palm_planner.errors import PalmInputError
 from palm_planner.gc_pause import collector_paused
 from palm_planner.geometry import Part
 from palm_planner.mechanics import ConeMechanics, State
-from palm_planner.motions import MotionLibrary, allowed_from
+from palm_planner.motions import MotionLibrary, refused_from
 from palm_planner.plan_io import Plan, PlanStep
 from palm_planner.search import MAX_NODES, HomingSearch, PlannedStep
 from palm_planner.tracking import Tracker
@@ -144,7 +144,6 @@ class Planner:
         plans = []
         for g in goals:
             steps = found[g]
-            cls = classes[g] if self.part.symmetry_order > 1 else None
             if g in complete:
                 plans.append(complete[g])
             elif steps is None:
@@ -158,18 +157,26 @@ class Planner:
                        else f"search stopped: {result.note}" if result.note
                        else f"search stopped at its limit ({budget:g} s or "
                             f"{MAX_NODES} beliefs) before reaching this goal")
-                friction = f"friction {self.settings.friction.mu_min:g}-{self.settings.friction.mu_max:g}"
+                friction = self._friction_text()
                 reason = (f"no homing sequence reaches this goal: every plan starts with a half tilt from the "
                           f"start pose, and neither is allowed from every initial state ({blocked}; {friction})"
                           if blocked else
                           f"{why} from the initial belief with tilts at openings "
                           f"{self.model['phi_min_deg']:g}-{self.model['phi_max_deg']:g} deg "
                           f"({friction}, {result.nodes} beliefs searched)")
-                plans.append(Plan(self.part, self.model, self._start_deg(), belief, g, None, cls, reason))
+                plans.append(self._plan(belief, g, None, reason))
             else:
-                plans.append(Plan(self.part, self.model, self._start_deg(), belief, g,
-                                  self._plan_steps(steps), cls))
+                plans.append(self._plan(belief, g, self._plan_steps(steps)))
         return plans
+
+    def _plan(self, belief: list[int], goal: int, steps: list[PlanStep] | None, reason: str | None = None) -> Plan:
+        """A Plan of this planner's part and model from the start pose (with the goal's class
+        for a symmetric part)."""
+        cls = self.goal_class(goal) if self.part.symmetry_order > 1 else None
+        return Plan(self.part, self.model, self._start_deg(), belief, goal, steps, cls, reason)
+
+    def _friction_text(self) -> str:
+        return f"friction {self.settings.friction.mu_min:g}-{self.settings.friction.mu_max:g}"
 
     def _complete_build(self) -> BackgroundBuild[Planner]:
         """The planner with the library of every distinct map, being built."""
@@ -216,11 +223,9 @@ class Planner:
             if build.wait(budget):
                 return build.result().plan_goals(goals, initial, max(budget - (time.monotonic() - started), 0.0))
             why = "the time budget ran out while they were built for this initial belief (ask again: the build goes on)"
-        friction = f"friction {self.settings.friction.mu_min:g}-{self.settings.friction.mu_max:g}"
         reason = (f"not searched: no plan from the unknown initial state can start, so the motion library has no "
-                  f"full tilts, and {why} ({friction})")
-        return [Plan(self.part, self.model, self._start_deg(), belief, g, None,
-                     self.goal_class(g) if self.part.symmetry_order > 1 else None, reason) for g in goals]
+                  f"full tilts, and {why} ({self._friction_text()})")
+        return [self._plan(belief, g, None, reason) for g in goals]
 
     def plan(self, goal: int, initial: list[int] | None = None, time_budget: float | None = None) -> Plan:
         return self.plan_goals([goal], initial, time_budget)[0]
@@ -232,11 +237,11 @@ class Planner:
         belief when some state of it has no outcome or a failure (as in the search)."""
         why = []
         for m in self.library.half:
-            if allowed_from(m, belief):
+            failing = refused_from(m, belief)
+            if not failing:
                 return None
-            failing = [(q, m.transitions.get(q)) for q in belief
-                       if m.transitions.get(q) is None or m.transitions[q].failure]
-            (q, out), more = failing[0], len(failing) - 1
+            q, more = failing[0], len(failing) - 1
+            out = m.transitions.get(q)
             others = f" (and {more} more initial state{'s' if more > 1 else ''})" if more else ""
             why.append(f"{m.direction} from {State.from_index(q, self.part.edge_count)}: "
                        f"{out.failure if out else 'it cannot start this tilt'}{others}")
