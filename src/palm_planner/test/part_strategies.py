@@ -1,4 +1,5 @@
-"""Hypothesis strategies for random parts, shared by the planner's property tests."""
+"""Hypothesis strategies for random parts, shared by the planner's property tests, and parts
+several test modules use."""
 from __future__ import annotations
 
 import math
@@ -9,6 +10,10 @@ from hypothesis import strategies as st
 
 from palm_planner.errors import PalmInputError
 from palm_planner.geometry import Part, convex_hull, make_part
+
+# a near-square quadrilateral, mm (bench/plan_bench.py's random_outline(4, 7000), rounded): at
+# [0, 0.2] each half tilt from the start pose may leave some initial state wedged on two vertices
+WEDGED_AT_START = [[40.48, -1.11], [-12.57, 39.43], [-37.06, -15.53], [-8.83, -37.96]]
 
 
 def polar(angles, radii):

@@ -23,6 +23,7 @@ from palm_planner.homing_service import BAD_REQUEST, FAILED, NO_PLAN, PLANNED, H
 from palm_planner.motions import CCW
 from palm_planner.part_io import load_part
 from palm_planner.ros_convert import MessageTypes, homing_request, part_from_request
+from part_strategies import WEDGED_AT_START  # this folder is on sys.path (conftest.py)
 
 ROOT = Path(__file__).resolve().parents[3]
 PENTAGON = load_part(ROOT / "config" / "parts" / "pentagon.yaml")
@@ -283,8 +284,7 @@ def test_a_part_no_plan_can_start_from_is_answered_at_once_and_a_known_start_is_
     may leave some state wedged) is cached with its half tilts only and answered NO_PLAN with
     that reason; a known initial state a half tilt is allowed from is planned, by a planner with
     the full tilts built for it."""
-    part = make_part(np.array([[40.48, -1.11], [-12.57, 39.43], [-37.06, -15.53], [-8.83, -37.96]]),
-                     name="wedged", units="mm")       # test_search.WEDGED_AT_START
+    part = make_part(np.array(WEDGED_AT_START), name="wedged", units="mm")
     settings = load_planner_settings(ROOT / "config", 0.0, 0.2)
     narrow = replace(settings.limits, phi_min=math.radians(80.0), phi_max=math.radians(100.0))   # a small library
     service = HomingService(replace(settings, limits=narrow, min_margin=0.0), max_builds=1)

@@ -31,6 +31,7 @@ from palm_planner.plan_io import Plan, plan_document, plan_from_document
 from palm_planner.planning import Planner
 from palm_planner.search import HomingSearch, transition_graph
 from palm_planner.tracking import OutOfTime, Tracker
+from part_strategies import WEDGED_AT_START  # this folder is on sys.path (conftest.py)
 
 ROOT = Path(__file__).resolve().parents[3]
 CONFIG = ROOT / "config"
@@ -609,9 +610,6 @@ def test_a_goal_without_a_plan_under_the_margin_is_planned_with_every_map():
         wide.initial_belief(None), {g: [g] for g in wide.goal_states}, 60.0).plans).values())
 
 
-# a near-square quadrilateral (bench/plan_bench.py's random_outline(4, 7000), rounded): at
-# [0, 0.2] each half tilt from the start pose may leave some initial state wedged on two vertices
-WEDGED_AT_START = [[40.48, -1.11], [-12.57, 39.43], [-37.06, -15.53], [-8.83, -37.96]]
 
 
 def test_a_start_that_no_half_tilt_leaves_has_no_plan_and_no_every_map_fallback():
