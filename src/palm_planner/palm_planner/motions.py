@@ -487,3 +487,10 @@ class MotionLibrary:
         """Outcome of changing the opening with palm `side` kept horizontal (opening_changes);
         OutOfTime once time.monotonic() passes `deadline`."""
         return self.opening_changes.change(q, side, phi_from, phi_to, deadline)
+
+    def opening_change_masks(self, q: int, side: int, phi_from: float, targets: list[float],
+                             deadline: float = math.inf) -> list[int | None]:
+        """`opening_change` from phi_from to each of `targets` (none equal to it) at once, as
+        bitmasks of the states the part may end in (None: the change must not be made)."""
+        return [None if isinstance(out, Outcome) else out
+                for out in self.opening_changes.changes_from(q, side, phi_from, targets, deadline)]

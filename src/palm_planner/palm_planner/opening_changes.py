@@ -7,13 +7,14 @@ the same outcome as one long segment). Along most legs a state just stays (`Trac
 held at both ends at the smallest and the largest friction level, contacts on the palms, its
 palm not rising to its rolling angle). Those legs are found for the whole grid at once, with
 array operations on the very numbers the tracker would use; only the other legs are tracked.
-The search asks for changes between every pair of library openings, and they share their grid
-legs: the states after each aligned block of 2**level legs are kept for every state they start
-from (a sparse table, filled as needed by composing the two halves), so a change composes
-about two blocks per level instead of walking leg by leg.
+The search asks for the changes from one opening to every library opening of a side at once:
+one sweep each way passes the grid legs in order, jumps from one leg a state it holds may move
+over to the next, and hands each target the states it holds at the last grid opening before
+it. Every grid leg tracked is kept, for every change that passes it.
 """
 from __future__ import annotations
 
+import bisect
 import math
 import time
 from typing import Callable
@@ -34,19 +35,19 @@ class OpeningChanges:
         self.k1 = math.floor(phi_max / SAMPLE_STEP)
         self._legs: dict[tuple[int, int, float, float], Outcome] = {}
         self._changes: dict[tuple[int, int, float, float], Outcome] = {}
-        # per (state, side, opening up?, level, position): the states after 2**level grid legs
-        self._blocks: dict[tuple[int, int, bool, int, int], int | Outcome] = {}
+        # per (state, side, opening up?, leg): the states after one grid leg
+        self._grid_legs: dict[tuple[int, int, bool, int], int | Outcome] = {}
         self._stay: dict[tuple[int, int, float, float], bool] = {}
-        # per (side, opening up?): per state, the lower grid indices of the legs it may leave
-        # (built when a side is first needed)
-        self._moving: dict[tuple[int, bool], list[set[int]]] = {}
+        # per (side, opening up?): per state, the lower grid indices of the legs it may leave,
+        # in order (built when a side is first needed)
+        self._moving: dict[tuple[int, bool], list[list[int]]] = {}
 
     # --- legs over which states stay, for the whole grid ---------------------------------
-    def _moving_legs(self, side: int, up: bool) -> list[set[int]]:
+    def _moving_legs(self, side: int, up: bool) -> list[list[int]]:
         key = (side, up)
         if key not in self._moving:
             if self.k1 - self.k0 < 1:
-                self._moving[key] = [set() for _ in range(self.tracker.mech.n_states)]
+                self._moving[key] = [[] for _ in range(self.tracker.mech.n_states)]
             else:
                 self._build(side)
         return self._moving[key]
@@ -85,7 +86,7 @@ class OpeningChanges:
                 u = (target - ea) / (eb - ea)
             rolls = (eb > ea) & ((ea >= target) | (u <= 1.0))
             stays = held_a & held_e & (reach[ie] <= limit) & ~(can_roll[None, :] & rolls)
-            self._moving[(side, up)] = [set((np.flatnonzero(~stays[:, q]) + self.k0).tolist())
+            self._moving[(side, up)] = [(np.flatnonzero(~stays[:, q]) + self.k0).tolist()
                                         for q in range(stays.shape[1])]
         # the legs that may be tracked start and end at these openings: their regions in one step
         moving = set().union(*(legs for up in (True, False) for legs in self._moving[(side, up)]))
@@ -99,63 +100,88 @@ class OpeningChanges:
         if phi_from == phi_to:
             return self._leg(q, side, phi_from, phi_to, deadline)
         key = (q, side, phi_from, phi_to)
-        if key in self._changes:
-            return self._changes[key]
+        out = self._changes.get(key)
+        if out is None:
+            if time.monotonic() > deadline:
+                raise OutOfTime
+            mask = self.changes_from(q, side, phi_from, [phi_to], deadline)[0]
+            out = self._changes[key] = mask if isinstance(mask, Outcome) else Outcome(frozenset(bits(mask)))
+        return out
+
+    def changes_from(self, q: int, side: int, phi_from: float, targets: list[float],
+                     deadline: float = math.inf) -> list[int | Outcome]:
+        """`change` from phi_from to each of `targets` (none equal to phi_from), as bitmasks
+        of states or the failure, in one sweep each way: a change passes the grid legs in
+        order, and between the legs where a state of it may move (`_moving_legs`) it stays,
+        so the sweep jumps from one such leg to the next, and each target takes the states
+        the sweep holds at the last grid opening before it through its last leg."""
         if time.monotonic() > deadline:
             raise OutOfTime
-        lo, hi = sorted((phi_from, phi_to))
-        # the stops: phi_from, the grid openings k * SAMPLE_STEP strictly between (k = ka ..
-        # kb - 1, in the order passed), phi_to
-        ka, kb = math.floor(lo / SAMPLE_STEP) + 1, math.ceil(hi / SAMPLE_STEP)
-        up = phi_to > phi_from
-        if kb <= ka:                                       # no grid opening between
-            out = self._leg(q, side, phi_from, phi_to, deadline)
-        else:
-            first, last = (ka, kb - 1) if up else (kb - 1, ka)
-            out = self._leg_mask(q, side, phi_from, first * SAMPLE_STEP, deadline)
-            if not isinstance(out, Outcome):
-                # the grid legs, in positions: up, leg k (from k to k + 1) is at k; down, leg k
-                # (from k + 1 to k) is at -k - 1, so positions grow in the order legs are passed
-                p, end = (ka, kb - 1) if up else (-kb + 1, -ka)
-                while p < end and not isinstance(out, Outcome):
-                    level = 0
-                    while p % (2 << level) == 0 and p + (2 << level) <= end:
-                        level += 1
-                    out = self._apply(out, side, up, level, p, deadline)
-                    p += 1 << level
-            if not isinstance(out, Outcome):
-                out = _image(out, lambda s: self._leg_mask(s, side, last * SAMPLE_STEP, phi_to, deadline))
-            if not isinstance(out, Outcome):
-                out = Outcome(frozenset(bits(out)))
-        self._changes[key] = out
-        return out
-
-    def _apply(self, mask: int, side: int, up: bool, level: int, p: int, deadline: float) -> int | Outcome:
-        """The states after the block of 2**level grid legs from position p, from `mask`."""
-        return _image(mask, lambda s: self._block(s, side, up, level, p, deadline))
-
-    def _block(self, s: int, side: int, up: bool, level: int, p: int, deadline: float) -> int | Outcome:
-        """States (a bitmask), or the failure, after the 2**level grid legs from position p
-        for a part in state s: two halves composed, kept (a sparse table built as needed)."""
-        key = (s, side, up, level, p)
-        out = self._blocks.get(key)
-        if out is None:
-            if level == 0:
-                k = p if up else -p - 1
-                a, b = (k, k + 1) if up else (k + 1, k)
-                phi_a, phi_b = a * SAMPLE_STEP, b * SAMPLE_STEP
-                if not self.k0 <= k < self.k1:        # beyond the table: Tracker.stays itself
-                    out = self._leg_mask(s, side, phi_a, phi_b, deadline)
-                elif k in self._moving_legs(side, up)[s]:
-                    out = self._leg_mask(s, side, phi_a, phi_b, deadline, stays=False)
+        out: list[int | Outcome] = [0] * len(targets)
+        for up in (True, False):
+            todo = sorted((t, i) for i, t in enumerate(targets) if (t > phi_from) == up)
+            if not todo:
+                continue
+            if not up:
+                todo.reverse()
+            # the first grid opening passed, and per target the last one (grid indices)
+            first = math.floor(phi_from / SAMPLE_STEP) + 1 if up else math.ceil(phi_from / SAMPLE_STEP) - 1
+            mask: int | Outcome | None = None
+            g = first
+            for t, i in todo:
+                last = math.ceil(t / SAMPLE_STEP) - 1 if up else math.floor(t / SAMPLE_STEP) + 1
+                if (last < first) if up else (last > first):          # no grid opening between
+                    out[i] = self._leg_mask(q, side, phi_from, t, deadline)
+                    continue
+                if mask is None:
+                    mask = self._leg_mask(q, side, phi_from, first * SAMPLE_STEP, deadline)
+                while not isinstance(mask, Outcome):
+                    legs = [self._next_leg(s, side, up, g) for s in bits(mask)]
+                    k = min(legs) if up else max(legs)             # the next leg to track
+                    if (k >= last) if up else (k < last):
+                        break
+                    mask = _image(mask, lambda s: self._grid_leg(s, side, up, k, deadline))
+                    g = k + 1 if up else k
+                if isinstance(mask, Outcome):
+                    out[i] = mask
                 else:
-                    out = 1 << s
-            else:
-                out = self._block(s, side, up, level - 1, p, deadline)
-                if not isinstance(out, Outcome):
-                    out = self._apply(out, side, up, level - 1, p + (1 << (level - 1)), deadline)
-            self._blocks[key] = out
+                    out[i] = _image(mask, lambda s: self._leg_mask(s, side, last * SAMPLE_STEP, t, deadline))
         return out
+
+    def _next_leg(self, s: int, side: int, up: bool, g: int) -> int:
+        """The first grid leg from grid opening g on (up: leg k from k to k + 1, k >= g; down:
+        leg k from k + 1 to k, k < g, the largest) that state s may leave: one it may move
+        over, or one beyond the table (Tracker.stays itself is asked there)."""
+        legs = self._moving_legs(side, up)[s]
+        if up:
+            if g < self.k0 or g >= self.k1:
+                return g
+            i = bisect.bisect_left(legs, g)
+            return min(legs[i], self.k1) if i < len(legs) else self.k1
+        if g - 1 >= self.k1 or g - 1 < self.k0:
+            return g - 1
+        i = bisect.bisect_left(legs, g) - 1
+        return max(legs[i], self.k0 - 1) if i >= 0 else self.k0 - 1
+
+    def _grid_leg(self, s: int, side: int, up: bool, k: int, deadline: float) -> int | Outcome:
+        """States (a bitmask), or the failure, after grid leg k (up: from k to k + 1; down:
+        from k + 1 to k) for a part in state s, kept."""
+        key = (s, side, up, k)
+        out = self._grid_legs.get(key)
+        if out is None:
+            a, b = (k, k + 1) if up else (k + 1, k)
+            phi_a, phi_b = a * SAMPLE_STEP, b * SAMPLE_STEP
+            if not self.k0 <= k < self.k1:        # beyond the table: Tracker.stays itself
+                out = self._leg_mask(s, side, phi_a, phi_b, deadline)
+            else:
+                out = self._leg_mask(s, side, phi_a, phi_b, deadline, stays=not self._moves(s, side, up, k))
+            self._grid_legs[key] = out
+        return out
+
+    def _moves(self, s: int, side: int, up: bool, k: int) -> bool:
+        legs = self._moving_legs(side, up)[s]
+        i = bisect.bisect_left(legs, k)
+        return i < len(legs) and legs[i] == k
 
     def _leg_mask(self, q: int, side: int, phi_from: float, phi_to: float, deadline: float,
                   stays: bool | None = None) -> int | Outcome:

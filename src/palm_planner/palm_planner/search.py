@@ -53,7 +53,6 @@ class HomingSearch:
         tracker = library.tracker
         self.m = tracker.mech.m
         self._fail = 1 << tracker.mech.n_states
-        self._changes: dict[tuple[int, int, float, float], int | None] = {}
         self._arrays: dict[int | None, tuple[np.ndarray, np.ndarray]] = {}     # _move_tables
         self._rows: dict[tuple[int, int, float], tuple[np.ndarray, np.ndarray]] = {}   # _change_rows
         self.opening_invariant = self._opening_invariant()
@@ -86,16 +85,6 @@ class HomingSearch:
                 masks[q // self.m] |= 1 << q
         return masks[0], masks[1]
 
-    def _opening_change(self, q: int, side: int, phi_from: float, phi_to: float,
-                        deadline: float = math.inf) -> int | None:
-        if (self.opening_invariant[side] >> q) & 1 or phi_from == phi_to:
-            return 1 << q
-        key = (q, side, phi_from, phi_to)
-        if key not in self._changes:
-            out = self.library.opening_change(q, side, phi_from, phi_to, deadline)
-            self._changes[key] = None if out.failure else mask_of(out.states)
-        return self._changes[key]
-
     def _moves(self, side: int | None) -> list[Motion]:
         if side is None:
             return self.library.half
@@ -122,19 +111,26 @@ class HomingSearch:
 
     def _change_rows(self, q: int, side: int, phi: float, deadline: float) -> tuple[np.ndarray, np.ndarray]:
         """Where state q goes when the opening changes from phi to each full tilt's from palm
-        `side` horizontal: (M, S) bool, and (M,) bool where that change must not be made; kept."""
+        `side` horizontal: (M, S) bool, and (M,) bool where that change must not be made; kept.
+        A state in `opening_invariant` stays, and so does any state where the opening is the
+        tilt's already."""
         key = (q, side, phi)
         rows = self._rows.get(key)
         if rows is None:
             moves = self._moves(side)
             moved = np.zeros((len(moves), self.library.tracker.mech.n_states), dtype=bool)
             banned = np.zeros(len(moves), dtype=bool)
-            for i, motion in enumerate(moves):
-                r = self._opening_change(q, side, phi, motion.phi, deadline)
-                if r is None:
-                    banned[i] = True
-                else:
-                    moved[i, list(bits(r))] = True
+            if (self.opening_invariant[side] >> q) & 1:
+                moved[:, q] = True
+            else:
+                targets = sorted({motion.phi for motion in moves} - {phi})
+                after = dict(zip(targets, self.library.opening_change_masks(q, side, phi, targets, deadline)))
+                for i, motion in enumerate(moves):
+                    r = 1 << q if motion.phi == phi else after[motion.phi]
+                    if r is None:
+                        banned[i] = True
+                    else:
+                        moved[i, list(bits(r))] = True
             rows = self._rows[key] = (moved, banned)
         return rows
 

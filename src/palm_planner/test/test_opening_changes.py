@@ -112,6 +112,25 @@ def test_a_change_of_opening_is_every_leg_of_it_tracked(outline, friction, side)
             assert changes.change(q, side, phi_from, phi_to) == got    # the same with tails shared
 
 
+@pytest.mark.parametrize("outline", [PENTAGON, TALL], ids=["pentagon", "tall"])
+@pytest.mark.parametrize("side", [LEFT, RIGHT])
+def test_changes_to_many_openings_in_one_sweep_are_each_change_tracked_leg_by_leg(outline, side):
+    """The search asks for the changes from one opening to every library opening of a side at
+    once (`changes_from`): each must be the change tracked on its own, leg by leg, from above
+    and below, past grid openings and between two of them."""
+    tracker = Tracker(ConeMechanics(make_part(outline, units="mm"), PALM), FrictionRange(0.0, 0.2))
+    changes = OpeningChanges(tracker, math.radians(20.0), math.radians(160.0))
+    targets = [math.radians(d) for d in (20.0, 21.3, 40.0, 69.9, 70.1, 70.2, 70.6, 88.0, 91.0, 120.0, 159.9, 160.0)]
+    for phi_from in (math.radians(70.15), math.radians(90.0)):
+        for q in tracker.restable(_poses(side, phi_from, phi_from)[0]):
+            for phi_to, got in zip(targets, changes.changes_from(q, side, phi_from, targets)):
+                want = _leg_by_leg(tracker, q, side, phi_from, phi_to)
+                if want.failure:
+                    assert isinstance(got, Outcome) and got.failure, (q, math.degrees(phi_to))
+                else:
+                    assert got == sum(1 << s for s in want.states), (q, math.degrees(phi_to))
+
+
 def test_a_leaning_pentagon_is_moved_by_a_change_of_opening():
     """Not every change is the identity: a state held by friction alone may fall on the way
     (the case the jumps must not skip)."""

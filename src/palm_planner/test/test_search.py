@@ -165,16 +165,18 @@ def test_search_tracks_opening_changes_of_leaning_states():
     search, m = HomingSearch(lib), tracker.mech.m
     phi_from = lib.limits.start[0]
     changed = 0
-    for motion in lib.full[CCW][::3]:           # right palm horizontal, as after a cw tilt
-        for q in range(m):                      # states on the left palm: leaning
-            got = search._opening_change(q, RIGHT, phi_from, motion.phi)
+    moves = list(enumerate(lib.full[CCW]))[::3]      # right palm horizontal, as after a cw tilt
+    for q in range(2 * m):
+        moved, banned = search._change_rows(q, RIGHT, phi_from, math.inf)
+        for i, motion in moves:
             out = lib.opening_change(q, RIGHT, phi_from, motion.phi)
-            want = None if out.failure else sum(1 << r for r in out.states)
-            assert got == want, (q, math.degrees(motion.phi))
-            changed += want != 1 << q
-        for q in range(m, 2 * m):               # statically stable edges on the horizontal palm
-            assert search._opening_change(q, RIGHT, phi_from, motion.phi) == 1 << q
-            assert lib.opening_change(q, RIGHT, phi_from, motion.phi).states == frozenset([q])
+            assert banned[i] == bool(out.failure), (q, math.degrees(motion.phi))
+            if not out.failure:
+                assert set(np.flatnonzero(moved[i]).tolist()) == out.states, (q, math.degrees(motion.phi))
+            if q < m:                           # states on the left palm: leaning
+                changed += bool(out.failure) or out.states != {q}
+            else:                               # statically stable edges on the horizontal palm
+                assert out.states == frozenset([q]) and not banned[i]
     assert changed, "some opening change moves or wedges a leaning state"
 
 
@@ -184,7 +186,11 @@ def image_one_by_one(search: HomingSearch, belief: int, side, phi, motion) -> in
     every state it may be in; None where some state has no outcome or a failure."""
     out = 0
     for q in bits(belief):
-        moved = 1 << q if side is None or phi is None else search._opening_change(q, side, phi, motion.phi)
+        if side is None or phi is None or phi == motion.phi or (search.opening_invariant[side] >> q) & 1:
+            moved = 1 << q
+        else:
+            change = search.library.opening_change(q, side, phi, motion.phi)
+            moved = None if change.failure else mask_of(change.states)
         if moved is None:
             return None
         for r in bits(moved):
