@@ -234,7 +234,7 @@ class SectionTimer:
         def grid_size(args):
             lib = args[0]
             lo, hi = lib.limits.phi_min, lib.limits.phi_max
-            timer.grid_left = (max(1, math.ceil((hi - lo) / lib.grid_step)) + 1) if hi - lo > lib.resolution else 0
+            timer.grid_left = (max(1, math.ceil((hi - lo) / lib.full_grid_step)) + 1) if hi - lo > lib.resolution else 0
 
         def tilt_phase(args, kwargs):
             if timer.changes_depth:
