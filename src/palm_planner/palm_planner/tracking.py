@@ -637,9 +637,10 @@ class _FixedOpening:
         return _roll_u(self.tracker, q, (self.phi, self.beta_a), (self.phi, self.beta_b), u_from)
 
     def exit_spans(self, q: int, entry: float, x_lo: float, x_hi: float) -> list[tuple[float, float, float]]:
-        """Stretches of the tilt over which q may be left, each with the friction that holds q
-        up to its far end: cut where q's held region ends at each friction level and where
-        its pivot changes (exact events: nothing is stepped past, so `entry` plays no part)."""
+        """Stretches of the tilt over which q may be left, each with the friction up to which
+        q may be left by its far end (`_leaving_friction`): cut where q's held region ends at
+        each friction level and where its pivot changes (exact events: nothing is stepped
+        past, so `entry` plays no part)."""
         key = (q, x_lo, x_hi)
         if key not in self._spans:
             self._spans[key] = self._exit_spans(q, x_lo, x_hi)
@@ -653,8 +654,20 @@ class _FixedOpening:
                 cuts.add(u)
         pts = sorted(cuts)
         if len(pts) == 1:
-            return [(pts[0], pts[0], self.friction_to_hold(q, pts[0]))]
-        return [(u0, u1, self.friction_to_hold(q, u1)) for u0, u1 in zip(pts[:-1], pts[1:])]
+            return [(pts[0], pts[0], self._leaving_friction(q, pts[0]))]
+        return [(u0, u1, self._leaving_friction(q, u1)) for u0, u1 in zip(pts[:-1], pts[1:])]
+
+    def _leaving_friction(self, q: int, u: float) -> float:
+        """The friction up to which q may be left by the time the tilt reaches u: the largest
+        level whose held region ends right there, where some do (the regions of several levels
+        end together where what ends them does not depend on friction, and every one of those
+        levels leaves q there), else the smallest level that still holds q at u (the frictions
+        below it have let q go before)."""
+        mu = self.friction_to_hold(q, u)
+        for level_mu, end in zip(self.reg.levels, self._cut_candidates(q)):
+            if end == u and level_mu > mu:
+                mu = level_mu
+        return mu
 
     def _cut_candidates(self, q: int) -> list[float]:
         """Where along the tilt q's held region ends at each friction level, and where its

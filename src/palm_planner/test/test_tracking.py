@@ -9,7 +9,7 @@ import time
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import HealthCheck, assume, example, given, settings
 from hypothesis import strategies as st
 
 from palm_planner import tracking
@@ -167,6 +167,34 @@ def test_frictionless_outcome_is_inside_the_friction_aware_outcome(part, tilt):
         frictionless = zero.track(q, [(phi, a), (phi, b)])
         assert frictionless.states <= with_friction.states, \
             (q, math.degrees(phi), math.degrees(a), math.degrees(b), frictionless, with_friction)
+
+
+# a triangle whose state 4 is left, in a full ccw tilt at 20 deg, where the held regions of
+# every level from 0.125 to 0.2 end together: at 0.2 the fall may jam to the end of the tilt
+EVEN_END_TRIANGLE = [[0.70737202, 9.97494987], [10.0, 0.0], [5.40302306, 8.41470985]]
+
+
+@PROPERTY
+@given(any_part, tilts(), st.sampled_from([0.025, 0.1, 0.2]))
+@example(make_part(EVEN_END_TRIANGLE, units="mm"),
+         (math.radians(20.0), -half_span(math.radians(20.0)), half_span(math.radians(20.0))), 0.2)
+def test_a_friction_coefficient_inside_the_range_ends_inside_the_ranges_outcome(part, tilt, mu):
+    """What the part may do for one friction coefficient it may do for the range that holds it
+    (the plans are valid for every friction in their range): a tilt that one coefficient may
+    end wedged is not used over the range, and otherwise its end states are the range's too.
+    Where the held regions of several levels end at one tilt, every one of those levels leaves
+    the state there, so the fall from it is taken with the largest."""
+    phi, a, b = tilt
+    mech = ConeMechanics(part, PALM)
+    over_range = Tracker(mech, FrictionRange(0.0, 0.2))
+    one = Tracker(mech, FrictionRange(mu, mu))
+    for q in one.restable((phi, a)):
+        ranged = over_range.track(q, [(phi, a), (phi, b)])
+        if ranged.failure:
+            continue
+        alone = one.track(q, [(phi, a), (phi, b)])
+        assert alone.failure is None and alone.states <= ranged.states, \
+            (q, mu, math.degrees(phi), math.degrees(a), math.degrees(b), alone, ranged)
 
 
 @st.composite
