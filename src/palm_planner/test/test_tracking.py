@@ -197,6 +197,27 @@ def test_a_friction_coefficient_inside_the_range_ends_inside_the_ranges_outcome(
             (q, mu, math.degrees(phi), math.degrees(a), math.degrees(b), alone, ranged)
 
 
+@PROPERTY
+@given(any_part, st.floats(20.0, 160.0), st.floats(-3.0, 3.0), st.sampled_from([1.0, -1.0]),
+       st.sampled_from([0.025, 0.1, 0.2]))
+def test_a_friction_coefficient_inside_the_range_ends_inside_the_ranges_outcome_as_the_opening_changes(
+        part, phi_deg, step_deg, sign, mu):
+    """The same along a change of opening with a palm kept horizontal (exits found by sign
+    change and bisection there)."""
+    phi_a = math.radians(phi_deg)
+    phi_b = min(max(phi_a + math.radians(step_deg), math.radians(20.0)), math.radians(160.0))
+    a, b = (phi_a, sign * half_span(phi_a)), (phi_b, sign * half_span(phi_b))
+    mech = ConeMechanics(part, PALM)
+    over_range = Tracker(mech, FrictionRange(0.0, 0.2))
+    one = Tracker(mech, FrictionRange(mu, mu))
+    for q in one.restable(a):
+        ranged = over_range.track(q, [a, b])
+        if ranged.failure:
+            continue
+        alone = one.track(q, [a, b])
+        assert alone.failure is None and alone.states <= ranged.states, (q, mu, phi_deg, step_deg, sign, alone, ranged)
+
+
 @st.composite
 def paths(draw):
     phi = math.radians(draw(st.floats(20.0, 160.0)))
