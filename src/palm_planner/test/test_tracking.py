@@ -185,16 +185,21 @@ def test_a_friction_coefficient_inside_the_range_ends_inside_the_ranges_outcome(
     Where the held regions of several levels end at one tilt, every one of those levels leaves
     the state there, so the fall from it is taken with the largest."""
     phi, a, b = tilt
+    _assert_one_friction_inside_the_range(part, mu, (phi, a), (phi, b))
+
+
+def _assert_one_friction_inside_the_range(part: Part, mu: float, a, b) -> None:
+    """From every state friction mu alone lets rest at pose a, the segment a-b with mu alone
+    ends inside what it ends in over [0, 0.2] (where that is no failure)."""
     mech = ConeMechanics(part, PALM)
     over_range = Tracker(mech, FrictionRange(0.0, 0.2))
     one = Tracker(mech, FrictionRange(mu, mu))
-    for q in one.restable((phi, a)):
-        ranged = over_range.track(q, [(phi, a), (phi, b)])
+    for q in one.restable(a):
+        ranged = over_range.track(q, [a, b])
         if ranged.failure:
             continue
-        alone = one.track(q, [(phi, a), (phi, b)])
-        assert alone.failure is None and alone.states <= ranged.states, \
-            (q, mu, math.degrees(phi), math.degrees(a), math.degrees(b), alone, ranged)
+        alone = one.track(q, [a, b])
+        assert alone.failure is None and alone.states <= ranged.states, (q, mu, a, b, alone, ranged)
 
 
 @PROPERTY
@@ -206,16 +211,7 @@ def test_a_friction_coefficient_inside_the_range_ends_inside_the_ranges_outcome_
     change and bisection there)."""
     phi_a = math.radians(phi_deg)
     phi_b = min(max(phi_a + math.radians(step_deg), math.radians(20.0)), math.radians(160.0))
-    a, b = (phi_a, sign * half_span(phi_a)), (phi_b, sign * half_span(phi_b))
-    mech = ConeMechanics(part, PALM)
-    over_range = Tracker(mech, FrictionRange(0.0, 0.2))
-    one = Tracker(mech, FrictionRange(mu, mu))
-    for q in one.restable(a):
-        ranged = over_range.track(q, [a, b])
-        if ranged.failure:
-            continue
-        alone = one.track(q, [a, b])
-        assert alone.failure is None and alone.states <= ranged.states, (q, mu, phi_deg, step_deg, sign, alone, ranged)
+    _assert_one_friction_inside_the_range(part, mu, (phi_a, sign * half_span(phi_a)), (phi_b, sign * half_span(phi_b)))
 
 
 @st.composite
