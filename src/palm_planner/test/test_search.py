@@ -551,6 +551,38 @@ def test_every_pentagon_plan_replays_from_each_single_initial_state(mu_max):
             assert out.failure is None and out.states and out.states <= goal, (plan.goal, q, out)
 
 
+def _broken_with_friction(plan, tracker: Tracker, start) -> str | None:
+    """Where a plan fails when the part has the tracker's friction: replayed from the initial
+    states that can rest at the start with it, a step that may fail or reach a state outside
+    its belief, or an end outside the goal; None when it holds."""
+    reached = {q for q in plan.initial if tracker.can_rest(q, start)}
+    for k, step in enumerate(plan.steps):
+        outs = [tracker.track(q, _radians(step.waypoints)) for q in sorted(reached)]
+        if any(out.failure for out in outs):
+            return f"step {k}: {[out.failure for out in outs if out.failure]}"
+        reached = set().union(*(out.states for out in outs))
+        if not reached <= set(step.belief):
+            return f"step {k}: reached {sorted(reached)} outside {sorted(step.belief)}"
+    return None if reached <= set(plan.goal_class or [plan.goal]) else f"ends in {sorted(reached)}"
+
+
+@pytest.mark.parametrize("mu_max", SLOW)
+def test_every_pentagon_plan_holds_for_each_friction_of_its_range_alone(mu_max):
+    """The plans are valid for every friction in their range: replayed with a tracker of one
+    friction coefficient, each level of the range in turn, every plan holds. (The frictionless
+    plans, replayed so at the range's largest friction, do not all hold: the check can tell.)"""
+    range_tracker = tracker_for("pentagon", mu_max)
+    start = load_planner_settings(CONFIG).limits.start
+    plans = [plan for plan in all_plans("pentagon", mu_max) if plan.steps is not None]
+    assert plans
+    for mu in range_tracker.levels:
+        tracker = Tracker(range_tracker.mech, FrictionRange(mu, mu))
+        broken = {plan.goal: _broken_with_friction(plan, tracker, start) for plan in plans}
+        assert not any(broken.values()), (mu, broken)
+    rough = Tracker(range_tracker.mech, FrictionRange(mu_max, mu_max))
+    assert any(_broken_with_friction(plan, rough, start) for plan in all_plans("pentagon", 0.0) if plan.steps)
+
+
 def test_waypoints_follow_the_motions():
     """Each step starts where the last ended; a full tilt first changes the opening with the
     horizontal palm kept horizontal, then tilts from that palm horizontal to the other."""
