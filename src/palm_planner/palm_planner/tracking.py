@@ -514,6 +514,9 @@ class Tracker:
         ahead = float(np.sign(b[1] - a[1])) if a[0] == b[0] else 0.0
         ends: set[int] = set()
         seen: set[tuple[int, float, float]] = set()
+        # per work item: the items it leads to, and those that end the tracking (for _settled)
+        leads: dict[tuple[int, float, float], list[tuple[int, float, float]]] = {}
+        ending: set[tuple[int, float, float]] = set()
         work = [(q, 0.0, 0.0)]
         while work:
             t, ua, ub = work.pop()
@@ -540,6 +543,7 @@ class Tracker:
                     x_hi = u_roll
             if x_hi > 1.0:
                 ends.add(t)
+                ending.add(key)
             if x_lo <= 1.0 and not (kind == "certain" and x_lo >= u_roll):
                 spans += [(u0, u1, mu, 0) for u0, u1, mu in seg.exit_spans(t, ua, x_lo, x_hi)]
             falls = [(u0, u1, mu, sense, 0.0) for u0, u1, mu, sense in spans]
@@ -576,6 +580,9 @@ class Tracker:
                         jammed.add((round(offset, 12), round(u_release, 12)))
                         falls.append((u_release, u_release, mu, d, offset))
             work.extend((s, lo, hi) for s, (lo, hi) in entries.items())
+            leads[key] = [(s, round(lo, 12), round(hi, 12)) for s, (lo, hi) in entries.items()]
+        if not _settled(leads, ending):
+            return Outcome(frozenset(), "tracking did not settle (falls lead back and forth at one pose)")
         return Outcome(frozenset(ends))
 
 
@@ -813,6 +820,24 @@ def _midpoints(lo: float, hi: float, depth: int, out: list[float]) -> None:
         out.append(mid)
         _midpoints(lo, mid, depth - 1, out)
         _midpoints(mid, hi, depth - 1, out)
+
+
+def _settled(leads: dict, ending: set) -> bool:
+    """Whether every work item of a tracking leads to one that ends it. Items that only lead
+    to each other (falls from two states whose regions end at one tilt, each landing in the
+    other there) would drop the part's branch without an end state: the model does not say
+    where the part goes then, so the motion is not used from that start."""
+    back: dict = {}
+    for item, nexts in leads.items():
+        for n in nexts:
+            back.setdefault(n, []).append(item)
+    reach, stack = set(ending), list(ending)
+    while stack:
+        for prev in back.get(stack.pop(), ()):
+            if prev not in reach:
+                reach.add(prev)
+                stack.append(prev)
+    return len(reach) == len(leads)
 
 
 def _elevation(pose: Pose, palm: int) -> float:

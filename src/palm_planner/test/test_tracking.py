@@ -214,6 +214,27 @@ def test_a_friction_coefficient_inside_the_range_ends_inside_the_ranges_outcome_
     _assert_one_friction_inside_the_range(part, mu, (phi_a, sign * half_span(phi_a)), (phi_b, sign * half_span(phi_b)))
 
 
+# a star-shaped part: in a full ccw tilt at 91 deg with friction 0.2, state 10 falls into 9 at
+# beta 3.884 deg, where 9's held region ends, and 9 falls back into 10, whose region ends there too
+BACK_AND_FORTH_STAR = [[8.44658314, 4.06766005], [5.06585464, 6.35238080], [1.11260467, 4.87463956],
+                       [-2.22520934, 9.74927912], [-2.33808676, 2.93186806], [-3.37863325, 1.62706402],
+                       [-10.0, 0.0], [-4.50484434, -2.16941870], [-3.11744901, -3.90915741],
+                       [-1.11260467, -4.87463956], [1.87752038, -8.22595426], [4.67617351, -5.86373612],
+                       [4.50484434, -2.16941870], [5.0, 0.0]]
+
+
+def test_falls_that_lead_back_and_forth_at_one_pose_do_not_settle():
+    """Two states whose regions end at one tilt, each falling into the other there: the model
+    does not say where the part goes, so the tracking fails (the motion is not used from that
+    start) instead of ending in no state at all."""
+    mech = ConeMechanics(make_part(BACK_AND_FORTH_STAR, units="mm"), PALM)
+    phi = math.radians(91.0)
+    tilt = [(phi, -half_span(phi)), (phi, half_span(phi))]
+    out = Tracker(mech, FrictionRange(0.2, 0.2)).track(10, tilt)
+    assert out.failure is not None and "did not settle" in out.failure, out
+    assert Tracker(mech, FrictionRange(0.2, 0.2)).track(11, tilt).states      # a neighbour does end
+
+
 @st.composite
 def paths(draw):
     phi = math.radians(draw(st.floats(20.0, 160.0)))
