@@ -520,7 +520,7 @@ class Tracker:
         work = [(q, 0.0, 0.0)]
         while work:
             t, ua, ub = work.pop()
-            key = (t, round(ua, 12), round(ub, 12))
+            key = _item_key(t, ua, ub)
             if key in seen:
                 continue
             seen.add(key)
@@ -580,7 +580,7 @@ class Tracker:
                         jammed.add((round(offset, 12), round(u_release, 12)))
                         falls.append((u_release, u_release, mu, d, offset))
             work.extend((s, lo, hi) for s, (lo, hi) in entries.items())
-            leads[key] = [(s, round(lo, 12), round(hi, 12)) for s, (lo, hi) in entries.items()]
+            leads[key] = [_item_key(s, lo, hi) for s, (lo, hi) in entries.items()]
         if not _settled(leads, ending):
             return Outcome(frozenset(), "tracking did not settle (falls lead back and forth at one pose)")
         return Outcome(frozenset(ends))
@@ -820,6 +820,13 @@ def _midpoints(lo: float, hi: float, depth: int, out: list[float]) -> None:
         out.append(mid)
         _midpoints(lo, mid, depth - 1, out)
         _midpoints(mid, hi, depth - 1, out)
+
+
+def _item_key(t: int, ua: float, ub: float) -> tuple[int, float, float]:
+    """A work item of the event loop as it is told apart (the seen set, and `_settled`'s
+    graph): state and entry range rounded to 1e-12, so ranges that differ only in their last
+    bits are one item."""
+    return t, round(ua, 12), round(ub, 12)
 
 
 def _settled(leads: dict, ending: set) -> bool:
