@@ -514,14 +514,18 @@ class Tracker:
         ahead = float(np.sign(b[1] - a[1])) if a[0] == b[0] else 0.0
         ends: set[int] = set()
         seen: set[tuple[int, float, float]] = set()
-        # per work item: the items it leads to, and those that end the tracking (for _settled)
-        leads: dict[tuple[int, float, float], list[tuple[int, float, float]]] = {}
+        # per work item: the entries it leads to, and those that end the tracking (for _settled)
+        leads: dict[tuple[int, float, float], dict[int, tuple[float, float]]] = {}
         ending: set[tuple[int, float, float]] = set()
+        # an item met again, or one that neither ends nor leads on: only then may some item
+        # lead to no end (else the items form a tree whose every leaf ends)
+        met_again = False
         work = [(q, 0.0, 0.0)]
         while work:
             t, ua, ub = work.pop()
             key = _item_key(t, ua, ub)
             if key in seen:
+                met_again = True
                 continue
             seen.add(key)
             if time.monotonic() > deadline:
@@ -580,8 +584,9 @@ class Tracker:
                         jammed.add((round(offset, 12), round(u_release, 12)))
                         falls.append((u_release, u_release, mu, d, offset))
             work.extend((s, lo, hi) for s, (lo, hi) in entries.items())
-            leads[key] = [_item_key(s, lo, hi) for s, (lo, hi) in entries.items()]
-        if not _settled(leads, ending):
+            leads[key] = entries
+            met_again |= not entries and key not in ending
+        if met_again and not _settled(leads, ending):
             return Outcome(frozenset(), "tracking did not settle (falls lead back and forth at one pose)")
         return Outcome(frozenset(ends))
 
@@ -835,9 +840,9 @@ def _settled(leads: dict, ending: set) -> bool:
     other there) would drop the part's branch without an end state: the model does not say
     where the part goes then, so the motion is not used from that start."""
     back: dict = {}
-    for item, nexts in leads.items():
-        for n in nexts:
-            back.setdefault(n, []).append(item)
+    for item, entries in leads.items():
+        for s, (lo, hi) in entries.items():
+            back.setdefault(_item_key(s, lo, hi), []).append(item)
     reach, stack = set(ending), list(ending)
     while stack:
         for prev in back.get(stack.pop(), ()):
