@@ -513,17 +513,19 @@ class Tracker:
         # fall is taken just past the exit, so the state left no longer holds: either sense)
         ahead = float(np.sign(b[1] - a[1])) if a[0] == b[0] else 0.0
         ends: set[int] = set()
-        seen: set[tuple[int, float, float]] = set()
+        seen: set[tuple[int, float, float, float]] = set()
         # per work item: the entries it leads to, and those that end the tracking (for _settled)
-        leads: dict[tuple[int, float, float], dict[int, tuple[float, float]]] = {}
-        ending: set[tuple[int, float, float]] = set()
+        leads: dict[tuple[int, float, float, float], dict[int, tuple[float, float, float]]] = {}
+        ending: set[tuple[int, float, float, float]] = set()
         # an item met again, or one that neither ends nor leads on: only then may some item
         # lead to no end (else the items form a tree whose every leaf ends)
         met_again = False
-        work = [(q, 0.0, 0.0)]
+        # a work item: a state, the range of the tilt over which it is entered, and the last
+        # entry from which it may roll as it lands (-1: none; it may still roll from ua on)
+        work = [(q, 0.0, 0.0, -1.0)]
         while work:
-            t, ua, ub = work.pop()
-            key = _item_key(t, ua, ub)
+            t, ua, ub, ur = work.pop()
+            key = _item_key(t, ua, ub, ur)
             if key in seen:
                 met_again = True
                 continue
@@ -542,7 +544,9 @@ class Tracker:
             kind = self.roll_kind[t]
             u_roll = seg.roll(t, ua) if kind != "none" else math.inf
             if u_roll <= min(x_hi, 1.0):
-                spans.append((u_roll, u_roll, self.friction.mu_max, self.rolls[t].direction))
+                # entered by a fall whose friction may roll it, after the palm got steep
+                # enough, the part rolls as it lands
+                spans.append((u_roll, min(max(ur, u_roll), x_hi, 1.0), self.friction.mu_max, self.rolls[t].direction))
                 if kind == "certain":
                     x_hi = u_roll
             if x_hi > 1.0:
@@ -551,7 +555,7 @@ class Tracker:
             if x_lo <= 1.0 and not (kind == "certain" and x_lo >= u_roll):
                 spans += [(u0, u1, mu, 0) for u0, u1, mu in seg.exit_spans(t, ua, x_lo, x_hi)]
             falls = [(u0, u1, mu, sense, 0.0) for u0, u1, mu, sense in spans]
-            entries: dict[int, tuple[float, float]] = {}
+            entries: dict[int, tuple[float, float, float]] = {}
             jammed: set[tuple[float, float]] = set()
             while falls:
                 if time.monotonic() > deadline:
@@ -574,8 +578,9 @@ class Tracker:
                     # one entry per landing state, spanning every exit that leads there:
                     # following it from the whole span covers each of them
                     e0, e1 = seg.u_range(lo, hi, u0, u_late)
-                    old = entries.get(s, (e0, e1))
-                    entries[s] = (min(old[0], e0), max(old[1], e1))
+                    e_roll = e1 if self.roll_kind[s] != "none" and mu > self.rolls[s].mu_crit else -1.0
+                    old = entries.get(s, (e0, e1, e_roll))
+                    entries[s] = (min(old[0], e0), max(old[1], e1), max(old[2], e_roll))
                 for offset, lo, hi in result.jams:
                     u_release = seg.release(lo, hi, u1)
                     if u_release > 1.0:
@@ -583,7 +588,7 @@ class Tracker:
                     if (round(offset, 12), round(u_release, 12)) not in jammed:
                         jammed.add((round(offset, 12), round(u_release, 12)))
                         falls.append((u_release, u_release, mu, d, offset))
-            work.extend((s, lo, hi) for s, (lo, hi) in entries.items())
+            work.extend((s, *entry) for s, entry in entries.items())
             leads[key] = entries
             met_again |= not entries and key not in ending
         if met_again and not _settled(leads, ending):
@@ -827,11 +832,11 @@ def _midpoints(lo: float, hi: float, depth: int, out: list[float]) -> None:
         _midpoints(mid, hi, depth - 1, out)
 
 
-def _item_key(t: int, ua: float, ub: float) -> tuple[int, float, float]:
+def _item_key(t: int, ua: float, ub: float, ur: float) -> tuple[int, float, float, float]:
     """A work item of the event loop as it is told apart (the seen set, and `_settled`'s
-    graph): state and entry range rounded to 1e-12, so ranges that differ only in their last
-    bits are one item."""
-    return t, round(ua, 12), round(ub, 12)
+    graph): state, entry range and last rolling entry rounded to 1e-12, so items that differ
+    only in their last bits are one."""
+    return t, round(ua, 12), round(ub, 12), round(ur, 12)
 
 
 def _settled(leads: dict, ending: set) -> bool:
@@ -841,8 +846,8 @@ def _settled(leads: dict, ending: set) -> bool:
     where the part goes then, so the motion is not used from that start."""
     back: dict = {}
     for item, entries in leads.items():
-        for s, (lo, hi) in entries.items():
-            back.setdefault(_item_key(s, lo, hi), []).append(item)
+        for s, entry in entries.items():
+            back.setdefault(_item_key(s, *entry), []).append(item)
     reach, stack = set(ending), list(ending)
     while stack:
         for prev in back.get(stack.pop(), ()):

@@ -238,6 +238,29 @@ def test_falls_that_lead_back_and_forth_at_one_pose_do_not_settle():
     assert Tracker(mech, FrictionRange(0.2, 0.2)).track(11, tilt).states      # a neighbour does end
 
 
+# a random 9-gon: in a full ccw tilt at 21 deg its state 12 may roll (onto 11) from beta -72
+# deg on, and state 11, left much later, may fall into 12
+LATE_ROLL_NONAGON = [[3.61867019, 3.45039506], [-0.396249784, 4.98427388], [-4.15440048, 6.24427391],
+                     [-9.87438889, 1.58001396], [-4.11838291, -2.83529932], [-3.33049959, -6.71995331],
+                     [0.237909579, -4.99433670], [3.16633642, -3.01909568], [3.75, 0.0]]
+
+
+def test_a_state_entered_past_the_pose_where_it_rolls_rolls_as_it_lands():
+    """A state entered after its palm got steep enough for it to roll, by a fall whose friction
+    may roll it, rolls as it lands, wherever in the tilt that is, not only where the palm first
+    gets that steep: over [0, 0.2] the part may then end in 7, as some frictions alone say
+    (with 0.1125-0.16 alone, 11 falls into 12 and 12 rolls back into 11 at once: most of them
+    do not settle). Falls whose friction cannot roll it do not (test_fall_lag's pentagon)."""
+    mech = ConeMechanics(make_part(LATE_ROLL_NONAGON, units="mm"), PALM)
+    phi = math.radians(21.0)
+    tilt = [(phi, -half_span(phi)), (phi, half_span(phi))]
+    over_range = Tracker(mech, FrictionRange(0.0, 0.2)).track(11, tilt)
+    settled = [out.states for out in (Tracker(mech, FrictionRange(mu, mu)).track(11, tilt)
+                                      for mu in np.arange(0.1, 0.16, 0.0025)) if not out.failure]
+    assert {7} in settled
+    assert all(states <= over_range.states for states in settled), (over_range, settled)
+
+
 @st.composite
 def paths(draw):
     phi = math.radians(draw(st.floats(20.0, 160.0)))
