@@ -26,13 +26,14 @@ IFACE_HASH  := $(shell { find src/palm_interfaces -type f -print0 | sort -z | xa
                          sha256sum tools/build_interfaces.py; } | sha256sum | cut -c1-16)
 IFACE_STAMP := $(VENV)/.interfaces-$(IFACE_HASH)
 
-.PHONY: help setup test demo bench clean
+.PHONY: help setup test demo bench property-long clean
 
 help:
 	@echo "make demo    the ROS 2 suite in simulation: plan the pentagon over the service, execute it from 3 drops (runs setup first)"
 	@echo "make test    run the whole test suite (runs setup first)"
 	@echo "make setup   create or update $(VENV)/ (Python packages, ROS 2, palm_interfaces, console scripts)"
 	@echo "make bench   run the planner benchmark"
+	@echo "make property-long  the model's property tests with PROPERTY_SCALE (default 10) times their examples"
 	@echo "make clean   remove $(VENV)/"
 
 setup: $(STAMP) $(IFACE_STAMP)
@@ -84,6 +85,14 @@ demo: setup
 
 bench: setup
 	$(VPY) bench/plan_bench.py
+
+# The model's property tests (hypothesis) with PROPERTY_SCALE times their examples, derandomized
+# as in CI unless HYPOTHESIS_PROFILE=explore: longer runs found flaws of the friction model that
+# the CI's examples did not (src/palm_planner/test/part_strategies.py).
+PROPERTY_TESTS := $(addprefix src/palm_planner/test/,test_geometry.py test_mechanics.py test_friction.py \
+                    test_tracking.py test_opening_changes.py test_tiltmaps.py test_frictionless_search.py)
+property-long: setup
+	PROPERTY_SCALE=$(or $(PROPERTY_SCALE),10) $(VPY) -m pytest -p no:cacheprovider $(PROPERTY_TESTS)
 
 clean:
 	rm -rf $(VENV)

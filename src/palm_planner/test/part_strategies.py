@@ -3,13 +3,35 @@ several test modules use."""
 from __future__ import annotations
 
 import math
+import os
 
 import numpy as np
-from hypothesis import assume
+from hypothesis import HealthCheck, assume, settings
 from hypothesis import strategies as st
 
 from palm_planner.errors import PalmInputError
 from palm_planner.geometry import Part, convex_hull, make_part
+
+
+
+def _property_scale() -> int:
+    value = os.environ.get("PROPERTY_SCALE", "1")
+    if not value.isdigit() or int(value) < 1:
+        raise ValueError(f"PROPERTY_SCALE must be a positive integer, got {value!r}")
+    return int(value)
+
+
+# PROPERTY_SCALE=N gives the model's property tests N times their examples (`make
+# property-long`): runs of 2500 examples found flaws of the friction model that 60 did not
+PROPERTY_SCALE = _property_scale()
+
+
+def property_settings(max_examples: int) -> settings:
+    """Settings of a property test of the model: `max_examples` times PROPERTY_SCALE, no
+    deadline; derandomized or not as the hypothesis profile says (conftest.py)."""
+    return settings(max_examples=max_examples * PROPERTY_SCALE, deadline=None,
+                    suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+
 
 # a near-square quadrilateral, mm (bench/plan_bench.py's random_outline(4, 7000), rounded): at
 # [0, 0.2] each half tilt from the start pose may leave some initial state wedged on two vertices

@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, assume, event, given, settings
+from hypothesis import assume, event, given
 from hypothesis import strategies as st
 
 from palm_planner.errors import PalmInputError
@@ -16,10 +16,9 @@ from palm_planner.friction import (FrictionRange, Roll, _angular_hull, _angular_
                                    gravity_reaction, held_by_lp, held_regions, roll_of, roll_possibility)
 from palm_planner.geometry import make_part
 from palm_planner.mechanics import LEFT, RIGHT, ConeMechanics, half_span
-from part_strategies import convex_parts
+from part_strategies import convex_parts, property_settings
 
-PROPERTY = settings(max_examples=80, deadline=None, derandomize=True,
-                    suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+PROPERTY = property_settings(80)
 PENTAGON = [[0, 30], [27, 0], [69, 16], [56, 61], [29, 77]]
 L_BRACKET = [[0, 0], [60, 0], [60, 12], [12, 12], [12, 40], [0, 40]]
 

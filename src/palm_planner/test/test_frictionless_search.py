@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import given
 from hypothesis import strategies as st
 
 from palm_planner import frictionless_search as fs
@@ -21,7 +21,7 @@ from palm_planner.config import load_planner_settings
 from palm_planner.geometry import make_part
 from palm_planner.part_io import load_part
 from palm_planner.planning import Planner
-from part_strategies import convex_parts  # this folder is on sys.path (conftest.py)
+from part_strategies import convex_parts, property_settings  # this folder is on sys.path (conftest.py)
 
 CONFIG = Path(__file__).resolve().parents[3] / "config"
 SETTINGS = load_planner_settings(CONFIG, mu_max=0.0)             # with planner.yaml's fall lag
@@ -102,8 +102,7 @@ def test_fast_search_gives_the_general_searchs_plans(name, model):
         assert {g: _steps_key(p) for g, p in fast.plans.items()} == {g: _steps_key(p) for g, p in slow.plans.items()}
 
 
-@settings(max_examples=12, deadline=None, derandomize=True,
-          suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+@property_settings(12)
 @given(convex_parts(), st.sampled_from(MODELS))
 def test_fast_search_gives_the_general_searchs_plans_on_random_parts(part, model):
     planner = _planner(part, model)

@@ -6,16 +6,17 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import assume, given
 from hypothesis import strategies as st
 
 from palm_planner.errors import PalmInputError
 from palm_planner.geometry import Part, make_part, signed_area
+from part_strategies import property_settings  # this folder is on sys.path (conftest.py)
 
 PENTAGON = [[0, 30], [27, 0], [69, 16], [56, 61], [29, 77]]      # config/parts/pentagon.yaml
 L_BRACKET = [[0, 0], [60, 0], [60, 12], [12, 12], [12, 40], [0, 40]]
 
-PROPERTY = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+PROPERTY = property_settings(150)
 
 
 # ---------------------------------------------------------------- hand-checked examples

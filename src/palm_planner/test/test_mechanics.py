@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, assume, event, given, settings
+from hypothesis import assume, event, given
 from hypothesis import strategies as st
 
 from palm_planner.friction import FrictionRange
@@ -16,14 +16,13 @@ from palm_planner.geometry import Part, make_part
 from palm_planner.mechanics import (LEFT, RIGHT, ConeMechanics, half_span, in_region, palm_elevations,
                                     palm_normals)
 from palm_planner.tracking import Tracker
-from part_strategies import any_part  # this folder is on sys.path (conftest.py)
+from part_strategies import any_part, property_settings  # this folder is on sys.path (conftest.py)
 
 PALM = 10.0                      # metres: reach never matters in these tests
 GRID_DEG = 0.01                  # brute-force grid of orientations
 MATCH_DEG = 0.05                 # a grid minimum and a stable state's orientation must be this close
 CLEAR_DEG = 0.1                  # poses this close to a region end are ambiguous on the grid
-PROPERTY = settings(max_examples=60, deadline=None, derandomize=True,
-                    suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+PROPERTY = property_settings(60)
 
 SQUARE = [[0, 0], [50, 0], [50, 50], [0, 50]]
 RECTANGLE = [[0, 0], [80, 0], [80, 30], [0, 30]]
@@ -423,8 +422,7 @@ def paths(draw, mech: ConeMechanics):
     return q, path
 
 
-@settings(max_examples=30, deadline=None, derandomize=True,
-          suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+@property_settings(30)
 @given(st.data(), any_part)
 def test_event_driven_frictionless_tracking_matches_fine_steps(data, part):
     mech = ConeMechanics(part, PALM)

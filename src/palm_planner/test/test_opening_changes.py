@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, example, given, settings
+from hypothesis import example, given
 from hypothesis import strategies as st
 
 from palm_planner.friction import FrictionRange
@@ -14,11 +14,10 @@ from palm_planner.geometry import make_part
 from palm_planner.mechanics import LEFT, RIGHT, ConeMechanics, half_span
 from palm_planner.opening_changes import OpeningChanges
 from palm_planner.tracking import SAMPLE_STEP, Outcome, Tracker
-from part_strategies import any_part  # this folder is on sys.path (conftest.py)
+from part_strategies import any_part, property_settings  # this folder is on sys.path (conftest.py)
 
 PALM = 10.0
-PROPERTY = settings(max_examples=25, deadline=None, derandomize=True,
-                    suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+PROPERTY = property_settings(25)
 PENTAGON = [[0, 30], [27, 0], [69, 16], [56, 61], [29, 77]]
 TALL = [[0, 0], [12, 0], [12, 60], [0, 60]]    # mu_crit 0.2 standing: rolls within [0, 0.2]
 frictions = st.sampled_from([FrictionRange(0.0, 0.2), FrictionRange(0.05, 0.2), FrictionRange(0.1, 0.1), FrictionRange(0.0, 0.6)])

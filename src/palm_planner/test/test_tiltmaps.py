@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import given
 from hypothesis import strategies as st
 
 from palm_planner.config import load_planner_settings
@@ -20,12 +20,11 @@ from palm_planner.motions import CCW, CW, MotionLibrary
 from palm_planner.part_io import load_part
 from palm_planner.tiltmaps import ABSENT, FAIL, _once_each, fast_configurations, tilt_codes
 from palm_planner.tracking import Tracker
-from part_strategies import any_part  # this folder is on sys.path (conftest.py)
+from part_strategies import any_part, property_settings  # this folder is on sys.path (conftest.py)
 from pathlib import Path
 
 CONFIG = Path(__file__).resolve().parents[3] / "config"
-PROPERTY = settings(max_examples=50, deadline=None, derandomize=True,
-                    suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+PROPERTY = property_settings(50)
 # palm lengths: one that never matters and short ones (contacts leave the palm at small openings)
 PALMS = st.sampled_from([10.0, 0.0713, 0.0471])
 LAGS = st.sampled_from([0.0, math.radians(3.0), math.radians(12.0)])    # fall lags (rad)
@@ -267,8 +266,7 @@ def test_library_with_contacts_leaving_short_palms():
     assert fails
 
 
-@settings(max_examples=6, deadline=None, derandomize=True,
-          suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+@property_settings(6)
 @given(any_part)
 def test_library_has_every_map_of_the_grid_and_bisection_library_on_random_parts(part):
     settings_ = load_planner_settings(CONFIG, mu_max=0.0)

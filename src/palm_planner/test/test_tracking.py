@@ -9,7 +9,7 @@ import time
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, assume, example, given, settings
+from hypothesis import assume, example, given
 from hypothesis import strategies as st
 
 from palm_planner import tracking
@@ -17,11 +17,10 @@ from palm_planner.friction import FrictionRange, feasible_reactions
 from palm_planner.geometry import Part, make_part
 from palm_planner.mechanics import LEFT, RIGHT, ConeMechanics, half_span, palm_normals, pivot_gap
 from palm_planner.tracking import SAMPLE_STEP, Outcome, Tracker
-from part_strategies import any_part  # this folder is on sys.path (conftest.py)
+from part_strategies import any_part, property_settings  # this folder is on sys.path (conftest.py)
 
 PALM = 10.0
-PROPERTY = settings(max_examples=60, deadline=None, derandomize=True,
-                    suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+PROPERTY = property_settings(60)
 SQUARE = [[0, 0], [50, 0], [50, 50], [0, 50]]
 RECTANGLE = [[0, 0], [80, 0], [80, 30], [0, 30]]
 PENTAGON = [[0, 30], [27, 0], [69, 16], [56, 61], [29, 77]]
@@ -272,8 +271,7 @@ def paths(draw):
     return path
 
 
-@settings(max_examples=40, deadline=None, derandomize=True,
-          suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+@property_settings(40)
 @given(any_part, paths())
 def test_zero_friction_tracking_is_deterministic(part, path):
     mech = ConeMechanics(part, PALM)
