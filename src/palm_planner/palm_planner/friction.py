@@ -153,6 +153,12 @@ def _angular_hull_sorted(angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     centre = np.mod(start + 0.5 * width + math.pi, 2.0 * math.pi) - math.pi
     lo, hi = centre - 0.5 * width, centre + 0.5 * width
     whole = (~none) & (width > math.pi + 1e-9)
+    # two opposite directions and none between: their positive hull is a line, not the half
+    # turn on either side of it (which one the widest gap picks is down to rounding), so no
+    # direction but those two is balanced: empty, as for a tilt they are met at only in passing
+    ends = np.abs(np.mod(srt - start[..., None] + 1e-12, math.pi) - 1e-12) <= 1e-12
+    line = (~none) & (np.abs(width - math.pi) <= 1e-12) & np.all(ends | ~finite, axis=-1)
+    none = none | line
     lo = np.where(none, np.nan, np.where(whole, -np.inf, lo))
     hi = np.where(none, np.nan, np.where(whole, np.inf, hi))
     return lo, hi

@@ -214,13 +214,20 @@ _DIRECTION = st.one_of(st.just(math.nan), st.floats(-math.pi, math.pi),
 def test_angular_hull_shortcut_gives_the_general_methods_numbers(rows):
     """Rows spread over less than half a turn take the smallest-largest shortcut: every row
     must come out bit for bit as the sorting method gives it, nan and +-inf included, and the
-    arc must hold each of its directions (to rounding: the arc is re-centred modulo a turn)."""
+    arc must hold each of its directions (to rounding: the arc is re-centred modulo a turn),
+    but for two opposite directions alone, whose positive hull is a line: empty."""
     angles = np.array(rows, float)
     lo, hi = _angular_hull(angles)
     ref_lo, ref_hi = _angular_hull_sorted(angles)
     np.testing.assert_array_equal(lo, ref_lo)
     np.testing.assert_array_equal(hi, ref_hi)
     for row, a, b in zip(angles, lo, hi):
+        finite = [float(x) for x in row if not math.isnan(x)]
+        line = bool(finite) and all(min((x - finite[0]) % math.pi, -(x - finite[0]) % math.pi) <= 1e-12 for x in finite) \
+            and any(abs((x - finite[0]) % (2 * math.pi) - math.pi) <= 1e-12 for x in finite)
+        if line:
+            assert math.isnan(a) and math.isnan(b), (row, a, b)
+            continue
         assert all(_inside(float(a) - 1e-12, float(b) + 1e-12, float(x)) for x in row if not math.isnan(x))
     one_lo, one_hi = _angular_hull(angles[0])
     assert (float(one_lo), float(one_hi)) == (float(lo[0]), float(hi[0])) or math.isnan(lo[0])

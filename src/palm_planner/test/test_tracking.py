@@ -403,8 +403,15 @@ def test_a_contact_beyond_the_palm_is_a_failure():
     assert out.failure == "a contact would leave the palm" and not out.states
 
 
+# a triangle with a jam at 20 deg whose zero-moment reactions are two opposite directions alone
+# (make PROPERTY_SCALE=10 property-long found it): a line, not a half turn either side of it
+OPPOSITE_RAYS_TRIANGLE = [[-5.279862988691869, 11.536711102850838], [15.75, 0.0],
+                          [6.618703246884712, 10.308019563896732]]
+
+
 @PROPERTY
 @given(any_part, st.floats(20.0, 160.0), st.floats(0.02, 0.5), st.sampled_from([1, -1]))
+@example(make_part(OPPOSITE_RAYS_TRIANGLE, units="mm"), 20.0, 0.49999999999999994, 1)
 def test_a_sliding_fall_stops_only_where_a_static_jam_is_possible(part, phi_deg, mu, direction):
     """Sliding friction holds on half of each cone, so the tilts at which a falling part can
     come to rest on two vertices lie inside those at which such a rest can be held at all."""
