@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import assume, event, given
+from hypothesis import assume, event, example, given
 from hypothesis import strategies as st
 
 from palm_planner.friction import FrictionRange
@@ -120,8 +120,14 @@ def test_closed_form_stability_matches_grid_minima_of_u(part, pose):
 PROBE_DEG = 0.12     # just outside the ambiguous band around a region end
 
 
+# a triangle with an edge 6e-7 mm long, as `make PROPERTY_SCALE=10 property-long` drew it: that
+# edge's region at 20 deg is 4e-6 deg wide, too narrow to probe inside
+SLIVER_TRIANGLE = [[-9.8999249660044537, 1.4112000805986722], [10.0, 0.0], [9.9999999999999822, 5.9604644775390593e-07]]
+
+
 @PROPERTY
 @given(any_part, st.floats(20.0, 160.0))
+@example(make_part(SLIVER_TRIANGLE, units="mm"), 20.0)
 def test_region_ends_are_where_u_stops_having_a_minimum(part, phi_deg):
     """Random poses rarely come near a region end, so probe each end directly: a little inside
     the region the state's orientation is a local minimum of U, a little outside it is not
@@ -134,6 +140,8 @@ def test_region_ends_are_where_u_stops_having_a_minimum(part, phi_deg):
     probes = 0
     for q in range(mech.n_states):
         psi_q = np.array([np.mod(cfg.psi[q], 2 * math.pi)])
+        if cfg.hi[q] - cfg.lo[q] <= 2 * math.radians(PROBE_DEG):
+            continue             # no room inside for the probes (an edge as short as a vertex)
         for end, inward in ((cfg.lo[q], 1.0), (cfg.hi[q], -1.0)):
             if not math.isfinite(end):
                 continue
