@@ -101,6 +101,28 @@ def test_a_fall_lag_only_adds_outcomes_and_the_fast_path_still_matches(part, til
         assert all(mech.is_stable(r, phi, b) for r in lagged.states)
 
 
+# an outline whose states 6 and 4 are twins at 30 deg, 6's region ending 13.2 deg of tilt before
+# 4's begins (HYPOTHESIS_PROFILE=explore make property-long drew it)
+TWIN_GAP_OUTLINE = [[10.0 * math.cos(a), 10.0 * math.sin(a)] if r else [5.0 * math.cos(a), 5.0 * math.sin(a)]
+                    for a, r in zip(np.radians([60.0, 120.0, 180.0, 240.0, 300.0, 360.0]), [1, 0, 1, 1, 1, 1])]
+
+
+@pytest.mark.xfail(strict=True, reason="undecided: may a twin take over within the fall lag? The general "
+                                       "tracker says so, the fast path and the array maps check the exit only")
+def test_a_twin_within_the_fall_lag_is_the_same_for_the_fast_path_and_the_general_tracker():
+    """With a fall lag of 14 deg (the planner's is 12), the general tracker lets twin 4 take over
+    from 6 inside the lag window, 6 -> {0, 4}; the fast path checks the twin at the exit only,
+    6 -> {0}. When the model is decided, this passes and the xfail goes."""
+    mech = ConeMechanics(make_part(TWIN_GAP_OUTLINE, units="mm"), PALM)
+    phi = math.radians(30.0)
+    tilt = [(phi, -half_span(phi)), (phi, half_span(phi))]
+    lag = math.radians(14.0)
+    assert mech.twins(phi)[6] == (4,)
+    general = Tracker(mech, _GeneralZeroFriction(0.0, 0.0), lag).track(6, tilt)
+    assert general.states == {0, 4}
+    assert Tracker(mech, FrictionRange(0.0, 0.0), lag).track(6, tilt) == general
+
+
 @PROPERTY
 @given(any_part, tilts(), st.floats(0.5, 30.0), st.sampled_from([0.0, 12.0]))
 def test_a_pivot_tie_only_adds_outcomes_and_the_fast_path_still_matches(part, tilt, tie_deg, lag_deg):
