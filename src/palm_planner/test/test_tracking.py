@@ -103,8 +103,9 @@ def test_a_fall_lag_only_adds_outcomes_and_the_fast_path_still_matches(part, til
 
 # an outline whose states 6 and 4 are twins at 30 deg, 6's region ending 13.2 deg of tilt before
 # 4's begins (HYPOTHESIS_PROFILE=explore make property-long drew it)
-TWIN_GAP_OUTLINE = [[10.0 * math.cos(a), 10.0 * math.sin(a)] if r else [5.0 * math.cos(a), 5.0 * math.sin(a)]
-                    for a, r in zip(np.radians([60.0, 120.0, 180.0, 240.0, 300.0, 360.0]), [1, 0, 1, 1, 1, 1])]
+TWIN_GAP_OUTLINE = [[r * math.cos(a), r * math.sin(a)]
+                    for a, r in zip(np.radians([60.0, 120.0, 180.0, 240.0, 300.0, 360.0]),
+                                    [10.0, 5.0, 10.0, 10.0, 10.0, 10.0])]
 
 
 @pytest.mark.xfail(strict=True, reason="undecided: may a twin take over within the fall lag? The general "
