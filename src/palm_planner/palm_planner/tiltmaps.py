@@ -124,24 +124,26 @@ class _Ring:
         return out
 
 
-def _twins_taking_over(cfg: Configurations, ring: _Ring, kk: np.ndarray, qq: np.ndarray, e: np.ndarray,
-                       up: bool) -> tuple[np.ndarray, np.ndarray]:
-    """Where state qq[i] at opening kk[i] leaves its region at tilt e[i] and a twin (flush on
-    both palms) whose region goes on takes over: those indices i, and the twin (the first in
-    state order, as `reg.twins[q]` lists them)."""
+def _twins_holding(cfg: Configurations, ring: _Ring, kk: np.ndarray, qq: np.ndarray, a: np.ndarray,
+                   b: np.ndarray, up: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Where state qq[i] at opening kk[i] leaves its region with the part falling over the tilts
+    [a[i], b[i]] (the exit and the fall lag) and a twin (flush on both palms) whose region goes
+    on holds some of them (the tracker's `_twin_part`): those indices i, the twin (the first in
+    state order, as `reg.twins[q]` lists them) and the tilts [lo, hi] it holds."""
     sel = np.flatnonzero(ring.near[kk] >= 0)
     if not len(sel):
-        return sel, sel
+        return sel, sel, a[sel], b[sel]
     rows = ring.close[ring.near[kk[sel]], qq[sel]]                  # (n, S)
     lt, ht = cfg.lo[kk[sel]], cfg.hi[kk[sel]]
     tol = COINCIDENT_TOL
     top = ht - tol if up else ht + tol
     bottom = lt - tol if up else lt + tol
-    ee = e[sel][:, None]
     with np.errstate(invalid="ignore"):
-        ok = rows & (lt <= ht) & (bottom <= ee) & (ee <= top)
-    has = ok.any(axis=1)
-    return sel[has], np.argmax(ok[has], axis=1)
+        lo_held, hi_held = np.maximum(a[sel][:, None], bottom), np.minimum(b[sel][:, None], top)
+        ok = rows & (lt <= ht) & (lo_held <= hi_held)
+    has = np.flatnonzero(ok.any(axis=1))
+    twin = np.argmax(ok[has], axis=1)
+    return sel[has], twin, lo_held[has, twin], hi_held[has, twin]
 
 
 def _pivot_sense(cfg: Configurations, flat: np.ndarray, e: np.ndarray) -> np.ndarray:
@@ -174,7 +176,7 @@ def step_table(mech: ConeMechanics, cfg: Configurations, up: bool, ring: _Ring |
     kk, qq = np.divmod(todo, s_n)
     e = exit_2d.ravel()[todo]
     nxt = np.full(len(todo), -1)
-    at, twin = _twins_taking_over(cfg, ring, kk, qq, e, up)
+    at, twin, _, _ = _twins_holding(cfg, ring, kk, qq, e, e, up)
     nxt[at] = twin
     walk = np.flatnonzero(nxt < 0)
     # pivot sense at the exit, then the first state of the ring whose region holds the exit;
@@ -228,8 +230,9 @@ def lag_step_table(mech: ConeMechanics, cfg: Configurations, up: bool, lag: floa
                    ring: _Ring | None = None, tie: float = 0.0) -> np.ndarray:
     """(K, S, D) int: `step_table` with a fall lag (`Tracker.frictionless_tilt`'s loop with
     `fall_lag` > 0): [..., 0] is FAIL or _END or a next state, and [..., 1:] more next
-    states (-1: none). A falling part may land on every state of the ring whose region meets
-    the tilts from the exit to `lag` further (up to the end of the tilt), in ring order, each
+    states (-1: none). A twin (the same rest, flush on both palms) holds the part first where
+    its region meets the tilts from the exit to `lag` further (up to the end of the tilt);
+    over the rest of them the part may land on every state of the ring there, in ring order, each
     taking the tilts it holds out of the falling set (a union of closed intervals, kept as
     pieces per walker, with the tracker's `_intersect` and `_subtract` rules). A landing is
     inside the state's region, so the step is still a function of the state alone. A state
@@ -251,18 +254,22 @@ def lag_step_table(mech: ConeMechanics, cfg: Configurations, up: bool, lag: floa
         bad = bad2d.ravel()
         kk, qq = np.divmod(todo, s_n)
         e = exit_2d.ravel()[todo]
-        at, twin = _twins_taking_over(cfg, ring, kk, qq, e, up)    # as in step_table
+        late = np.minimum(e + lag, beta_b[kk, 0]) if up else np.maximum(e - lag, beta_b[kk, 0])
+        wa, wb = np.minimum(e, late)[:, None], np.maximum(e, late)[:, None]      # falling pieces
+        at, twin, ha, hb = _twins_holding(cfg, ring, kk, qq, wa[:, 0], wb[:, 0], up)
         landed[at, twin] = True
-        falling = np.ones(len(todo), dtype=bool)
-        falling[at] = False
-        walk = np.flatnonzero(falling)
+        if len(at):                    # the twin holds some of the window: the rest falls
+            a0, b0 = wa[at, 0], wb[at, 0]
+            left, right = a0 < ha, b0 > hb
+            wa, wb = (np.pad(w, ((0, 0), (0, 1)), constant_values=np.nan) for w in (wa, wb))
+            wa[at] = np.stack([np.where(left, a0, np.nan), np.where(right, np.maximum(a0, hb), np.nan)], axis=1)
+            wb[at] = np.stack([np.where(left, np.minimum(b0, ha), np.nan), np.where(right, b0, np.nan)], axis=1)
+        walk = np.flatnonzero(~np.isnan(wa).all(axis=1))
         sense = _pivot_sense(cfg, todo[walk], e[walk])
         if tie > 0.0:
             tied = pivot_gap(cfg.margin_coef.reshape(-1, 2, 2)[todo[walk]]) < tie
             walk, sense = np.concatenate([walk, walk[tied]]), np.concatenate([sense, -sense[tied]])
-        ew = e[walk]
-        late = np.minimum(ew + lag, beta_b[kk[walk], 0]) if up else np.maximum(ew - lag, beta_b[kk[walk], 0])
-        a_, b_ = np.minimum(ew, late)[:, None], np.maximum(ew, late)[:, None]     # falling pieces
+        a_, b_ = wa[walk], wb[walk]
         ring_flat = ring.ring.ravel()
         base = kk[walk] * s_n
         pos = ring.pos.ravel()[todo[walk]]

@@ -417,7 +417,8 @@ class Tracker:
         of U, repeat (the general tracker with mu_max = 0 gives the same; this is its fast
         path). Without a fall lag it is deterministic: the first minimum at the exit pose. With
         one, the part may land on any kink that holds somewhere within fall_lag of tilt after
-        the exit (the fall takes that long); every such landing is followed."""
+        the exit (the fall takes that long), the twin of a rest flush on both palms included;
+        every such landing is followed."""
         reg = self.regions(phi)
         lo, hi = reg.zero
         up = beta_b > beta_a
@@ -439,15 +440,19 @@ class Tracker:
             if (exit_beta >= beta_b) if up else (exit_beta <= beta_b):
                 ends.add(q)
                 continue
-            twin = next((t for t in reg.twins[q] if _twin_part([(exit_beta, exit_beta)], lo[t], hi[t],
-                                                              1.0 if up else -1.0)), None)
-            if twin is not None:       # flush on both palms: the other label holds, nothing moves
-                work.append((twin, min(max(exit_beta, lo[twin]), hi[twin])))
-                continue
             late = min(exit_beta + self.fall_lag, beta_b) if up else max(exit_beta - self.fall_lag, beta_b)
+            window = [(min(exit_beta, late), max(exit_beta, late))]
+            for t in reg.twins[q]:     # flush on both palms: where the other label holds, nothing moves
+                held = _twin_part(window, lo[t], hi[t], 1.0 if up else -1.0)
+                if held:               # (as in `_fall`: anywhere within the lag, clamped into the region)
+                    work.append((t, min(max(held[0][0] if up else held[-1][1], lo[t]), hi[t])))
+                    for a, b in held:
+                        window = _subtract(window, a, b)
+            if not window:
+                continue
             p = int(reg.ring_pos[q])
             for d in self.mech.pivot_senses(q, phi, exit_beta, self.pivot_tie):
-                falling = [(min(exit_beta, late), max(exit_beta, late))]
+                falling = list(window)
                 for k in range(1, n + 1):
                     t = int(reg.ring[(p + d * k) % n])
                     if t in reg.twins[q]:

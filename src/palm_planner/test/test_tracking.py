@@ -16,6 +16,7 @@ from palm_planner import tracking
 from palm_planner.friction import FrictionRange, feasible_reactions
 from palm_planner.geometry import Part, make_part
 from palm_planner.mechanics import LEFT, RIGHT, ConeMechanics, half_span, palm_normals, pivot_gap
+from palm_planner.tiltmaps import tilt_codes
 from palm_planner.tracking import SAMPLE_STEP, Outcome, Tracker
 from part_strategies import any_part, property_settings  # this folder is on sys.path (conftest.py)
 
@@ -108,20 +109,25 @@ TWIN_GAP_OUTLINE = [[r * math.cos(a), r * math.sin(a)]
                                     [10.0, 5.0, 10.0, 10.0, 10.0, 10.0])]
 
 
-@pytest.mark.xfail(strict=True, reason="undecided: may a twin take over within the fall lag? The general "
-                                       "tracker says so, the fast path and the array maps check the exit only")
-def test_a_twin_within_the_fall_lag_is_the_same_for_the_fast_path_and_the_general_tracker():
-    """With a fall lag of 14 deg (the planner's is 12), the general tracker lets twin 4 take over
-    from 6 inside the lag window, 6 -> {0, 4}; the fast path checks the twin at the exit only,
-    6 -> {0}. When the model is decided, this passes and the xfail goes."""
+def test_a_twin_holding_within_the_fall_lag_catches_the_part():
+    """A part that leaves a rest flush on both palms falls slowly (the fall lag): where the
+    other label of that rest holds within the lag, it may stay there, as it may on any other
+    kink that holds within the lag. At 30 deg, 6 and 4 are twins, 6 leaves at beta -51.2 deg
+    and 4 holds from -38.0 deg on: with a lag of 14 deg (the planner's is 12) 6 -> {0, 4},
+    with one of 10 deg 6 -> {0}, in the general tracker, its fast path and the array maps."""
     mech = ConeMechanics(make_part(TWIN_GAP_OUTLINE, units="mm"), PALM)
     phi = math.radians(30.0)
     tilt = [(phi, -half_span(phi)), (phi, half_span(phi))]
-    lag = math.radians(14.0)
     assert mech.twins(phi)[6] == (4,)
-    general = Tracker(mech, _GeneralZeroFriction(0.0, 0.0), lag).track(6, tilt)
-    assert general.states == {0, 4}
-    assert Tracker(mech, FrictionRange(0.0, 0.0), lag).track(6, tilt) == general
+    cfg = mech.configure_many(np.array([phi]))
+    for lag_deg, expected in ((14.0, {0, 4}), (10.0, {0})):
+        lag = math.radians(lag_deg)
+        general = Tracker(mech, _GeneralZeroFriction(0.0, 0.0), lag).track(6, tilt)
+        assert general.states == expected
+        assert Tracker(mech, FrictionRange(0.0, 0.0), lag).track(6, tilt) == general
+        sets: list[frozenset[int]] = []
+        code = int(tilt_codes(mech, cfg, True, np.array([-half_span(phi)]), lag=lag, sets=sets)[0, 6])
+        assert (set(sets[code - mech.n_states]) if code >= mech.n_states else {code}) == expected
 
 
 @PROPERTY
