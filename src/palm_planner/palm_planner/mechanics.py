@@ -23,6 +23,7 @@ LEFT, RIGHT = 0, 1
 PALM_NAMES = ("left", "right")
 BOUNDARY_TOL = 1e-9   # radians: a region endpoint this close to a valid-pose limit is that limit
 COINCIDENT_TOL = 1e-9  # radians: states this close in orientation are one rest, flush on both palms
+PIVOT_TIE_ROUNDING = 1e-9  # radians: a pivot gap this small is a tie to rounding (a symmetric pose)
 
 
 @dataclass(frozen=True, order=True)
@@ -381,9 +382,11 @@ class ConeMechanics:
 
     def pivot_senses(self, q: int, phi: float, beta: float, tie: float) -> tuple[int, ...]:
         """The senses the part may turn in when state q is lost at this pose: the pivot's, and
-        the other one too where the two pivots are within `tie` (rad) of a tie (`pivot_gap`)."""
+        the other one too where the two pivots are within `tie` (rad) of a tie (`pivot_gap`),
+        or tie exactly (`PIVOT_TIE_ROUNDING`: then which margin fails first is the last bit's
+        call, and another computation of the same numbers may round the other way)."""
         d = self.pivot_direction(q, phi, beta)
-        tied = tie > 0.0 and float(pivot_gap(self.configure(phi).margin_coef[q])) < tie
+        tied = float(pivot_gap(self.configure(phi).margin_coef[q])) < max(tie, PIVOT_TIE_ROUNDING)
         return (d, -d) if tied else (d,)
 
     def kinks(self, q: int, phi: float, direction: int) -> list[tuple[int, float]]:

@@ -13,6 +13,8 @@ With a fall lag (`Tracker.fall_lag`) a falling part may land on every state whos
 meets the tilts from the exit to the lag further, so a step from a state is a set of states
 (`lag_step_table`, still a function of the state alone: every landing is inside its region)
 and a tilt's map sends a state to the set of states its chains may end in (`chain_sets`).
+So does a pivot tie (`Tracker.pivot_tie`, and exact ties always: `PIVOT_TIE_ROUNDING`): the
+part left there may fall in either sense.
 
 The tables use the numbers of `ConeMechanics.configure_many` (bit for bit those of
 `configure`) and the same comparisons as `frictionless_tilt`, in the same order, so the maps
@@ -25,8 +27,8 @@ import math
 import numpy as np
 import numpy.ma  # noqa: F401  (np.unique imports it on its first call, 15-25 ms; here that is import time)
 
-from palm_planner.mechanics import (COINCIDENT_TOL, ConeMechanics, Configurations, _clip_to_half_span,
-                                   _keep_other_palm_end_inside, pivot_gap)
+from palm_planner.mechanics import (COINCIDENT_TOL, PIVOT_TIE_ROUNDING, ConeMechanics, Configurations,
+                                   _clip_to_half_span, _keep_other_palm_end_inside, pivot_gap)
 
 FAIL = -1      # the tilt must not be used from this state: a contact would leave the palm
 ABSENT = -2    # the state cannot rest at the tilt's start (not in the transition map)
@@ -236,8 +238,8 @@ def lag_step_table(mech: ConeMechanics, cfg: Configurations, up: bool, lag: floa
     taking the tilts it holds out of the falling set (a union of closed intervals, kept as
     pieces per walker, with the tracker's `_intersect` and `_subtract` rules). A landing is
     inside the state's region, so the step is still a function of the state alone. A state
-    left within `tie` (rad) of a pivot tie (`pivot_gap`) falls both ways: a second walker
-    goes round the ring in the other sense."""
+    left within `tie` (rad) of a pivot tie (`pivot_gap`), or at an exact one, falls both
+    ways: a second walker goes round the ring in the other sense."""
     k_n, s_n = cfg.lo.shape
     ring = ring or _Ring(cfg.psi)
     lo, hi = cfg.lo.ravel(), cfg.hi.ravel()
@@ -266,9 +268,8 @@ def lag_step_table(mech: ConeMechanics, cfg: Configurations, up: bool, lag: floa
             wb[at] = np.stack([np.where(left, np.minimum(b0, ha), np.nan), np.where(right, b0, np.nan)], axis=1)
         walk = np.flatnonzero(~np.isnan(wa).all(axis=1))
         sense = _pivot_sense(cfg, todo[walk], e[walk])
-        if tie > 0.0:
-            tied = pivot_gap(cfg.margin_coef.reshape(-1, 2, 2)[todo[walk]]) < tie
-            walk, sense = np.concatenate([walk, walk[tied]]), np.concatenate([sense, -sense[tied]])
+        tied = pivot_gap(cfg.margin_coef.reshape(-1, 2, 2)[todo[walk]]) < max(tie, PIVOT_TIE_ROUNDING)
+        walk, sense = np.concatenate([walk, walk[tied]]), np.concatenate([sense, -sense[tied]])
         a_, b_ = wa[walk], wb[walk]
         ring_flat = ring.ring.ravel()
         base = kk[walk] * s_n
@@ -374,17 +375,25 @@ def chain_sets(steps: np.ndarray, starts: np.ndarray, sets: list[frozenset[int]]
     return res
 
 
+def _exact_pivot_tie(cfg: Configurations) -> bool:
+    """Whether a state with a region ties its two pivots exactly at some opening (a symmetric
+    pose): the part may fall either way there, so the lag-free map is set-valued too."""
+    with np.errstate(invalid="ignore"):
+        return bool(np.any((pivot_gap(cfg.margin_coef) < PIVOT_TIE_ROUNDING) & (cfg.lo <= cfg.hi)))
+
+
 def tilt_codes(mech: ConeMechanics, cfg: Configurations, up: bool, beta_start: np.ndarray,
                ring: _Ring | None = None, lag: float = 0.0, sets: list[frozenset[int]] | None = None,
                tie: float = 0.0) -> np.ndarray:
     """(K, S) int: frictionless map of the tilt at each opening from beta_start (K,) to the
     end of the valid range (up: +h, ccw; else -h, cw): the end state of every state that can
     rest at the start (`Tracker.restable`), FAIL or ABSENT. With a fall `lag` or a pivot `tie`
-    (rad), a set of several end states is coded as in `chain_sets` (into `sets`)."""
+    (rad), or an exact pivot tie, a set of several end states is coded as in `chain_sets`
+    (into `sets`)."""
     b = np.asarray(beta_start, dtype=float)[:, None]
     with np.errstate(invalid="ignore"):
         starts = (cfg.lo <= b) & (b <= cfg.hi) & (cfg.reach <= mech.palm_length)
-    if lag > 0 or tie > 0:
+    if lag > 0 or tie > 0 or _exact_pivot_tie(cfg):
         return chain_sets(lag_step_table(mech, cfg, up, lag, ring, tie), starts, [] if sets is None else sets)
     return chain_maps(step_table(mech, cfg, up, ring), starts)
 

@@ -360,7 +360,8 @@ def test_balancing_on_a_corner_where_the_other_palm_is_horizontal_is_no_rest(phi
     puts the diagonal vertical, the square balanced on its corner on the right palm, an unstable
     equilibrium. It is no rest (nor the mirror case), so a cw tilt from an edge on the left palm
     ends on the right palm; the model used to keep every state there and call it held. Found by
-    the simulator agreement study (bench/agreement.py): the simulated square always fell."""
+    the simulator agreement study (bench/agreement.py): the simulated square always fell.
+    Balanced exactly (its two pivots tie), it may fall to either side: two states."""
     mech = _mech(SQUARE)
     phi = math.radians(phi_deg)
     h = half_span(phi)
@@ -369,7 +370,7 @@ def test_balancing_on_a_corner_where_the_other_palm_is_horizontal_is_no_rest(phi
     tracker = Tracker(mech, FrictionRange())
     for q in range(4):
         out = tracker.track(q, [(phi, h), (phi, -h)])
-        assert out.failure is None and len(out.states) == 1 and min(out.states) >= 4, out
+        assert out.failure is None and len(out.states) == 2 and min(out.states) >= 4, out
     # just off the singular opening the regions end just short of the limit, as before
     cfg = mech.configure(math.radians(phi_deg - 0.1))
     assert np.all(np.isfinite(cfg.lo[:4])) and np.all(cfg.lo[:4] > -half_span(math.radians(phi_deg - 0.1)))

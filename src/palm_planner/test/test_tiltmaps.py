@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 from palm_planner.config import load_planner_settings
 from palm_planner.friction import FrictionRange
 from palm_planner.geometry import make_part
-from palm_planner.mechanics import ConeMechanics, half_span, pivot_gap
+from palm_planner.mechanics import PIVOT_TIE_ROUNDING, ConeMechanics, half_span, pivot_gap
 from palm_planner.motions import CCW, CW, MotionLibrary
 from palm_planner.part_io import load_part
 from palm_planner.tiltmaps import ABSENT, FAIL, _once_each, fast_configurations, tilt_codes
@@ -72,7 +72,8 @@ def _decoded(code: int, n: int, sets: list) -> int | frozenset:
 
 
 # a regular 14-gon (as `make PROPERTY_SCALE=10 property-long` drew it): at 90 deg state 4 leaves
-# its region where its two pivots tie exactly, and the two paths' roundings pick other senses
+# its region where its two pivots tie exactly, and the two paths' roundings picked other senses
+# until exact ties took both
 REGULAR_14_GON = [[9.0096886790241921, 4.3388373911755815], [6.2348980185873355, 7.8183148246802983],
                   [2.2252093395631443, 9.7492791218182369], [-2.2252093395631434, 9.7492791218182369],
                   [-6.2348980185873346, 7.8183148246802991], [-9.0096886790241903, 4.3388373911755824],
@@ -86,9 +87,9 @@ REGULAR_14_GON = [[9.0096886790241921, 4.3388373911755815], [6.2348980185873355,
 @given(any_part, openings, PALMS)
 @example(make_part(REGULAR_14_GON, units="mm"), np.radians(np.array([20.0, 90.0])), 10.0)
 def test_array_maps_are_the_trackers_maps(part, phis, palm):
-    """Full tilts both ways, and tilts from beta = 0 (the half tilts' start); not at an opening
-    where some state's two pivots tie exactly (without a tie band the sense is then down to
-    rounding: the tracker's and the arrays' arithmetic differ in the last bit)."""
+    """Full tilts both ways, and tilts from beta = 0 (the half tilts' start). Where a state's
+    two pivots tie exactly both take both senses: the tracker's and the arrays' arithmetic
+    differ in the last bit, so neither may pick one."""
     _check_array_maps(part, phis, palm, 0.0)
 
 
@@ -113,12 +114,10 @@ def _check_array_maps(part, phis, palm, lag: float, tie: float = 0.0) -> None:
     for up, start in ((False, h), (True, -h), (False, 0 * h), (True, 0 * h)):
         codes = tilt_codes(mech, cfg, up, start, lag=lag, sets=sets, tie=tie)
         for k, phi in enumerate(phis):
-            if tie == 0.0 and np.any(pivot_gap(cfg.margin_coef[k]) < 1e-9):
-                continue     # an exact pivot tie (a regular polygon): each path's rounding picks a sense
             want = _tracker_map(tracker, float(phi), float(start[k]), half_span(phi) if up else -half_span(phi))
             got = {q: _decoded(int(c), mech.n_states, sets) for q, c in enumerate(codes[k]) if c != ABSENT}
             assert got == want, (math.degrees(phi), up)
-            if lag == 0 and tie == 0:
+            if lag == 0 and tie == 0 and not np.any(pivot_gap(cfg.margin_coef[k]) < PIVOT_TIE_ROUNDING):
                 assert all(c < mech.n_states for c in codes[k])
 
 

@@ -15,7 +15,8 @@ from hypothesis import strategies as st
 from palm_planner import tracking
 from palm_planner.friction import FrictionRange, feasible_reactions
 from palm_planner.geometry import Part, make_part
-from palm_planner.mechanics import LEFT, RIGHT, ConeMechanics, half_span, palm_normals, pivot_gap
+from palm_planner.mechanics import (LEFT, PIVOT_TIE_ROUNDING, RIGHT, ConeMechanics, half_span, palm_normals,
+                                   pivot_gap)
 from palm_planner.tiltmaps import tilt_codes
 from palm_planner.tracking import SAMPLE_STEP, Outcome, Tracker
 from part_strategies import any_part, property_settings  # this folder is on sys.path (conftest.py)
@@ -67,7 +68,8 @@ def test_fast_frictionless_tilt_matches_the_general_tracker_at_zero_friction(par
         assert fast.track(q, [(phi, a), (phi, b)]) == expected          # track takes the fast path
         got = general.track(q, [(phi, a), (phi, b)])
         assert got == expected, (q, math.degrees(phi), math.degrees(a), math.degrees(b))
-        assert len(expected.states) == 1 and expected.failure is None
+        assert expected.failure is None
+        assert len(expected.states) == 1 or np.any(pivot_gap(mech.configure(phi).margin_coef) < PIVOT_TIE_ROUNDING)
 
 
 def test_general_zero_friction_tracker_really_is_the_general_path(monkeypatch):
@@ -83,8 +85,19 @@ def test_general_zero_friction_tracker_really_is_the_general_path(monkeypatch):
     general.track(0, [(phi, 0.0), (phi, -half_span(phi))])
 
 
+# a regular decagon (HYPOTHESIS_PROFILE=explore drew it): at 90 deg its state 7 leaves its region
+# where its two pivots tie exactly, and the general tracker (pivot at the middle of the exit
+# span) and the fast path (at the exit) rounded to other senses until exact ties took both
+REGULAR_DECAGON = [[-0.9548810667306613, 16.581903993179562], [-10.5191136327126, 12.853777120858481],
+                   [-16.0654023225207, 4.215944272185225], [-15.475253368067397, -6.032235993787348],
+                   [-8.974083611528634, -13.976307138293654], [0.9548810667306593, -16.581903993179562],
+                   [10.519113632712598, -12.853777120858483], [16.0654023225207, -4.215944272185227],
+                   [15.4752533680674, 6.032235993787347], [8.974083611528636, 13.976307138293654]]
+
+
 @PROPERTY
 @given(any_part, tilts(), st.floats(1.0, 25.0))
+@example(make_part(REGULAR_DECAGON, units="mm"), (0.5 * math.pi, 0.25 * math.pi, -0.25 * math.pi), 1.0)
 def test_a_fall_lag_only_adds_outcomes_and_the_fast_path_still_matches(part, tilt, lag_deg):
     """With a fall lag the part may also land where a kink holds within that much more tilt:
     the lag-free outcome stays possible, and the fast path equals the general tracker."""
