@@ -5,8 +5,9 @@ A change is tracked leg by leg between the openings of the tracker's sample grid
 samples anyway; the part rests at the end of each leg in the quasi-static model, so this is
 the same outcome as one long segment). Along most legs a state just stays (`Tracker.stays`:
 held at both ends at the smallest and the largest friction level, contacts on the palms, its
-palm not rising to its rolling angle). Those legs are found for the whole grid at once, with
-array operations on the very numbers the tracker would use; only the other legs are tracked.
+palm not rising to its rolling angle, not tipped by a closing palm's push). Those legs are
+found for the whole grid at once, with array operations on the very numbers the tracker
+would use; only the other legs are tracked.
 The search asks for the changes from one opening to every library opening of a side at once:
 one sweep each way passes the grid legs in order, jumps from one leg a state it holds may move
 over to the next, and hands each target the states it holds at the last grid opening before
@@ -68,6 +69,8 @@ class OpeningChanges:
             ends[up] = (a_phi, a_beta, a_phi + 1.0 * (b_phi - a_phi), a_beta + 1.0 * (b_beta - a_beta))
         phis = np.unique(np.concatenate([grid] + [e[2] for e in ends.values()]))
         lo, hi, reach = tr.extreme_regions(phis)
+        # while the cone closes, the turning palm pushes the states on the horizontal one
+        pushed_over = tr.push_tips_at(phis) & (tr.mech.palms == side)[None, :]
         limit = tr.mech.palm_length
         palms = tr.mech.palms
         target = np.array([r.elevation if r is not None else math.inf for r in tr.rolls])
@@ -86,6 +89,8 @@ class OpeningChanges:
                 u = (target - ea) / (eb - ea)
             rolls = (eb > ea) & ((ea >= target) | (u <= 1.0))
             stays = held_a & held_e & (reach[ie] <= limit) & ~(can_roll[None, :] & rolls)
+            if not up:
+                stays &= ~(pushed_over[ia] | pushed_over[ie])
             self._moving[(side, up)] = [(np.flatnonzero(~stays[:, q]) + self.k0).tolist()
                                         for q in range(stays.shape[1])]
         # the legs that may be tracked start and end at these openings: their regions in one step

@@ -18,10 +18,10 @@ from functools import cached_property
 
 import numpy as np
 
-from palm_planner.friction import (FrictionRange, feasible_reactions, held_regions, held_regions_many, roll_of,
-                                   roll_possibility)
-from palm_planner.mechanics import (COINCIDENT_TOL, ConeMechanics, Configuration, _clip_to_half_span, clip_interval,
-                                    half_span)
+from palm_planner.friction import (FrictionRange, feasible_reactions, held_regions, held_regions_many, push_tips,
+                                   roll_of, roll_possibility)
+from palm_planner.mechanics import (BOUNDARY_TOL, COINCIDENT_TOL, LEFT, RIGHT, ConeMechanics, Configuration,
+                                    _clip_to_half_span, clip_interval, half_span)
 
 Pose = tuple[float, float]   # (phi, beta), radians
 SAMPLE_STEP = math.radians(0.25)   # sign-change search step along segments whose opening varies
@@ -133,6 +133,13 @@ class Regions:
         none = np.full((2, len(self.levels) - lo.shape[0], lo.shape[-1]), math.nan)
         return (np.concatenate([none, lo.transpose(1, 0, 2)], 1).reshape(shape),
                 np.concatenate([none, hi.transpose(1, 0, 2)], 1).reshape(shape))
+
+    @cached_property
+    def push(self) -> list[list[int]]:
+        """[state][level]: the sense in which the state tips (0: none) while a change of
+        opening closes the cone onto it with its palm kept horizontal (`push_tips`)."""
+        on_left = np.arange(len(self.cfg.psi)) < len(self.cfg.psi) // 2     # states 0..m-1: the left palm
+        return push_tips(self.cfg.contacts, self.cfg.contact_normals, self.cfg.phi, on_left, self.levels).T.tolist()
 
     def friction_to_hold(self, q: int, beta: float) -> float:
         """The smallest friction level that holds q at beta (mu_max when none does)."""
@@ -294,6 +301,13 @@ class Tracker:
                 bounds.append(_clip_to_half_span(lo, hi, h))
         return (np.stack([b[0] for b in bounds], 1), np.stack([b[1] for b in bounds], 1), cfg.reach)
 
+    def push_tips_at(self, phis) -> np.ndarray:
+        """(K, 2m) bool: whether some friction level tips each state at each opening while the
+        cone closes onto it (`Regions.push`, the same numbers bit for bit)."""
+        cfg = self.mech.configure_many(phis)
+        on_left = self.mech.palms == LEFT
+        return np.any(push_tips(cfg.contacts, cfg.contact_normals, cfg.phi, on_left, self.levels) != 0, axis=0)
+
     def held_at(self, level: int, q: int, phis: np.ndarray, betas: np.ndarray) -> np.ndarray:
         """`regions(phi).held(level, q, beta)` at many poses in one vectorised step, on the
         same numbers bit for bit (configure_many, and q's row of held_regions at that level)."""
@@ -313,8 +327,9 @@ class Tracker:
     def stays(self, q: int, a: Pose, b: Pose) -> bool:
         """Whether tracking q along a segment whose opening changes surely ends in q alone:
         held at every sample at the smallest and the largest friction level, contacts on the
-        palms there, no roll on the way. The general event loop then finds nothing, so this
-        is its shortcut (and what `opening_changes` checks for whole grids at once)."""
+        palms there, no roll and no push of a closing palm that tips it on the way. The
+        general event loop then finds nothing, so this is its shortcut (and what
+        `opening_changes` checks for whole grids at once)."""
         seg = _VaryingOpening(self, a, b)
         limit = self.mech.palm_length
         for u in seg.samples:
@@ -322,7 +337,7 @@ class Tracker:
             reg = self.regions(phi)
             if not (reg.held(0, q, beta) and reg.held(-1, q, beta)) or (u > 0.0 and reg.cfg.reach[q] > limit):
                 return False
-        return self.roll_kind[q] == "none" or seg.roll(q, 0.0) == math.inf
+        return (self.roll_kind[q] == "none" or seg.roll(q, 0.0) == math.inf) and not seg.push_tips(q, 0.0, 1.0)
 
     # --- what can rest where -----------------------------------------------------------
     def restable(self, pose: Pose) -> list[int]:
@@ -554,6 +569,14 @@ class Tracker:
                 spans.append((u_roll, min(max(ur, u_roll), x_hi, 1.0), self.friction.mu_max, self.rolls[t].direction))
                 if kind == "certain":
                     x_hi = u_roll
+            for u, sense, certain in seg.push_tips(t, ua, min(x_hi, 1.0)):
+                # the closing palm pushes the part along its horizontal palm and tips it
+                # (in every sense some friction level gives, where it surely tips too)
+                if u > x_hi:
+                    break
+                spans.append((u, u, self.friction.mu_max, sense))
+                if certain:
+                    x_hi = u
             if x_hi > 1.0:
                 ends.add(t)
                 ending.add(key)
@@ -658,6 +681,10 @@ class _FixedOpening:
     def roll(self, q: int, u_from: float) -> float:
         return _roll_u(self.tracker, q, (self.phi, self.beta_a), (self.phi, self.beta_b), u_from)
 
+    def push_tips(self, q: int, u_from: float, u_to: float) -> list[tuple[float, int, bool]]:
+        """The opening does not change: no palm pushes the part."""
+        return []
+
     def exit_spans(self, q: int, entry: float, x_lo: float, x_hi: float) -> list[tuple[float, float, float]]:
         """Stretches of the tilt over which q may be left, each with the friction up to which
         q may be left by its far end (`_leaving_friction`): cut where q's held region ends at
@@ -726,6 +753,9 @@ class _VaryingOpening:
               for k in range(math.ceil(lo / SAMPLE_STEP), math.floor(hi / SAMPLE_STEP) + 1)]
         self.samples = sorted({0.0, 1.0, *[u for u in us if 0.0 < u < 1.0]})
         self._exits: dict[tuple[int, int, float], float] = {}
+        # the palm kept horizontal while the cone closes, whose states the other palm pushes
+        self.pushed = next((p for p in (LEFT, RIGHT) if b[0] < a[0]
+                            and all(abs(_elevation(x, p)) <= BOUNDARY_TOL for x in (a, b))), None)
 
     def pose(self, u: float) -> Pose:
         return (self.a[0] + u * (self.b[0] - self.a[0]), self.a[1] + u * (self.b[1] - self.a[1]))
@@ -786,6 +816,19 @@ class _VaryingOpening:
 
     def roll(self, q: int, u_from: float) -> float:
         return _roll_u(self.tracker, q, self.a, self.b, u_from)
+
+    def push_tips(self, q: int, u_from: float, u_to: float) -> list[tuple[float, int, bool]]:
+        """Where closing the cone onto q, its palm kept horizontal, may tip it (`Regions.push`),
+        at the segment's sample points in [u_from, u_to], in order: (u, sense, whether every
+        friction level of the range tips it there)."""
+        if self.pushed is None or q // self.tracker.mech.m != self.pushed:
+            return []
+        out = []
+        for u in self.samples:
+            if u_from <= u <= u_to:
+                levels = self.tracker.regions(self.pose(u)[0]).push[q]
+                out += [(u, sense, all(levels)) for sense in sorted(set(levels) - {0})]
+        return out
 
     def exit_spans(self, q: int, entry: float, x_lo: float, x_hi: float) -> list[tuple[float, float, float]]:
         """Exits sampled at the segment's sample points (and the ends of the exit range). The

@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 
 from palm_planner.errors import PalmInputError
 from palm_planner.friction import (FrictionRange, Roll, _angular_hull, _angular_hull_sorted, feasible_reactions,
-                                   gravity_reaction, held_by_lp, held_regions, roll_of, roll_possibility)
+                                   gravity_reaction, held_by_lp, held_regions, push_tips, roll_of, roll_possibility)
 from palm_planner.geometry import make_part
 from palm_planner.mechanics import LEFT, RIGHT, ConeMechanics, half_span
 from part_strategies import convex_parts, property_settings
@@ -117,6 +117,92 @@ def test_leaning_ladder_is_held_above_its_critical_friction_and_not_below(theta_
                      (critical * 1.03, True), (min(0.99, critical * 1.5), True)):
         assert held_by_lp(contacts, normals, up, mu) is held, (theta_deg, mu, critical)
         assert _closed_form_holds(contacts, normals, up, mu) is held, (theta_deg, mu, critical)
+
+
+# ---------------------------------------------------------------- pushed by a closing palm
+
+def _pushed_block():
+    """A quadrilateral on the right palm, horizontal at phi 90 deg, its edge (10, 0)-(40, 0)
+    flush, its vertex (0, 50) against the vertical left palm, com (25, 20): state 1:right."""
+    part = make_part([[10, 0], [40, 0], [40, 30], [0, 50]], center_of_mass=[25, 20], units="mm")
+    return ConeMechanics(part, 0.3), 4 + 1
+
+
+def test_a_block_pushed_along_a_horizontal_palm_tips_at_the_friction_the_moments_give():
+    """Closing the cone from 90 deg: the part slides outward on its palm (friction mu S back
+    towards the hinge) and up the pushing palm (friction mu N down), so N = mu S and
+    S = W / (1 - mu^2); about the outer vertex (b, 0) the inner one lifts when
+    x_g mu^2 - y_c mu + (b - x_g) < 0 (b = 40, com x_g = 25, push height y_c = 50 mm): from
+    mu* = 0.3675 on, turning about the outer vertex, the edge's end (-1)."""
+    mech, q = _pushed_block()
+    phi = math.pi / 2
+    cfg = mech.configure(phi)
+    assert cfg.lo[q] <= -half_span(phi) <= cfg.hi[q]
+    xg, yc, b = 25.0, 50.0, 40.0
+    critical = (yc - math.sqrt(yc * yc - 4 * xg * (b - xg))) / (2 * xg)
+    assert critical == pytest.approx(0.3675, abs=1e-4)
+    mus = np.array([0.0, 0.5 * critical, critical - 1e-6, critical + 1e-6, 0.6])
+    tips = push_tips(cfg.contacts, cfg.contact_normals, phi, mech.palms == LEFT, mus)
+    assert tips[:, q].tolist() == [0, 0, 0, -1, -1]
+
+
+def _pushed_forces(mech: ConeMechanics, q: int, phi: float, mu: float):
+    """Reference for `push_tips`, from first principles: the slips from the part's position at
+    two openings in the frame of its (fixed) palm, the friction forces against them, and the
+    three normal forces from a linear solve. (N0, N1, NQ), the determinant, and the slips."""
+    palm = q // mech.m
+    h = half_span(phi)
+
+    def frame(p):                                   # outward along the palm, inward normal
+        hp = half_span(p)
+        return ((np.array([-math.cos(hp), math.sin(hp)]), np.array([math.sin(hp), math.cos(hp)])) if palm == LEFT
+                else (np.array([math.cos(hp), math.sin(hp)]), np.array([-math.sin(hp), math.cos(hp)])))
+
+    def com(p):
+        _, c, _, _ = mech.push_into_cone(mech.configure(p).psi[[q]], p)
+        ex, ey = frame(p)
+        return np.array([c[0] @ ex, c[0] @ ey])
+
+    out_p, n_p = frame(phi)
+    out_q = np.array([math.cos(h), math.sin(h)]) if palm == LEFT else np.array([-math.cos(h), math.sin(h)])
+    n_q = np.array([-math.sin(h), math.cos(h)]) if palm == LEFT else np.array([math.sin(h), math.cos(h)])
+    move = com(phi - 1e-7) - com(phi)                 # the part's translation along its palm
+    slip_p = move[0]
+    slip_q = move @ np.array([out_q @ out_p, out_q @ n_p])   # the pushing palm's points move along its normal
+    f_p = n_p - mu * np.sign(slip_p) * out_p
+    f_q = n_q - mu * np.sign(slip_q) * out_q
+    r0, r1, rq = mech.configure(phi).contacts[q]
+    cross = lambda a, b: a[0] * b[1] - a[1] * b[0]
+    a = np.array([[f_p[0], f_p[0], f_q[0]], [f_p[1], f_p[1], f_q[1]],
+                  [cross(r0, f_p), cross(r1, f_p), cross(rq, f_q)]])
+    return np.linalg.solve(a, np.append(n_p, 0.0)), cross(f_p, f_q) * cross(n_p, n_q), slip_p, slip_q
+
+
+@PROPERTY
+@given(convex_parts(), st.floats(25.0, 155.0), st.floats(0.01, 0.6), st.sampled_from([LEFT, RIGHT]))
+def test_push_tips_are_the_forces_of_a_sliding_part_pushed_by_a_closing_palm(part, phi_deg, mu, palm):
+    assume(abs(phi_deg - 90.0) > 0.5)                 # at a right angle the pushing palm does not slide
+    mech = ConeMechanics(part, 10.0)
+    phi = math.radians(phi_deg)
+    beta = half_span(phi) if palm == LEFT else -half_span(phi)
+    cfg = mech.configure(phi)
+    tips = push_tips(cfg.contacts, cfg.contact_normals, phi, mech.palms == LEFT, [mu])[0]
+    for q in range(palm * mech.m, (palm + 1) * mech.m):
+        if not cfg.lo[q] <= beta <= cfg.hi[q]:
+            continue
+        (n0, n1, nq), regular, slip_p, slip_q = _pushed_forces(mech, q, phi, mu)
+        if abs(slip_p) <= 1e-15:
+            assert tips[q] == 0                       # the support vertex at the hinge: nothing slides
+            continue
+        assert slip_p > 0.0                           # closing pushes the part outward
+        total = n0 + n1
+        if regular <= 0.0 or nq < 0.0 or total <= 0.0:
+            assert tips[q] == 0                       # a wedge, not a tip
+            continue
+        if min(abs(n0), abs(n1)) < 1e-6 * total:
+            continue                                  # at the threshold: rounding decides
+        assert tips[q] == (1 if n1 < 0 else -1 if n0 < 0 else 0), (q, n0, n1, nq)
+        event("tips" if tips[q] else "stays")
 
 
 # ---------------------------------------------------------------- closed form = LP, at random

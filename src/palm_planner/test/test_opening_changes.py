@@ -141,3 +141,28 @@ def test_a_leaning_pentagon_is_moved_by_a_change_of_opening():
     for q, out in moved.items():
         want = _leg_by_leg(tracker, q, RIGHT, phi_from, phi_to)
         assert out.states == want.states and (out.failure is None) == (want.failure is None)
+
+
+def test_closing_the_cone_onto_the_pentagons_3_left_tips_it_to_2_left_from_mu_0_092():
+    """The pentagon in 3:left, the left palm horizontal, the right palm closing from 90 deg: the
+    part must slide outward along its palm, and from mu 0.092 at 90 deg (0.102 at 80) the
+    push of the right palm tips it over the vertex it shares with edge 2 (friction.push_tips).
+    In the simulator (docs/agreement.md) it went to 2:left at mu 0.1 and 0.2 in every change
+    of opening from 90 deg down to 20-46 deg, where the model had kept it in 3:left."""
+    mech = ConeMechanics(make_part(PENTAGON, name="pentagon", units="mm"), 0.3)
+    q, two_left = 3, 2
+    a, b = _poses(LEFT, math.radians(90.0), math.radians(80.0))
+    for friction, expected in ((FrictionRange(0.0, 0.0), {q}), (FrictionRange(0.0, 0.05), {q}),
+                               (FrictionRange(0.1, 0.2), {two_left})):
+        tracker = Tracker(mech, friction)
+        assert tracker.track(q, [a, b]) == Outcome(frozenset(expected)), friction
+        assert tracker.stays(q, a, b) is (expected == {q})
+        changes = OpeningChanges(tracker, math.radians(20.0), math.radians(160.0))
+        assert changes.change(q, LEFT, a[0], b[0]) == Outcome(frozenset(expected))
+    # over [0, 0.1] the part may stay or tip; tipped, it may also lean on the right palm, and
+    # that state wedges as the cone closes on: the change must not be made from 3:left
+    out = Tracker(mech, FrictionRange(0.0, 0.1)).track(q, [a, b])
+    assert out.failure is not None and "wedged" in out.failure
+    # opening the cone pushes nothing
+    tracker = Tracker(mech, FrictionRange(0.1, 0.2))
+    assert tracker.stays(q, b, a) and tracker.track(q, [b, a]) == Outcome(frozenset({q}))
