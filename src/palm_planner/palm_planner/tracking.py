@@ -70,6 +70,7 @@ class Regions:
     # them (jam_rows, jam_offsets)
     jam_tables: dict = field(default_factory=dict, compare=False, repr=False)
     twins: tuple[tuple[int, ...], ...] = ()   # per state: the others with its orientation (flush on both palms)
+    pushes: list = field(default_factory=list, compare=False, repr=False)   # `push`, once computed
 
     @cached_property
     def rows(self) -> "_RegionRows":
@@ -134,12 +135,16 @@ class Regions:
         return (np.concatenate([none, lo.transpose(1, 0, 2)], 1).reshape(shape),
                 np.concatenate([none, hi.transpose(1, 0, 2)], 1).reshape(shape))
 
-    @cached_property
+    @property
     def push(self) -> list[list[int]]:
         """[state][level]: the sense in which the state tips (0: none) while a change of
-        opening closes the cone onto it with its palm kept horizontal (`push_tips`)."""
-        on_left = np.arange(len(self.cfg.psi)) < len(self.cfg.psi) // 2     # states 0..m-1: the left palm
-        return push_tips(self.cfg.contacts, self.cfg.contact_normals, self.cfg.phi, on_left, self.levels).T.tolist()
+        opening closes the cone onto it with its palm kept horizontal (`push_tips`; computed
+        by Tracker.prepare with other openings', or when first needed)."""
+        if not self.pushes:
+            on_left = np.arange(len(self.cfg.psi)) < len(self.cfg.psi) // 2     # states 0..m-1: the left palm
+            self.pushes.extend(push_tips(self.cfg.contacts, self.cfg.contact_normals, self.cfg.phi, on_left,
+                                         self.levels).T.tolist())
+        return self.pushes
 
     def friction_to_hold(self, q: int, beta: float) -> float:
         """The smallest friction level that holds q at beta (mu_max when none does)."""
@@ -243,6 +248,10 @@ class Tracker:
             held = held_regions_many(many, self._with_friction) if self._with_friction.size else None
             kept = [self._keep(cfg, None if held is None else (held[0][:, k], held[1][:, k]))
                     for k, cfg in enumerate(self.mech.configure_each(many))]
+            # the push tips too (elementwise: the numbers Regions.push gives one opening at a time)
+            tips = push_tips(many.contacts, many.contact_normals, many.phi, self.mech.palms == LEFT, self.levels)
+            for k, reg in enumerate(kept):
+                reg.pushes.extend(tips[:, k].T.tolist())
             if self._with_friction.size:
                 self._prepare_jams(kept)
 

@@ -36,6 +36,19 @@ def test_extreme_regions_are_the_regions_of_the_smallest_and_largest_friction_bi
         assert np.array_equal(reach[k], reg.cfg.reach)
 
 
+@PROPERTY
+@given(any_part, frictions, openings)
+def test_push_tips_of_many_openings_are_those_of_one_opening_at_a_time_bit_for_bit(part, friction, phis):
+    """Tracker.prepare's batch and push_tips_at (the grid of legs) against Regions.push alone."""
+    batch, single = (Tracker(ConeMechanics(part, PALM), friction) for _ in range(2))
+    batch.prepare(phis)
+    anywhere = batch.push_tips_at(phis)
+    for k, phi in enumerate(phis):
+        one = single.regions(phi).push
+        assert batch.regions(phi).push == one
+        assert anywhere[k].tolist() == [any(levels) for levels in one]
+
+
 def _poses(side: int, phi_a: float, phi_b: float):
     sign = 1.0 if side == LEFT else -1.0
     return (phi_a, sign * half_span(phi_a)), (phi_b, sign * half_span(phi_b))
