@@ -22,7 +22,7 @@ from palm_planner.bitsets import bits, mask_of
 from palm_planner.mechanics import LEFT, PALM_NAMES
 from palm_planner.motions import CCW, CW, Motion, MotionLibrary, landing_palm
 from palm_planner.tiltmaps import fast_configurations
-from palm_planner.tracking import OutOfTime
+from palm_planner.tracking import SAMPLE_STEP, OutOfTime
 
 MAX_NODES = 500_000
 
@@ -62,7 +62,9 @@ class HomingSearch:
     def _opening_invariant(self) -> tuple[int, int]:
         """Per horizontal palm (left, right): the states on it that no change of opening can
         move, statically stable edges on that palm whose contacts stay on the palms at every
-        opening of the range. (A state on the other palm leans on a palm that turns.)"""
+        opening of the range and that a closing palm's push tips at none of the openings a
+        change passes (the tracker's sample grid and the motions' openings; with friction
+        only). (A state on the other palm leans on a palm that turns.)"""
         tracker, lib = self.library.tracker, self.library
         phis = [m.phi for d in (CW, CCW) for m in lib.full[d]]
         phis += [m.phi_lo for d in (CW, CCW) for m in lib.full[d]] + [lib.limits.phi_max, lib.limits.start[0]]
@@ -77,11 +79,14 @@ class HomingSearch:
             reach = np.concatenate([np.array(list(known.values())).reshape(-1, tracker.mech.n_states),
                                     fast_configurations(tracker.mech, rest).reach if rest else
                                     np.zeros((0, tracker.mech.n_states))])
-        reach_ok = (reach <= tracker.mech.palm_length).all(axis=0)
+        unmoved = (reach <= tracker.mech.palm_length).all(axis=0)
+        if not tracker.friction.frictionless:
+            grid = np.arange(math.ceil(lib.limits.phi_min / SAMPLE_STEP), math.floor(lib.limits.phi_max / SAMPLE_STEP) + 1)
+            unmoved &= ~tracker.push_tips_at(sorted(set(phis) | set((grid * SAMPLE_STEP).tolist()))).any(axis=0)
         masks = [0, 0]
         part = tracker.mech.part
         for q in range(tracker.mech.n_states):
-            if part.is_statically_stable(q % self.m) and reach_ok[q]:
+            if part.is_statically_stable(q % self.m) and unmoved[q]:
                 masks[q // self.m] |= 1 << q
         return masks[0], masks[1]
 

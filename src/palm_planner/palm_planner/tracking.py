@@ -578,6 +578,7 @@ class Tracker:
                 spans.append((u_roll, min(max(ur, u_roll), x_hi, 1.0), self.friction.mu_max, self.rolls[t].direction))
                 if kind == "certain":
                     x_hi = u_roll
+            tipped = math.inf    # where a closing palm's push surely tips it: no exit from there
             for u, sense, certain in seg.push_tips(t, ua, min(x_hi, 1.0)):
                 # the closing palm pushes the part along its horizontal palm and tips it
                 # (in every sense some friction level gives, where it surely tips too)
@@ -585,12 +586,12 @@ class Tracker:
                     break
                 spans.append((u, u, self.friction.mu_max, sense))
                 if certain:
-                    x_hi = u
+                    x_hi = tipped = u
             if x_hi > 1.0:
                 ends.add(t)
                 ending.add(key)
             if x_lo <= 1.0 and not (kind == "certain" and x_lo >= u_roll):
-                spans += [(u0, u1, mu, 0) for u0, u1, mu in seg.exit_spans(t, ua, x_lo, x_hi)]
+                spans += [(u0, u1, mu, 0) for u0, u1, mu in seg.exit_spans(t, ua, x_lo, x_hi) if u0 < tipped]
             falls = [(u0, u1, mu, sense, 0.0) for u0, u1, mu, sense in spans]
             entries: dict[int, tuple[float, float, float]] = {}
             jammed: set[tuple[float, float]] = set()

@@ -175,9 +175,27 @@ def test_search_tracks_opening_changes_of_leaning_states():
                 assert set(np.flatnonzero(moved[i]).tolist()) == out.states, (q, math.degrees(motion.phi))
             if q < m:                           # states on the left palm: leaning
                 changed += bool(out.failure) or out.states != {q}
-            else:                               # statically stable edges on the horizontal palm
+            elif (search.opening_invariant[RIGHT] >> q) & 1:   # stable edges on the horizontal palm
                 assert out.states == frozenset([q]) and not banned[i]
     assert changed, "some opening change moves or wedges a leaning state"
+
+
+@pytest.mark.parametrize("mu_max", [0.0, 0.2])
+def test_the_states_taken_as_unmoved_by_changes_of_opening_are_unmoved(mu_max):
+    """`opening_invariant`: the search does not track these states through changes of opening.
+    With friction a closing palm's push may tip a statically stable edge (the pentagon's 3:left
+    from mu 0.092 at 90 deg), so it is not among them; frictionless it is. Every state that is
+    stays put closing the cone from the largest opening to the smallest and opening it back."""
+    settings = load_planner_settings(CONFIG, mu_min=0.0, mu_max=mu_max)
+    tracker = tracker_for("pentagon", mu_max)
+    lib = MotionLibrary(tracker, settings.limits, math.radians(1.0), math.radians(10.0))
+    search = HomingSearch(lib)
+    assert bool((search.opening_invariant[LEFT] >> 3) & 1) is (mu_max == 0.0)
+    lo, hi = lib.limits.phi_min, lib.limits.phi_max
+    for side in (LEFT, RIGHT):
+        for q in bits(search.opening_invariant[side]):
+            for a, b in ((hi, lo), (lo, hi)):
+                assert lib.opening_change(q, side, a, b).states == {q}, (q, side, math.degrees(a), math.degrees(b))
 
 
 def image_one_by_one(search: HomingSearch, belief: int, side, phi, motion) -> int | None:
