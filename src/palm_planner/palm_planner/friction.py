@@ -17,7 +17,8 @@ from functools import lru_cache
 import numpy as np
 
 from palm_planner.errors import PalmInputError
-from palm_planner.mechanics import LEFT, Configuration, Configurations, ConeMechanics, _clip_to_half_span, clip_to_limits
+from palm_planner.mechanics import (LEFT, Configuration, Configurations, ConeMechanics, _clip_to_half_span, _cross,
+                                    clip_to_limits)
 
 
 @dataclass(frozen=True)
@@ -190,8 +191,8 @@ def held_regions_many(cfgs: Configurations, mu) -> tuple[np.ndarray, np.ndarray]
 def push_tips(contacts: np.ndarray, normals: np.ndarray, phi, on_left: np.ndarray, mu) -> np.ndarray:
     """Whether and how each state tips while a change of opening closes the cone onto it, its
     palm P kept horizontal: (L, ..., S) int, +1 where it turns about its edge's start vertex,
-    -1 about its end, 0 where it stays, for friction mu (L,) (mechanics-facts: a part pushed
-    along a horizontal palm tips where the friction under it is enough).
+    -1 about its end, 0 where it stays, for friction mu (L,) (bench/push_bench.py compares it
+    with the simulator).
 
     The closing palm Q pushes the part's support vertex, so the part slides outward along P
     and, relative to Q, outward where the opening is at most a right angle (inward beyond):
@@ -200,9 +201,10 @@ def push_tips(contacts: np.ndarray, normals: np.ndarray, phi, on_left: np.ndarra
     equilibrium. Where one end of the edge would have to pull, the part turns about the other.
     Where no push can slide the part (the normal force on Q would have to pull, or the
     palms' friction lines cross the other way: a wedge, at openings near 2 atan(mu)), or
-    the push moves nothing (the support vertex at the hinge), it is not taken as tipping. contacts, normals: (..., S, 3, 2) as Configuration has them, phi
-    (...) broadcasting against them; on_left (S,): the state's palm. Elementwise arithmetic
-    only, so any batch of openings gives the same bits as one opening alone."""
+    the push moves nothing (the support vertex at the hinge), it is not taken as tipping.
+    contacts, normals: (..., S, 3, 2) as Configuration has them, phi (...) broadcasting
+    against them; on_left (S,): the state's palm. Elementwise arithmetic only, so any batch
+    of openings gives the same bits as one opening alone."""
     mu = np.asarray(mu, dtype=float).reshape((-1,) + (1,) * (contacts.ndim - 2))
     n_p, n_q = normals[..., 0, :], normals[..., 2, :]
     sign_p = np.where(on_left, 1.0, -1.0)[:, None]            # outward along P is +-(tangent of n_p)
@@ -211,18 +213,17 @@ def push_tips(contacts: np.ndarray, normals: np.ndarray, phi, on_left: np.ndarra
     slip_q = np.where(np.asarray(phi, dtype=float) <= 0.5 * math.pi, 1.0, -1.0)[..., None, None]
     f_p = n_p - mu[..., None] * out_p                         # (L, ..., S, 2)
     f_q = n_q - mu[..., None] * slip_q * out_q
-    cross = lambda a, b: a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
-    den = cross(f_p, f_q)
-    total = cross(n_p, f_q) / den                             # N0 + N1 (gravity's reaction is n_p)
-    push = cross(f_p, n_p) / den                              # NQ
+    den = _cross(f_p, f_q)
+    total = _cross(n_p, f_q) / den                            # N0 + N1 (gravity's reaction is n_p)
+    push = _cross(f_p, n_p) / den                             # NQ
     r0, r1, rq = contacts[..., 0, :], contacts[..., 1, :], contacts[..., 2, :]
-    k0, k1 = cross(r0, f_p), cross(r1, f_p)
-    n1 = (-push * cross(rq, f_q) - total * k0) / (k1 - k0)
+    k0, k1 = _cross(r0, f_p), _cross(r1, f_p)
+    n1 = (-push * _cross(rq, f_q) - total * k0) / (k1 - k0)
     n0 = total - n1
     # the support vertex's height above P: at the hinge (height 0) the push moves nothing
     height = (rq - r0)[..., 0] * n_p[..., 0] + (rq - r0)[..., 1] * n_p[..., 1]
     size = np.abs(r0[..., 0]) + np.abs(r0[..., 1]) + np.abs(r1[..., 0]) + np.abs(r1[..., 1])
-    pushing = ((den * cross(n_p, n_q) > 0.0) & (push >= 0.0) & (total > 0.0) & (mu > 0.0)
+    pushing = ((den * _cross(n_p, n_q) > 0.0) & (push >= 0.0) & (total > 0.0) & (mu > 0.0)
                & (height > 1e-9 * size))
     tol = 1e-12 * total
     return np.where(pushing & (n1 < -tol), 1, np.where(pushing & (n0 < -tol), -1, 0))
