@@ -81,8 +81,8 @@ class HomingSearch:
                                     np.zeros((0, tracker.mech.n_states))])
         unmoved = (reach <= tracker.mech.palm_length).all(axis=0)
         if not tracker.friction.frictionless:
-            grid = np.arange(math.ceil(lib.limits.phi_min / SAMPLE_STEP),
-                             math.floor(lib.limits.phi_max / SAMPLE_STEP) + 1) * SAMPLE_STEP
+            changes = lib.opening_changes                      # its grid of legs, as _build has it
+            grid = np.arange(changes.k0, changes.k1 + 1) * SAMPLE_STEP
             unmoved &= ~tracker.push_tips_at(sorted(set(phis) | set(grid.tolist()))).any(axis=0)
         masks = [0, 0]
         part = tracker.mech.part

@@ -400,13 +400,8 @@ class Tracker:
         falling = [betas]             # tilts at which the part is still falling
         twins = reg.twins[q] if reg.twins else ()
         if start <= 0.0:
-            for t in twins:
-                lo, hi = lo_cap[t], hi_cap[t]
-                landed = _twin_part(falling, lo, hi, ahead)
-                if landed:   # clamped into the region, so tracking t goes on from inside it
-                    result.landings[t] = (min(max(landed[0][0], lo), hi), min(max(landed[-1][1], lo), hi))
-                for a, b in _twin_part(falling, lo_sure[t], hi_sure[t], ahead):
-                    falling = _subtract(falling, a, b)
+            taken, falling = _twin_takeovers(falling, twins, (lo_cap, hi_cap), (lo_sure, hi_sure), ahead)
+            result.landings.update(taken)
             if not falling:
                 return result
         for k in range(1, n + 1):
@@ -465,13 +460,10 @@ class Tracker:
                 ends.add(q)
                 continue
             late = min(exit_beta + self.fall_lag, beta_b) if up else max(exit_beta - self.fall_lag, beta_b)
-            window = [(min(exit_beta, late), max(exit_beta, late))]
-            for t in reg.twins[q]:     # flush on both palms: where the other label holds, nothing moves
-                held = _twin_part(window, lo[t], hi[t], 1.0 if up else -1.0)
-                if held:               # (as in `_fall`: anywhere within the lag, clamped into the region)
-                    work.append((t, min(max(held[0][0] if up else held[-1][1], lo[t]), hi[t])))
-                    for a, b in held:
-                        window = _subtract(window, a, b)
+            # flush on both palms: where the other label holds within the lag, nothing moves
+            taken, window = _twin_takeovers([(min(exit_beta, late), max(exit_beta, late))], reg.twins[q],
+                                            (lo, hi), (lo, hi), 1.0 if up else -1.0)
+            work += [(t, first if up else last) for t, (first, last) in taken.items()]
             if not window:
                 continue
             p = int(reg.ring_pos[q])
@@ -933,6 +925,23 @@ def _roll_u(tracker: Tracker, q: int, a: Pose, b: Pose, u_from: float) -> float:
         return u_from
     u = (target - ea) / (eb - ea)
     return u if u <= 1.0 else math.inf
+
+
+def _twin_takeovers(falling: list[tuple[float, float]], twins, cap, sure,
+                    ahead: float) -> tuple[dict[int, tuple[float, float]], list[tuple[float, float]]]:
+    """Where the other labels of a rest flush on both palms take over from a part falling over
+    the tilts `falling` (`_twin_part`): per twin the first and the last tilt it may hold it at
+    in its region `cap` (lo, hi per state; clamped into it, so tracking the twin goes on from
+    inside), and the tilts still falling, less those the twin surely holds (`sure`)."""
+    taken = {}
+    for t in twins:
+        lo, hi = cap[0][t], cap[1][t]
+        landed = _twin_part(falling, lo, hi, ahead)
+        if landed:
+            taken[t] = (min(max(landed[0][0], lo), hi), min(max(landed[-1][1], lo), hi))
+        for a, b in _twin_part(falling, sure[0][t], sure[1][t], ahead):
+            falling = _subtract(falling, a, b)
+    return taken, falling
 
 
 def _twin_part(intervals: list[tuple[float, float]], lo: float, hi: float, ahead: float) -> list[tuple[float, float]]:
