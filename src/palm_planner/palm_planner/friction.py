@@ -233,10 +233,14 @@ def held_by_lp(contacts: np.ndarray, normals: np.ndarray, reaction: np.ndarray, 
                sense: np.ndarray | None = None) -> bool:
     """Reference definition: is there a set of contact forces, each inside its friction cone
     (or the half-cone given by `sense`), whose sum is `reaction` and whose moment about the
-    centre of mass (the origin) is zero?"""
+    centre of mass (the origin) is zero? The moment row is divided by the contacts' distance
+    from the origin, so the solver's absolute tolerance means the same at any size (with lever
+    arms of 0.1 mm it would otherwise let moments of a tenth of the forces pass as zero)."""
     from scipy.optimize import linprog   # the reference only: importing scipy costs every command ~1 s
-    forces, torques = _cone_generators(np.asarray(contacts, float), np.asarray(normals, float), mu, sense)
-    a_eq = np.vstack([forces[:, 0], forces[:, 1], torques])
+    contacts = np.asarray(contacts, float)
+    forces, torques = _cone_generators(contacts, np.asarray(normals, float), mu, sense)
+    scale = float(np.max(np.linalg.norm(contacts, axis=-1)))
+    a_eq = np.vstack([forces[:, 0], forces[:, 1], torques / scale if scale > 0.0 else torques])
     b_eq = np.array([reaction[0], reaction[1], 0.0])
     res = linprog(np.zeros(len(torques)), A_eq=a_eq, b_eq=b_eq, bounds=(0, None), method="highs")
     return bool(res.status == 0)
