@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import assume, event, given
+from hypothesis import assume, event, example, given
 from hypothesis import strategies as st
 
 from palm_planner.errors import PalmInputError
@@ -229,9 +229,16 @@ def cone_contact_sets(draw):
     return cfg.contacts[q], cfg.contact_normals[q]
 
 
+# three contacts within 0.2 mm of the com, one 1 um off the line through it and another, as
+# HYPOTHESIS_PROFILE=explore drew them: the LP's moment row must be scaled to tell 88.4 deg apart
+TINY_LEVERS = (np.array([[2.01e-4, 0.0], [1.01e-4, 1e-6], [1e-6, 0.0]]),
+               np.array([[0.0, 1.0], [0.0, 1.0], [math.sin(2.0), math.cos(2.0)]]))
+
+
 @PROPERTY
 @given(st.one_of(contact_sets(), cone_contact_sets()), st.floats(0.0, 0.5), st.floats(-math.pi, math.pi),
        st.floats(-0.5, 1.5))
+@example(TINY_LEVERS, 0.5, 0.0, -0.03125)
 def test_closed_form_agrees_with_the_linear_program(contacts, mu, gamma, frac):
     pts, normals = contacts
     assume(min(np.linalg.norm(pts[i] - pts[j]) for i in range(len(pts)) for j in range(i)) > 1e-4)
@@ -294,9 +301,19 @@ _DIRECTION = st.one_of(st.just(math.nan), st.floats(-math.pi, math.pi),
                        st.sampled_from([-math.pi, -math.pi / 2, 0.0, math.pi / 2, math.pi]))
 
 
+def _on_a_line(directions: list[float], tol: float) -> bool:
+    """Whether the directions lie on one line through the origin, two of them opposite (to tol)."""
+    if not directions:
+        return False
+    d0 = directions[0]
+    return (all(min((x - d0) % math.pi, -(x - d0) % math.pi) <= tol for x in directions)
+            and any(abs((x - d0) % (2 * math.pi) - math.pi) <= tol for x in directions))
+
+
 @PROPERTY
 @given(st.integers(1, 6).flatmap(lambda k: st.lists(st.lists(_DIRECTION, min_size=k, max_size=k),
                                                     min_size=1, max_size=12)))
+@example([[math.nan] * 6, [math.nan, math.nan, math.nan, 1e-12, 0.0, math.pi]])   # 1e-12 off a line
 def test_angular_hull_shortcut_gives_the_general_methods_numbers(rows):
     """Rows spread over less than half a turn take the smallest-largest shortcut: every row
     must come out bit for bit as the sorting method gives it, nan and +-inf included, and the
@@ -309,11 +326,11 @@ def test_angular_hull_shortcut_gives_the_general_methods_numbers(rows):
     np.testing.assert_array_equal(hi, ref_hi)
     for row, a, b in zip(angles, lo, hi):
         finite = [float(x) for x in row if not math.isnan(x)]
-        line = bool(finite) and all(min((x - finite[0]) % math.pi, -(x - finite[0]) % math.pi) <= 1e-12 for x in finite) \
-            and any(abs((x - finite[0]) % (2 * math.pi) - math.pi) <= 1e-12 for x in finite)
-        if line:
+        if _on_a_line(finite, 0.5e-12):
             assert math.isnan(a) and math.isnan(b), (row, a, b)
             continue
+        if _on_a_line(finite, 2e-12) and math.isnan(a):
+            continue          # off a line by the hull's own tolerance (1e-12), to rounding: either answer
         assert all(_inside(float(a) - 1e-12, float(b) + 1e-12, float(x)) for x in row if not math.isnan(x))
     one_lo, one_hi = _angular_hull(angles[0])
     assert (float(one_lo), float(one_hi)) == (float(lo[0]), float(hi[0])) or math.isnan(lo[0])

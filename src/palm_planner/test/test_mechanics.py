@@ -84,6 +84,16 @@ def _kink_minima(mech, phi, beta, psi: np.ndarray, delta_deg: float = LOCAL_DEG)
     return (u0 < ul) & (u0 < ur)
 
 
+def _grid_sees_basin(mech, phi, beta, psi: np.ndarray) -> np.ndarray:
+    """For each orientation: U rises from it over two grid steps to each side. Between kinks
+    U is one smooth arc with at most one maximum, so then the lower of the two grid points
+    around it is a minimum of the grid; one step is not enough (a basin may end, at a
+    maximum, within a step on one side)."""
+    d = math.radians(GRID_DEG)
+    u0, l1, r1, l2, r2 = (_u_grid(mech, phi, beta, psi + s) for s in (0.0, -d, d, -2 * d, 2 * d))
+    return (u0 < l1) & (l1 < l2) & (u0 < r1) & (r1 < r2)
+
+
 def _circular_gap_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """For each angle in a, the distance (degrees) to the nearest angle in b."""
     if len(b) == 0:
@@ -93,8 +103,15 @@ def _circular_gap_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 # ---------------------------------------------------------------- (a) stability = minima of U
 
+# a 6-gon whose state at psi 344.44 deg, at 20 deg of opening, has a basin that ends 0.013 deg
+# to one side (HYPOTHESIS_PROFILE=explore): U is higher one grid step away, lower two steps away
+NARROW_BASIN_HEXAGON = [[-8.48449727, -0.55600747], [-4.09051121, -9.74354307], [8.046875, 0.0],
+                        [9.68308038, 4.22929018], [0.58158993, 10.53082739], [-2.91313927, 7.58480353]]
+
+
 @PROPERTY
 @given(any_part, poses())
+@example(make_part(NARROW_BASIN_HEXAGON, units="mm"), (math.radians(20.0), 0.0))
 def test_closed_form_stability_matches_grid_minima_of_u(part, pose):
     phi, beta = pose
     mech = ConeMechanics(part, PALM)
@@ -108,11 +125,11 @@ def test_closed_form_stability_matches_grid_minima_of_u(part, pose):
     local = _kink_minima(mech, phi, beta, cfg.psi)
     assert list(np.flatnonzero(local)) == stable, (stable, list(np.flatnonzero(local)))
     # on the 0.01 deg grid: every minimum is a stable state's orientation, and every stable
-    # state whose basin the grid can see (U higher one grid step to each side) is a minimum
+    # state whose basin the grid can see (_grid_sees_basin) is a minimum
     stable_psi = np.mod(cfg.psi[stable], 2 * math.pi)
     minima = _grid_minima(mech, phi, beta)
     assert np.all(_circular_gap_deg(minima, stable_psi) <= MATCH_DEG), (np.degrees(minima), np.degrees(stable_psi))
-    visible = stable_psi[_kink_minima(mech, phi, beta, stable_psi, GRID_DEG)]
+    visible = stable_psi[_grid_sees_basin(mech, phi, beta, stable_psi)]
     assert np.all(_circular_gap_deg(visible, minima) <= MATCH_DEG), (np.degrees(minima), np.degrees(visible))
     event("every stable state seen on the grid" if len(visible) == len(stable) else "a basin below the grid step")
 
