@@ -10,10 +10,17 @@ model without the push rule (the static friction model it replaced).
 
 Run: .venv/bin/python bench/push_bench.py [--jobs 2]; writes the section "Pushed by a closing
 palm" of docs/benchmarks.md to stdout (paste it in).
+
+With --thresholds [--speeds 30 10 3 1] it measures instead, for every state the model tips
+while the cone closes from 90 to 80 deg at some friction below THRESHOLD_MU_MAX, the smallest
+friction that tips it: in the model (push_tips at the tracker's sample openings, on a grid of
+THRESHOLD_STEP) and in the simulator with the joints at each speed (bisection on "the part
+leaves its state", THRESHOLD_HALVINGS halvings).
 """
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import time
 from collections import Counter
@@ -21,7 +28,9 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from unittest import mock
 
-from palm_planner.friction import FrictionRange
+import numpy as np
+
+from palm_planner.friction import FrictionRange, push_tips
 from palm_planner.mechanics import LEFT, PALM_NAMES, ConeMechanics, State, half_span
 from palm_planner.part_io import load_part
 from palm_planner.tracking import Tracker, _VaryingOpening
@@ -72,8 +81,12 @@ def cases(names: list[str]) -> list[dict]:
 
 
 def simulate(case: dict) -> str:
+    """The state the part ends in (or "wedged", ...); the joints at config/device.yaml's speed
+    limits, or at `case["speed"]` deg/s."""
     part = load_part(ROOT / "config" / "parts" / f"{case['part']}.yaml")
     device, sim = load_params(ROOT / "config")
+    if "speed" in case:
+        device = dataclasses.replace(device, hinge_speed_deg_s=case["speed"], tilt_speed_deg_s=case["speed"])
     world = PalmWorld(part, case["mu"], device, sim)
     m, q = case["m"], case["q"]
     place(world, q % m, PALM_NAMES[q // m], START_DEG, math.degrees(_pose(case["side"], START_DEG)[1]))
@@ -83,6 +96,77 @@ def simulate(case: dict) -> str:
     if run.final.kind != "state":
         return run.final.kind
     return str(State(run.final.edge, PALM_NAMES.index(run.final.palm)))
+
+
+THRESHOLD_TARGET_DEG = 80.0
+THRESHOLD_MU_MAX = 0.6
+THRESHOLD_STEP = 0.0025
+THRESHOLD_HALVINGS = 8
+
+
+def model_thresholds(names: list[str]) -> list[dict]:
+    """Every state resting at the start pose without friction that push_tips tips somewhere along the closing
+    from START_DEG to THRESHOLD_TARGET_DEG (the tracker's sample openings), with the smallest
+    friction on the THRESHOLD_STEP grid that does."""
+    mus = np.arange(1, round(THRESHOLD_MU_MAX / THRESHOLD_STEP)) * THRESHOLD_STEP
+    out = []
+    for name in names:
+        part = load_part(ROOT / "config" / "parts" / f"{name}.yaml")
+        mech = ConeMechanics(part, 0.3)
+        tracker = Tracker(mech, FrictionRange(0.0, 0.0))    # states at rest with any friction
+        for side in (LEFT, 1 - LEFT):
+            path = [_pose(side, START_DEG), _pose(side, THRESHOLD_TARGET_DEG)]
+            seg = _VaryingOpening(tracker, *path)
+            cfg = mech.configure_many([seg.pose(u)[0] for u in seg.samples])
+            tips = push_tips(cfg.contacts, cfg.contact_normals, cfg.phi, mech.palms == LEFT, mus).any(axis=1)
+            for q in range(side * mech.m, (side + 1) * mech.m):
+                if tracker.can_rest(q, path[0]) and tips[:, q].any():
+                    out.append({"part": name, "side": side, "q": q, "m": mech.m, "target": THRESHOLD_TARGET_DEG,
+                                "model": float(mus[np.argmax(tips[:, q])])})
+    return out
+
+
+def sim_threshold(case: dict) -> tuple[float, float, str]:
+    """The simulator's tipping friction as a bracket (lo: stays, hi: leaves its state) after
+    THRESHOLD_HALVINGS halvings of [0, THRESHOLD_MU_MAX], and what it ends in at hi."""
+    start = str(State.from_index(case["q"], case["m"]))
+    lo, hi = 0.0, THRESHOLD_MU_MAX
+    end_hi = simulate({**case, "mu": hi})
+    if end_hi == start:
+        return lo, math.inf, end_hi
+    for _ in range(THRESHOLD_HALVINGS):
+        mid = 0.5 * (lo + hi)
+        end = simulate({**case, "mu": mid})
+        if end == start:
+            lo = mid
+        else:
+            hi, end_hi = mid, end
+    return lo, hi, end_hi
+
+
+def thresholds_report(names: list[str], jobs: int, speeds: list[float]) -> None:
+    t0 = time.perf_counter()
+    states = model_thresholds(names)
+    todo = [{**c, "speed": v} for c in states for v in speeds]
+    with ProcessPoolExecutor(jobs) as pool:
+        found = dict(zip(((c["part"], c["q"], c["speed"]) for c in todo), pool.map(sim_threshold, todo)))
+    wall = time.perf_counter() - t0
+    print("#### Friction that tips a pushed part (bench/push_bench.py --thresholds)\n")
+    print(f"Run {time.strftime('%Y-%m-%d')} on {jobs} processes, {wall:.0f} s wall. Closing from {START_DEG:g} to "
+          f"{THRESHOLD_TARGET_DEG:g} deg with the state's palm kept horizontal, every state the model tips on the way "
+          f"at some friction below {THRESHOLD_MU_MAX:g}: the smallest friction that tips it in the model "
+          f"(push_tips at the tracker's sample openings, on a {THRESHOLD_STEP:g} grid) and in the simulator "
+          f"(bisection: the largest friction seen to keep the state - the smallest seen to leave it, and where the "
+          f"part ends there), with the joints at each speed; 30 deg/s is config/device.yaml's limit.\n")
+    print("| part | state | model (quasi-static) | " + " | ".join(f"simulator, {v:g} deg/s" for v in speeds) + " |")
+    print("|---|---|---:|" + "---:|" * len(speeds))
+    for c in states:
+        cells = []
+        for v in speeds:
+            lo, hi, end = found[(c["part"], c["q"], v)]
+            cells.append(f"{lo:.4f}-{hi:.4f} ({end})" if math.isfinite(hi) else f"none up to {THRESHOLD_MU_MAX:g}")
+        print(f"| {c['part']} | {State.from_index(c['q'], c['m'])} | {c['model']:.4f} | " + " | ".join(cells) + " |")
+    print()
 
 
 def _agrees(prediction: str, observed: str) -> bool | None:
@@ -96,7 +180,13 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--parts", nargs="+", default=sorted(p.stem for p in (ROOT / "config" / "parts").glob("*.yaml")))
     ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--thresholds", action="store_true", help="the friction that tips each pushed state instead")
+    ap.add_argument("--speeds", type=float, nargs="+", default=[30.0, 10.0, 3.0, 1.0],
+                    help="joint speeds (deg/s) of the --thresholds runs")
     args = ap.parse_args()
+    if args.thresholds:
+        thresholds_report(args.parts, args.jobs, args.speeds)
+        return
     t0 = time.perf_counter()
     todo = cases(args.parts)
     with ProcessPoolExecutor(args.jobs) as pool:
