@@ -840,12 +840,20 @@ class _VaryingOpening:
         Where q was entered (`entry`, already past the exit that led into it) it is left at
         that very pose: falls that lead back to a state at one pose (friction makes both
         directions possible) then meet it at the pose it was visited at, once, instead of a
-        hair further each time, creeping along the segment."""
+        hair further each time, creeping along the segment. A sample where the smallest friction
+        of the range holds q again (its region can come back as the opening changes) is no exit:
+        every friction holds it there."""
         top = min(x_hi, 1.0)
         pts = sorted({x_lo, top, *[u for u in self.samples if x_lo < u < top]})
         nudge = COINCIDENT_TOL / 10.0 / max(abs(self.b[0] - self.a[0]), 1e-300)
-        falls = [u if u == entry else min(u + nudge, 1.0) for u in pts]
-        return [(v, v, self.friction_to_hold(q, u)) for u, v in zip(pts, falls)]
+        spans = []
+        for u in pts:
+            # (the exit at x_hi is one at every friction: the regions of all levels may end
+            # there together, and the smallest's a rounding later)
+            if u >= x_hi or not self._held(0, q, u):
+                v = u if u == entry else min(u + nudge, 1.0)
+                spans.append((v, v, self.friction_to_hold(q, u)))
+        return spans
 
     def u_range(self, lo: float, hi: float, u0: float, u1: float) -> tuple[float, float]:
         return u0, u1

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import example, given
+from hypothesis import assume, example, given
 from hypothesis import strategies as st
 
 from palm_planner.friction import FrictionRange
@@ -141,6 +141,29 @@ def test_changes_to_many_openings_in_one_sweep_are_each_change_tracked_leg_by_le
                     assert isinstance(got, Outcome) and got.failure, (q, math.degrees(phi_to))
                 else:
                     assert got == sum(1 << s for s in want.states), (q, math.degrees(phi_to))
+
+
+TRAPEZOID = [[0, 0], [60, 0], [45, 25], [15, 25]]
+
+
+@property_settings(8)     # each example tracks every state over a long change twice: ~1.4 s
+@given(any_part, frictions, st.floats(math.radians(20.0), math.radians(160.0)),
+       st.floats(math.radians(20.0), math.radians(160.0)), st.sampled_from([LEFT, RIGHT]))
+@example(make_part(TRAPEZOID, units="mm"), FrictionRange(0.1, 0.125), math.radians(90.0), math.radians(60.0), RIGHT)
+def test_a_change_of_opening_tracked_leg_by_leg_is_one_long_segment_tracked(part, friction, phi_from, phi_to, side):
+    """The part rests at the end of each leg in the quasi-static model, so cutting a change at
+    the grid openings (where one segment samples anyway) must not change its outcome. The
+    trapezoid's leaning 1:left at [0.1, 0.125] falls at 90 deg for the smaller friction; one
+    segment took a fall again where 0.1 holds it once more (75 deg), found a jam and failed,
+    while the legs said {6, 7}: a sample where the smallest friction holds the state is no exit."""
+    assume(abs(phi_to - phi_from) > 1e-9)
+    tracker = Tracker(ConeMechanics(part, PALM), friction)
+    changes = OpeningChanges(tracker, math.radians(20.0), math.radians(160.0))
+    start, end = _poses(side, phi_from, phi_to)
+    for q in tracker.restable(start):
+        one, legs = tracker.track(q, [start, end]), changes.change(q, side, phi_from, phi_to)
+        assert (one.failure is None) == (legs.failure is None), (q, one, legs)
+        assert one.states == legs.states, q
 
 
 def test_a_leaning_pentagon_is_moved_by_a_change_of_opening():
