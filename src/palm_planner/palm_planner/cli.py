@@ -98,6 +98,10 @@ def summary(plan: Plan) -> str:
     if plan.steps is None:
         lines.append(f"  no plan: {plan.reason}")
         return "\n".join(lines)
+    cells = plan.model.get("friction_cells")
+    if cells:
+        lines.append("  planned for the friction cells " + " and ".join(f"[{lo:g}, {hi:g}]" for lo, hi in cells)
+                     + " each alone (the range as one had no plan); beliefs are their union")
     lines.append("  step  dir   phi_deg  margin_deg  belief after the step")
     for k, st in enumerate(plan.steps, 1):
         lines.append(f"  {k:4d}  {st.direction:<4s} {st.phi_deg:8.2f}  {st.phi_margin_deg:10.2f}  {states(st.belief)}")

@@ -11,6 +11,8 @@ from typing import Callable
 from palm_planner.background import BackgroundBuild, BuildLimit, BuildsBusy
 from palm_planner.config import PlannerSettings
 from palm_planner.errors import PalmInputError
+from palm_planner.friction import FrictionRange
+from palm_planner.friction_cells import plan_by_cells
 from palm_planner.gc_pause import collector_paused
 from palm_planner.geometry import Part
 from palm_planner.mechanics import ConeMechanics, State
@@ -18,6 +20,9 @@ from palm_planner.motions import MotionLibrary, refused_from
 from palm_planner.plan_io import Plan, PlanStep
 from palm_planner.search import MAX_NODES, HomingSearch, PlannedStep
 from palm_planner.tracking import Tracker
+
+
+NO_PLAN = "no homing sequence reaches this goal"    # the reason's start where the search proved it
 
 
 def build_description(part: Part, settings: PlannerSettings) -> str:
@@ -35,7 +40,9 @@ class Planner:
     planned again with every distinct map (the paper's complete library, built once when first
     needed), so the margin never costs a goal its plan: that plan's model says margin 0. With
     `builds` that build counts against its limit, and while the limit is reached such a goal
-    is answered "busy" instead (asked again, it is started then).
+    is answered "busy" instead (asked again, it is started then). Before that, a goal that the
+    friction range as one has no plan for is planned with two friction cells of the range,
+    each alone (friction_cells.py; the cells' planners are built in the request's own time).
 
     When no plan from the unknown initial state can start (neither half tilt is allowed from
     it), the library has no full tilts (`MotionLibrary.full_deferred`), and an initial belief
@@ -43,10 +50,14 @@ class Planner:
     first needed (`defer_blocked=False` builds them at once)."""
 
     def __init__(self, part: Part, settings: PlannerSettings, builds: BuildLimit | None = None,
-                 defer_blocked: bool = True):
+                 defer_blocked: bool = True, fallbacks: bool = True):
         self.part = part
         self.settings = settings
         self._builds = builds
+        # for goals the search leaves without a plan: two friction cells (friction_cells), and
+        # the library of every distinct map; off for the planners of the cells themselves
+        self._fallbacks = fallbacks
+        self._cell_planners: dict[tuple[float, float], Planner] = {}   # per cell (mu_min, mu_max)
         # built when first needed: every distinct map, for goals the margin leaves without a
         # plan ("complete"), and the full tilts, when the library defers them ("full")
         self._background: dict[str, BackgroundBuild[Planner]] = {}
@@ -131,7 +142,19 @@ class Planner:
         every_map_pending = False
         busy = None
         blocked = self._blocked_at_start(belief) if missing and result.exhausted else None
-        if missing and result.exhausted and self.settings.min_margin > 0 and blocked is None:
+        # goals the friction range as one has no plan for: two friction cells, each alone
+        by_cells = {}
+        cells_tried = bool(missing and result.exhausted and blocked is None and self._fallbacks
+                           and len(self.tracker.levels) >= 3 and left() > 0)
+        if cells_tried:
+            by_cells = plan_by_cells(self.tracker.levels, belief, missing, self._cell_planner, self.part.edge_count,
+                                     time.monotonic() + left())
+            missing = {g: cls for g, cls in missing.items() if g not in by_cells}
+            # only the cells that gave plans are kept (a library each; other splits rarely come back)
+            used = {cell for plan in by_cells.values() for cell in plan.cells}
+            with self._background_lock:
+                self._cell_planners = {k: v for k, v in self._cell_planners.items() if k in used}
+        if missing and result.exhausted and self.settings.min_margin > 0 and blocked is None and self._fallbacks:
             try:
                 build = self._complete_build()
             except BuildsBusy as e:
@@ -144,8 +167,14 @@ class Planner:
         plans = []
         for g in goals:
             steps = found[g]
-            if g in complete:
+            # (a goal the library of every distinct map surely has no plan for either: that
+            # reason, with the friction cells tried before it)
+            if g in complete and (complete[g].steps is not None or not cells_tried
+                                  or not complete[g].reason.startswith(NO_PLAN)):
                 plans.append(complete[g])
+            elif g in by_cells:
+                cells = [[round(lo, 12), round(hi, 12)] for lo, hi in by_cells[g].cells]
+                plans.append(self._plan(belief, g, self._plan_steps(by_cells[g].steps), model={"friction_cells": cells}))
             elif steps is None:
                 why = ("no homing sequence under the smallest margin reaches this goal, and the time budget "
                        "ran out while the library of every distinct map was built (ask again: the build goes on)"
@@ -153,12 +182,14 @@ class Planner:
                        else ("no homing sequence under the smallest margin reaches this goal, and the library "
                              f"of every distinct map was not started ({busy}; ask again when one is done)")
                        if busy
-                       else "no homing sequence reaches this goal" if result.exhausted
+                       else (NO_PLAN + (", with every distinct map either" if g in complete else "")
+                             + (", nor one for two friction cells of the range" if cells_tried else ""))
+                       if result.exhausted
                        else f"search stopped: {result.note}" if result.note
                        else f"search stopped at its limit ({budget:g} s or "
                             f"{MAX_NODES} beliefs) before reaching this goal")
                 friction = self._friction_text()
-                reason = (f"no homing sequence reaches this goal: every plan starts with a half tilt from the "
+                reason = (f"{NO_PLAN}: every plan starts with a half tilt from the "
                           f"start pose, and neither is allowed from every initial state ({blocked}; {friction})"
                           if blocked else
                           f"{why} from the initial belief with tilts at openings "
@@ -169,11 +200,24 @@ class Planner:
                 plans.append(self._plan(belief, g, self._plan_steps(steps)))
         return plans
 
-    def _plan(self, belief: list[int], goal: int, steps: list[PlanStep] | None, reason: str | None = None) -> Plan:
-        """A Plan of this planner's part and model from the start pose (with the goal's class
-        for a symmetric part)."""
+    def _plan(self, belief: list[int], goal: int, steps: list[PlanStep] | None, reason: str | None = None,
+              model: dict | None = None) -> Plan:
+        """A Plan of this planner's part and model (and what `model` adds to it) from the start
+        pose (with the goal's class for a symmetric part)."""
         cls = self.goal_class(goal) if self.part.symmetry_order > 1 else None
-        return Plan(self.part, self.model, self._start_deg(), belief, goal, steps, cls, reason)
+        return Plan(self.part, {**self.model, **(model or {})}, self._start_deg(), belief, goal, steps, cls, reason)
+
+    def _cell_planner(self, mu_min: float, mu_max: float) -> Planner:
+        """The planner of one friction cell (its full tilts at once, no fallbacks of its own), kept."""
+        key = (mu_min, mu_max)
+        with self._background_lock:
+            planner = self._cell_planners.get(key)
+        if planner is None:
+            settings = replace(self.settings, friction=FrictionRange(mu_min, mu_max))
+            planner = Planner(self.part, settings, defer_blocked=False, fallbacks=False)
+            with self._background_lock:
+                planner = self._cell_planners.setdefault(key, planner)
+        return planner
 
     def _friction_text(self) -> str:
         return f"friction {self.settings.friction.mu_min:g}-{self.settings.friction.mu_max:g}"
@@ -182,7 +226,8 @@ class Planner:
         """The planner with the library of every distinct map, being built."""
         settings = replace(self.settings, min_margin=0.0)
         # (only asked for where a half tilt is allowed: so with the full tilts at once)
-        return self._background_build("complete", lambda: Planner(self.part, settings, defer_blocked=False),
+        return self._background_build("complete", lambda: Planner(self.part, settings, defer_blocked=False,
+                                                                  fallbacks=False),
                                       "complete-library", build_description(self.part, settings))
 
     def _full_tilts_build(self) -> BackgroundBuild[Planner]:

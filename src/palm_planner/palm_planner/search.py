@@ -52,7 +52,7 @@ class HomingSearch:
         self.library = library
         tracker = library.tracker
         self.m = tracker.mech.m
-        self._fail = 1 << tracker.mech.n_states
+        self.n_states = tracker.mech.n_states      # the bits of a belief
         self._arrays: dict[int | None, tuple[np.ndarray, np.ndarray]] = {}     # _move_tables
         self._rows: dict[tuple[int, int, float], tuple[np.ndarray, np.ndarray]] = {}   # _change_rows
         self.opening_invariant = self._opening_invariant()
@@ -103,7 +103,7 @@ class HomingSearch:
         failure)."""
         tables = self._arrays.get(side)
         if tables is None:
-            n = self.library.tracker.mech.n_states
+            n = self.n_states
             moves = self._moves(side)
             to = np.zeros((len(moves), n, n), dtype=np.uint16)
             banned = np.ones((len(moves), n), dtype=bool)
@@ -124,7 +124,7 @@ class HomingSearch:
         rows = self._rows.get(key)
         if rows is None:
             moves = self._moves(side)
-            moved = np.zeros((len(moves), self.library.tracker.mech.n_states), dtype=bool)
+            moved = np.zeros((len(moves), self.n_states), dtype=bool)
             banned = np.zeros(len(moves), dtype=bool)
             if (self.opening_invariant[side] >> q) & 1:
                 moved[:, q] = True

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from palm_planner.cli import main
+from palm_planner.cli import main, summary
 from palm_planner.errors import PalmInputError
 from palm_planner.geometry import make_part
 from palm_planner.part_io import load_part
@@ -462,3 +462,15 @@ def test_normal_deg_is_in_the_contract_range_for_a_180_degree_normal(tmp_path, c
     doc = json.loads(out.read_text())
     normals = [s["normal_deg"] for s in doc["initial"] + [doc["goal"]] + doc["goal_class"]]
     assert 180.0 in normals and -180.0 not in normals
+
+
+def test_the_summary_names_the_friction_cells_a_plan_was_made_for(tmp_path, capsys):
+    """A plan made by two friction cells (friction_cells.py) says so in its model and its summary."""
+    out = tmp_path / "plan.json"
+    code, _, err = _run([PENTAGON, "--goal", "3:right", *FAST, "--out", out], capsys)
+    assert code == 0, err
+    doc = json.loads(out.read_text())
+    doc["model"]["friction_cells"] = [[0.0, 0.175], [0.175, 0.2]]
+    text = summary(plan_from_document(doc))
+    assert "friction cells [0, 0.175] and [0.175, 0.2] each alone" in text
+    assert "friction cells" not in summary(plan_from_document(json.loads(out.read_text())))

@@ -1,0 +1,157 @@
+"""Friction cells: homing plans for a friction range where the range's own model finds none.
+
+The tracker of a range [mu_min, mu_max] follows every friction of it at once, so from one step
+to the next it forgets which friction took the part where: a state that only a high friction
+leads to is moved on by the next step as if any friction of the range could hold it there. The
+part's friction is one number for the whole plan, so a plan is valid for the range when it is
+valid for each of two cells [mu_min, s] and [s, mu_max] alone, each tracked by its own model.
+
+The search runs on (cell, state) pairs: a belief keeps the cells apart (bit k n + q for state q
+in cell k, n states), every motion acts on each cell by that cell's transition map, and a goal
+is reached when every cell's states are in its class. A plan's beliefs are the union over the
+cells: the states the part may be in for some friction of the range, as the contract has them.
+The joint motions are the intervals of openings over which every cell's map stays one.
+
+Splits are tried from the top friction level down (bench/friction_cells.py: past some
+friction the parts' maps change, below it a range behaves as one): the upper cell must have a
+plan for the goal on its own, or no split can (a wider cell only tracks more), and so must the
+lower one. The trapezoid at [0, 0.2] has none with one range and plans for two of its goals
+with [0, 0.175] and [0.175, 0.2].
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Callable
+
+from palm_planner.motions import CCW, CW, Motion, MotionLibrary
+from palm_planner.search import HomingSearch, PlannedStep
+from palm_planner.tracking import Outcome
+
+
+def _shifted(out: Outcome, offset: int) -> Outcome:
+    return Outcome(frozenset(offset + s for s in out.states), out.failure)
+
+
+def _joint(kind: str, direction: str, per_cell: list[list[Motion]], n: int, resolution: float,
+           min_margin: float) -> list[Motion]:
+    """The motions of one direction over the intervals where every cell's map is one motion's:
+    the cells' intervals cut at each other's ends, runs of the same motions joined, kept when
+    wide enough (as the cells' own motions are), at their middle."""
+    ends = sorted({x for motions in per_cell for m in motions for x in (m.phi_lo, m.phi_hi)})
+    runs: list[tuple[float, float, tuple[Motion, ...]]] = []
+    for a, b in zip(ends[:-1], ends[1:]):
+        covering = tuple(next((m for m in motions if m.phi_lo <= a and b <= m.phi_hi), None) for motions in per_cell)
+        if any(m is None for m in covering):
+            continue
+        if runs and runs[-1][2] == covering and runs[-1][1] == a:
+            runs[-1] = (runs[-1][0], b, covering)
+        else:
+            runs.append((a, b, covering))
+    out = []
+    for lo, hi, covering in runs:
+        if hi - lo < resolution or 0.5 * (hi - lo) < min_margin:
+            continue
+        transitions = {k * n + q: _shifted(o, k * n) for k, m in enumerate(covering) for q, o in m.transitions.items()}
+        out.append(Motion(kind, direction, 0.5 * (lo + hi), lo, hi, transitions))
+    return out
+
+
+def _joint_half(per_cell: list[Motion], n: int) -> Motion:
+    """The half tilts of one direction (all from the start opening) as one motion; its interval
+    of openings is where every cell's map is the same."""
+    first = per_cell[0]
+    transitions = {k * n + q: _shifted(o, k * n) for k, m in enumerate(per_cell) for q, o in m.transitions.items()}
+    return Motion("half", first.direction, first.phi, max(m.phi_lo for m in per_cell),
+                  min(m.phi_hi for m in per_cell), transitions)
+
+
+class CellLibrary:
+    """The motions of several friction cells' libraries (one part, device and settings) as one
+    library on (cell, state) pairs, for CellSearch."""
+
+    def __init__(self, libraries: list[MotionLibrary], invariants: list[tuple[int, int]]):
+        self.cells = libraries
+        self.n = n = libraries[0].tracker.mech.n_states
+        self.n_states = n * len(libraries)
+        self.limits = libraries[0].limits
+        res, margin = libraries[0].resolution, libraries[0].min_margin
+        self.half = [_joint_half([next(m for m in lib.half if m.direction == d) for lib in libraries], n)
+                     for d in (CW, CCW)]
+        self.full = {d: _joint("full", d, [lib.full[d] for lib in libraries], n, res, margin) for d in (CW, CCW)}
+        self.opening_invariant = tuple(sum(inv[side] << (k * n) for k, inv in enumerate(invariants)) for side in (0, 1))
+
+    def opening_change_masks(self, q: int, side: int, phi_from: float, targets: list[float],
+                             deadline: float = math.inf) -> list[int | None]:
+        k, s = divmod(q, self.n)
+        return [None if mask is None else mask << (k * self.n)
+                for mask in self.cells[k].opening_change_masks(s, side, phi_from, targets, deadline)]
+
+
+class CellSearch(HomingSearch):
+    """HomingSearch's breadth-first search on a CellLibrary (no frictionless fast path)."""
+
+    def __init__(self, library: CellLibrary, edge_count: int):     # the fields the search reads
+        self.library = library
+        self.m = edge_count
+        self.n_states = library.n_states
+        self._arrays = {}
+        self._rows = {}
+        self.opening_invariant = library.opening_invariant
+        self.automaton = None
+
+
+@dataclass(frozen=True)
+class CellPlan:
+    """A plan found with two friction cells: its steps (beliefs the union over the cells) and
+    the cells."""
+
+    steps: list[PlannedStep]
+    cells: tuple[tuple[float, float], ...]
+
+
+def plan_by_cells(levels: tuple[float, ...], initial: list[int], goal_classes: dict[int, list[int]],
+                  cell_planner: Callable[[float, float], object], edge_count: int,
+                  deadline: float) -> dict[int, CellPlan]:
+    """Plans for the goals of `goal_classes` by two cells [levels[0], s] and [s, levels[-1]],
+    s a friction level from the top down, while time is left before `deadline`
+    (time.monotonic()); `cell_planner(lo, hi)` gives a Planner (with its full tilts) for a
+    cell. A goal the upper cell has no plan for is dropped: a wider upper cell only tracks more."""
+    mu_min, mu_max = levels[0], levels[-1]
+    todo = dict(goal_classes)
+    found: dict[int, CellPlan] = {}
+    for s in reversed(levels[1:-1]):
+        if time.monotonic() > deadline:
+            break
+        upper = cell_planner(s, mu_max)
+        todo = {g: todo[g] for g in _plannable(upper, initial, todo, deadline)}
+        if not todo:
+            break
+        lower = cell_planner(mu_min, s)
+        both = {g: todo[g] for g in _plannable(lower, initial, todo, deadline)}
+        if not both:
+            continue
+        planners = [lower, upper]
+        library = CellLibrary([p.library for p in planners], [p.search.opening_invariant for p in planners])
+        n = library.n
+        joint_initial = [k * n + q for k, p in enumerate(planners) for q in initial if q in p.library.initial_states]
+        classes = {g: [k * n + c for k in range(len(planners)) for c in cls] for g, cls in both.items()}
+        result = CellSearch(library, edge_count).search(joint_initial, classes, max(0.0, deadline - time.monotonic()))
+        for g, steps in result.plans.items():
+            if steps is not None:
+                found[g] = CellPlan([PlannedStep(st.motion, frozenset(q % n for q in st.belief)) for st in steps],
+                                    ((mu_min, s), (s, mu_max)))
+                del todo[g]
+        if not todo:
+            break
+    return found
+
+
+def _plannable(planner, initial: list[int], goal_classes: dict[int, list[int]], deadline: float) -> set[int]:
+    """The goals a cell's planner has a plan for from the initial states it can rest in."""
+    cell_initial = [q for q in initial if q in planner.library.initial_states]
+    if not cell_initial:
+        return set(goal_classes)      # no state of the belief is possible with this friction
+    budget = max(0.0, deadline - time.monotonic())
+    return {p.goal for p in planner.plan_goals(list(goal_classes), cell_initial, budget) if p.steps is not None}

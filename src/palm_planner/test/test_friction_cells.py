@@ -1,0 +1,66 @@
+"""Friction cells (friction_cells.py): joint motions over the cells' intervals, and plans for a
+range that its own model has none for, valid for each friction of it alone."""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+from palm_planner.config import load_planner_settings
+from palm_planner.friction import FrictionRange
+from palm_planner.friction_cells import _joint
+from palm_planner.motions import CW, Motion
+from palm_planner.part_io import load_part
+from palm_planner.planning import Planner
+from palm_planner.tracking import Outcome, Tracker
+
+CONFIG = Path(__file__).resolve().parents[3] / "config"
+
+
+def _motion(lo: float, hi: float, to: int) -> Motion:
+    return Motion("full", CW, 0.5 * (lo + hi), lo, hi, {0: Outcome(frozenset([to])), 1: Outcome(frozenset(), "wedged")})
+
+
+def test_joint_motions_cut_each_cells_intervals_at_the_others_ends():
+    """Two cells of two states: a joint motion for every stretch where each cell's map is one
+    motion's, runs of the same motions joined, none where a cell has no motion, none narrower
+    than the margin allows; the second cell's states are shifted by the number of states."""
+    a = [_motion(0.0, 1.0, 0), _motion(1.0, 3.0, 1)]
+    b = [_motion(0.0, 2.0, 1), _motion(2.0, 2.5, 0), _motion(2.6, 3.0, 1)]
+    joint = _joint("full", CW, [a, b], 2, 0.01, 0.0)
+    assert [(m.phi_lo, m.phi_hi) for m in joint] == [(0.0, 1.0), (1.0, 2.0), (2.0, 2.5), (2.6, 3.0)]
+    assert joint[1].phi == 1.5
+    assert joint[1].transitions == {0: Outcome(frozenset([1])), 1: Outcome(frozenset(), "wedged"),
+                                    2: Outcome(frozenset([3])), 3: Outcome(frozenset(), "wedged")}
+    # b's motions on either side of 2.0 are different ones, so a's [1, 3] is cut there
+    assert joint[2].transitions[2] == Outcome(frozenset([2]))
+    wide = _joint("full", CW, [a, b], 2, 0.01, 0.3)      # half-width at least 0.3
+    assert [(m.phi_lo, m.phi_hi) for m in wide] == [(0.0, 1.0), (1.0, 2.0)]
+
+
+def test_the_trapezoid_at_0_to_0_2_is_planned_by_two_friction_cells_and_every_friction_keeps_the_plan():
+    """The range [0, 0.2] as one has no plan for any goal of the trapezoid; the cells [0, 0.175]
+    and [0.175, 0.2] each alone give plans for 3:left and 0:right (not 1:left, which the upper
+    cell has none for). Each plan, tracked for one friction at a time across the range, never
+    leaves a step's belief and ends in the goal."""
+    part = load_part(CONFIG / "parts" / "trapezoid.yaml")
+    planner = Planner(part, load_planner_settings(CONFIG, mu_min=0.0, mu_max=0.2))
+    m = part.edge_count
+    three_left, zero_right, one_left = 3, m + 0, 1
+    plans = {p.goal: p for p in planner.plan_goals([three_left, zero_right, one_left])}
+    assert plans[one_left].steps is None and "friction cells" in plans[one_left].reason
+    start = planner.settings.limits.start
+    for goal in (three_left, zero_right):
+        plan = plans[goal]
+        assert plan.steps is not None
+        assert plan.model["friction_cells"] == [[0.0, 0.175], [0.175, 0.2]]
+        assert min(s.phi_margin_deg for s in plan.steps[1:]) >= math.degrees(planner.settings.min_margin)
+        for mu in (0.0, 0.1, 0.17, 0.18, 0.2):
+            tracker = Tracker(planner.mechanics, FrictionRange(mu, mu), planner.settings.fall_lag)
+            belief = {q for q in plan.initial if tracker.can_rest(q, start)}
+            for step in plan.steps:
+                path = [(math.radians(a), math.radians(b)) for a, b in step.waypoints]
+                outs = [tracker.track(q, path) for q in belief]
+                assert not any(o.failure for o in outs), (goal, mu, step.phi_deg)
+                belief = set().union(*(o.states for o in outs))
+                assert belief <= set(step.belief), (goal, mu, step.phi_deg)
+            assert belief == {goal}, (goal, mu)
