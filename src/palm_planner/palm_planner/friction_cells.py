@@ -34,9 +34,9 @@ def _shifted(out: Outcome, offset: int) -> Outcome:
     return Outcome(frozenset(offset + s for s in out.states), out.failure)
 
 
-def _joint(kind: str, direction: str, per_cell: list[list[Motion]], n: int, resolution: float,
+def _joint(direction: str, per_cell: list[list[Motion]], n: int, resolution: float,
            min_margin: float) -> list[Motion]:
-    """The motions of one direction over the intervals where every cell's map is one motion's:
+    """The full tilts of one direction over the intervals where every cell's map is one motion's:
     the cells' intervals cut at each other's ends, runs of the same motions joined, kept when
     wide enough (as the cells' own motions are), at their middle."""
     ends = sorted({x for motions in per_cell for m in motions for x in (m.phi_lo, m.phi_hi)})
@@ -54,7 +54,7 @@ def _joint(kind: str, direction: str, per_cell: list[list[Motion]], n: int, reso
         if hi - lo < resolution or 0.5 * (hi - lo) < min_margin:
             continue
         transitions = {k * n + q: _shifted(o, k * n) for k, m in enumerate(covering) for q, o in m.transitions.items()}
-        out.append(Motion(kind, direction, 0.5 * (lo + hi), lo, hi, transitions))
+        out.append(Motion("full", direction, 0.5 * (lo + hi), lo, hi, transitions))
     return out
 
 
@@ -79,7 +79,7 @@ class CellLibrary:
         res, margin = libraries[0].resolution, libraries[0].min_margin
         self.half = [_joint_half([next(m for m in lib.half if m.direction == d) for lib in libraries], n)
                      for d in (CW, CCW)]
-        self.full = {d: _joint("full", d, [lib.full[d] for lib in libraries], n, res, margin) for d in (CW, CCW)}
+        self.full = {d: _joint(d, [lib.full[d] for lib in libraries], n, res, margin) for d in (CW, CCW)}
         self.opening_invariant = tuple(sum(inv[side] << (k * n) for k, inv in enumerate(invariants)) for side in (0, 1))
 
     def opening_change_masks(self, q: int, side: int, phi_from: float, targets: list[float],

@@ -26,14 +26,14 @@ def test_joint_motions_cut_each_cells_intervals_at_the_others_ends():
     than the margin allows; the second cell's states are shifted by the number of states."""
     a = [_motion(0.0, 1.0, 0), _motion(1.0, 3.0, 1)]
     b = [_motion(0.0, 2.0, 1), _motion(2.0, 2.5, 0), _motion(2.6, 3.0, 1)]
-    joint = _joint("full", CW, [a, b], 2, 0.01, 0.0)
+    joint = _joint(CW, [a, b], 2, 0.01, 0.0)
     assert [(m.phi_lo, m.phi_hi) for m in joint] == [(0.0, 1.0), (1.0, 2.0), (2.0, 2.5), (2.6, 3.0)]
     assert joint[1].phi == 1.5
     assert joint[1].transitions == {0: Outcome(frozenset([1])), 1: Outcome(frozenset(), "wedged"),
                                     2: Outcome(frozenset([3])), 3: Outcome(frozenset(), "wedged")}
     # b's motions on either side of 2.0 are different ones, so a's [1, 3] is cut there
     assert joint[2].transitions[2] == Outcome(frozenset([2]))
-    wide = _joint("full", CW, [a, b], 2, 0.01, 0.3)      # half-width at least 0.3
+    wide = _joint(CW, [a, b], 2, 0.01, 0.3)      # half-width at least 0.3
     assert [(m.phi_lo, m.phi_hi) for m in wide] == [(0.0, 1.0), (1.0, 2.0)]
 
 
