@@ -235,14 +235,17 @@ def held_by_lp(contacts: np.ndarray, normals: np.ndarray, reaction: np.ndarray, 
     (or the half-cone given by `sense`), whose sum is `reaction` and whose moment about the
     centre of mass (the origin) is zero? The moment row is divided by the contacts' distance
     from the origin, so the solver's absolute tolerance means the same at any size (with lever
-    arms of 0.1 mm it would otherwise let moments of a tenth of the forces pass as zero)."""
+    arms of 0.1 mm it would otherwise let moments of a tenth of the forces pass as zero), and
+    the tolerances are 1e-9, not HiGHS's 1e-7: a contact 1.4 um from the centre of mass beside
+    others 0.1-0.6 mm away moved the answer 4e-5 rad at 1e-7."""
     from scipy.optimize import linprog   # the reference only: importing scipy costs every command ~1 s
     contacts = np.asarray(contacts, float)
     forces, torques = _cone_generators(contacts, np.asarray(normals, float), mu, sense)
     scale = float(np.max(np.linalg.norm(contacts, axis=-1)))
     a_eq = np.vstack([forces[:, 0], forces[:, 1], torques / scale if scale > 0.0 else torques])
     b_eq = np.array([reaction[0], reaction[1], 0.0])
-    res = linprog(np.zeros(len(torques)), A_eq=a_eq, b_eq=b_eq, bounds=(0, None), method="highs")
+    res = linprog(np.zeros(len(torques)), A_eq=a_eq, b_eq=b_eq, bounds=(0, None), method="highs",
+                  options={"primal_feasibility_tolerance": 1e-9, "dual_feasibility_tolerance": 1e-9})
     return bool(res.status == 0)
 
 

@@ -233,12 +233,17 @@ def cone_contact_sets(draw):
 # HYPOTHESIS_PROFILE=explore drew them: the LP's moment row must be scaled to tell 88.4 deg apart
 TINY_LEVERS = (np.array([[2.01e-4, 0.0], [1.01e-4, 1e-6], [1e-6, 0.0]]),
                np.array([[0.0, 1.0], [0.0, 1.0], [math.sin(2.0), math.cos(2.0)]]))
+# and one contact 1.4 um from the com beside two 0.1 and 0.6 mm away: HiGHS's default
+# tolerance (1e-7) held a reaction 4e-5 rad outside the closed form's interval
+NEAR_COM = (np.array([[1.01e-4, 0.0], [5.85e-4, 0.0], [1e-6, 1e-6]]),
+            np.array([[0.0, 1.0], [0.0, 1.0], [math.sin(1.0), math.cos(1.0)]]))
 
 
 @PROPERTY
 @given(st.one_of(contact_sets(), cone_contact_sets()), st.floats(0.0, 0.5), st.floats(-math.pi, math.pi),
        st.floats(-0.5, 1.5))
 @example(TINY_LEVERS, 0.5, 0.0, -0.03125)
+@example(NEAR_COM, 0.5, 0.0, -6.103515625e-05)
 def test_closed_form_agrees_with_the_linear_program(contacts, mu, gamma, frac):
     pts, normals = contacts
     assume(min(np.linalg.norm(pts[i] - pts[j]) for i in range(len(pts)) for j in range(i)) > 1e-4)
