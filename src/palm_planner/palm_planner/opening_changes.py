@@ -3,9 +3,11 @@ of one tilt (a library opening) to the start of the next, for any state.
 
 A change is tracked leg by leg between the openings of the tracker's sample grid (where it
 samples anyway; the part rests at the end of each leg in the quasi-static model, so this is
-the same outcome as one long segment: a property test checks it). Along most legs a state just stays (`Tracker.stays`:
-held at both ends at the smallest and the largest friction level, contacts on the palms, its
-palm not rising to its rolling angle, not tipped by a closing palm's push). Those legs are
+nearly the outcome of one long segment: the legs may end wedged where one segment does not,
+as they take falls at their ends and one segment a hair past each grid opening, a case in
+test_opening_changes). Along most legs a state just stays (`Tracker.stays`: held at both
+ends at the smallest and the largest friction level, contacts on the palms, its palm not
+rising to its rolling angle, not tipped by a closing palm's push). Those legs are
 found for the whole grid at once, with array operations on the very numbers the tracker
 would use; only the other legs are tracked.
 The search asks for the changes from one opening to every library opening of a side at once:

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import assume, example, given
+from hypothesis import example, given
 from hypothesis import strategies as st
 
 from palm_planner.friction import FrictionRange
@@ -146,24 +146,24 @@ def test_changes_to_many_openings_in_one_sweep_are_each_change_tracked_leg_by_le
 TRAPEZOID = [[0, 0], [60, 0], [45, 25], [15, 25]]
 
 
-@property_settings(8)     # each example tracks every state over a long change twice: ~1.4 s
-@given(any_part, frictions, st.floats(math.radians(20.0), math.radians(160.0)),
-       st.floats(math.radians(20.0), math.radians(160.0)), st.sampled_from([LEFT, RIGHT]))
-@example(make_part(TRAPEZOID, units="mm"), FrictionRange(0.1, 0.125), math.radians(90.0), math.radians(60.0), RIGHT)
-def test_a_change_of_opening_tracked_leg_by_leg_is_one_long_segment_tracked(part, friction, phi_from, phi_to, side):
-    """The part rests at the end of each leg in the quasi-static model, so cutting a change at
-    the grid openings (where one segment samples anyway) must not change its outcome. The
-    trapezoid's leaning 1:left at [0.1, 0.125] falls at 90 deg for the smaller friction; one
-    segment took a fall again where 0.1 holds it once more (75 deg), found a jam and failed,
-    while the legs said {6, 7}: a sample where the smallest friction holds the state is no exit."""
-    assume(abs(phi_to - phi_from) > 1e-9)
-    tracker = Tracker(ConeMechanics(part, PALM), friction)
+def test_a_state_the_smallest_friction_holds_again_on_the_way_is_not_left_there():
+    """The trapezoid's leaning 1:left at [0.1, 0.125], the right palm horizontal, closing from
+    90 to 60 deg: it falls at 90 deg for the smaller friction, and the region of 0.1 holds it
+    again from 75 deg. One segment took a fall there too, found a jam and failed, while the
+    legs (each entered afresh) said {6, 7}: a sample where the smallest friction of the range
+    holds the state is no exit. (One segment and the legs do not agree everywhere: the legs
+    may end wedged where one segment does not, e.g. this trapezoid's 0:right opening from 30
+    to 150 deg with its left palm horizontal at [0, 0.2], where the legs take falls at their
+    ends, one segment a hair past each grid opening; the planner uses the legs, the stricter
+    there.)"""
+    tracker = Tracker(ConeMechanics(make_part(TRAPEZOID, units="mm"), PALM), FrictionRange(0.1, 0.125))
     changes = OpeningChanges(tracker, math.radians(20.0), math.radians(160.0))
-    start, end = _poses(side, phi_from, phi_to)
-    for q in tracker.restable(start):
-        one, legs = tracker.track(q, [start, end]), changes.change(q, side, phi_from, phi_to)
-        assert (one.failure is None) == (legs.failure is None), (q, one, legs)
-        assert one.states == legs.states, q
+    phi_from, phi_to = math.radians(90.0), math.radians(60.0)
+    start, end = _poses(RIGHT, phi_from, phi_to)
+    leaning = 1
+    assert leaning in tracker.restable(start)
+    assert tracker.track(leaning, [start, end]) == Outcome(frozenset({6, 7}))
+    assert changes.change(leaning, RIGHT, phi_from, phi_to) == Outcome(frozenset({6, 7}))
 
 
 def test_a_leaning_pentagon_is_moved_by_a_change_of_opening():
