@@ -30,8 +30,11 @@ from palm_planner.search import HomingSearch, PlannedStep
 from palm_planner.tracking import Outcome
 
 
-def _shifted(out: Outcome, offset: int) -> Outcome:
-    return Outcome(frozenset(offset + s for s in out.states), out.failure)
+def _on_pairs(per_cell: tuple[Motion, ...] | list[Motion], n: int) -> dict[int, Outcome]:
+    """The transitions of one motion per cell as one map on (cell, state) pairs: state q of
+    cell k is k n + q, and so are the states it may go to."""
+    return {k * n + q: Outcome(frozenset(k * n + s for s in out.states), out.failure)
+            for k, motion in enumerate(per_cell) for q, out in motion.transitions.items()}
 
 
 def _joint(direction: str, per_cell: list[list[Motion]], n: int, resolution: float,
@@ -53,8 +56,7 @@ def _joint(direction: str, per_cell: list[list[Motion]], n: int, resolution: flo
     for lo, hi, covering in runs:
         if hi - lo < resolution or 0.5 * (hi - lo) < min_margin:
             continue
-        transitions = {k * n + q: _shifted(o, k * n) for k, m in enumerate(covering) for q, o in m.transitions.items()}
-        out.append(Motion("full", direction, 0.5 * (lo + hi), lo, hi, transitions))
+        out.append(Motion("full", direction, 0.5 * (lo + hi), lo, hi, _on_pairs(covering, n)))
     return out
 
 
@@ -62,9 +64,8 @@ def _joint_half(per_cell: list[Motion], n: int) -> Motion:
     """The half tilts of one direction (all from the start opening) as one motion; its interval
     of openings is where every cell's map is the same."""
     first = per_cell[0]
-    transitions = {k * n + q: _shifted(o, k * n) for k, m in enumerate(per_cell) for q, o in m.transitions.items()}
     return Motion("half", first.direction, first.phi, max(m.phi_lo for m in per_cell),
-                  min(m.phi_hi for m in per_cell), transitions)
+                  min(m.phi_hi for m in per_cell), _on_pairs(per_cell, n))
 
 
 class CellLibrary:
