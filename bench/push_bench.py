@@ -105,9 +105,9 @@ THRESHOLD_HALVINGS = 8
 
 
 def model_thresholds(names: list[str]) -> list[dict]:
-    """Every state resting at the start pose without friction that push_tips tips somewhere along the closing
-    from START_DEG to THRESHOLD_TARGET_DEG (the tracker's sample openings), with the smallest
-    friction on the THRESHOLD_STEP grid that does."""
+    """Every state resting at the start pose without friction that push_tips tips somewhere
+    along the closing from START_DEG to THRESHOLD_TARGET_DEG (the tracker's sample openings),
+    with the smallest friction on the THRESHOLD_STEP grid that does."""
     mus = np.arange(1, round(THRESHOLD_MU_MAX / THRESHOLD_STEP)) * THRESHOLD_STEP
     out = []
     for name in names:
