@@ -70,12 +70,13 @@ def _joint_half(per_cell: list[Motion], n: int) -> Motion:
 
 class CellLibrary:
     """The motions of several friction cells' libraries (one part, device and settings) as one
-    library on (cell, state) pairs, for CellSearch."""
+    library on (cell, state) pairs, for HomingSearch."""
 
     def __init__(self, libraries: list[MotionLibrary], invariants: list[tuple[int, int]]):
         self.cells = libraries
         self.n = n = libraries[0].tracker.mech.n_states
         self.n_states = n * len(libraries)
+        self.edge_count = libraries[0].tracker.mech.m
         self.limits = libraries[0].limits
         res, margin = libraries[0].resolution, libraries[0].min_margin
         self.half = [_joint_half([next(m for m in lib.half if m.direction == d) for lib in libraries], n)
@@ -90,19 +91,6 @@ class CellLibrary:
                 for mask in self.cells[k].opening_change_masks(s, side, phi_from, targets, deadline)]
 
 
-class CellSearch(HomingSearch):
-    """HomingSearch's breadth-first search on a CellLibrary (no frictionless fast path)."""
-
-    def __init__(self, library: CellLibrary, edge_count: int):     # the fields the search reads
-        self.library = library
-        self.m = edge_count
-        self.n_states = library.n_states
-        self._arrays = {}
-        self._rows = {}
-        self.opening_invariant = library.opening_invariant
-        self.automaton = None
-
-
 @dataclass(frozen=True)
 class CellPlan:
     """A plan found with two friction cells: its steps (beliefs the union over the cells) and
@@ -112,47 +100,81 @@ class CellPlan:
     cells: tuple[tuple[float, float], ...]
 
 
+class CellsStopped(Exception):
+    """A cell's planner could not be had in time (its library still being built, or the
+    builds allowed at once all taken): the message says which."""
+
+
+@dataclass(frozen=True)
+class CellPlans:
+    """The plans found with two friction cells, per goal; `stopped` says why not every split
+    was tried for the goals left (None: each was, or none could help)."""
+
+    plans: dict[int, CellPlan]
+    stopped: str | None = None
+
+
 def plan_by_cells(levels: tuple[float, ...], initial: list[int], goal_classes: dict[int, list[int]],
-                  cell_planner: Callable[[float, float], object], edge_count: int,
-                  deadline: float) -> dict[int, CellPlan]:
+                  cell_planner: Callable[[float, float, float], object], deadline: float) -> CellPlans:
     """Plans for the goals of `goal_classes` by two cells [levels[0], s] and [s, levels[-1]],
     s a friction level from the top down, while time is left before `deadline`
-    (time.monotonic()); `cell_planner(lo, hi)` gives a Planner (with its full tilts) for a
-    cell. A goal the upper cell has no plan for is dropped: a wider upper cell only tracks more."""
+    (time.monotonic()); `cell_planner(lo, hi, deadline)` gives a Planner (with its full tilts)
+    for a cell, or raises CellsStopped. A goal the upper cell surely has no plan for is
+    dropped: a wider upper cell only tracks more."""
     mu_min, mu_max = levels[0], levels[-1]
     todo = dict(goal_classes)
     found: dict[int, CellPlan] = {}
-    for s in reversed(levels[1:-1]):
-        if time.monotonic() > deadline:
-            break
-        upper = cell_planner(s, mu_max)
-        todo = {g: todo[g] for g in _plannable(upper, initial, todo, deadline)}
-        if not todo:
-            break
-        lower = cell_planner(mu_min, s)
-        both = {g: todo[g] for g in _plannable(lower, initial, todo, deadline)}
-        if not both:
-            continue
-        planners = [lower, upper]
-        library = CellLibrary([p.library for p in planners], [p.search.opening_invariant for p in planners])
-        n = library.n
-        joint_initial = [k * n + q for k, p in enumerate(planners) for q in initial if q in p.library.initial_states]
-        classes = {g: [k * n + c for k in range(len(planners)) for c in cls] for g, cls in both.items()}
-        result = CellSearch(library, edge_count).search(joint_initial, classes, max(0.0, deadline - time.monotonic()))
-        for g, steps in result.plans.items():
-            if steps is not None:
-                found[g] = CellPlan([PlannedStep(st.motion, frozenset(q % n for q in st.belief)) for st in steps],
-                                    ((mu_min, s), (s, mu_max)))
-                del todo[g]
-        if not todo:
-            break
-    return found
+    unfinished = None
+    try:
+        for s in reversed(levels[1:-1]):
+            if time.monotonic() > deadline:
+                return CellPlans(found, "the time budget ran out")
+            upper = cell_planner(s, mu_max, deadline)
+            plannable, stopped = _plannable(upper, initial, todo, deadline)
+            todo = {g: todo[g] for g in plannable}
+            if stopped:
+                return CellPlans(found, stopped)
+            if not todo:
+                break
+            lower = cell_planner(mu_min, s, deadline)
+            plannable, stopped = _plannable(lower, initial, todo, deadline)
+            if stopped:
+                return CellPlans(found, stopped)
+            both = {g: todo[g] for g in plannable}
+            if not both:
+                continue
+            planners = [lower, upper]
+            library = CellLibrary([p.library for p in planners], [p.search.opening_invariant for p in planners])
+            n = library.n
+            joint_initial = [k * n + q for k, p in enumerate(planners) for q in initial
+                             if q in p.library.initial_states]
+            classes = {g: [k * n + c for k in range(len(planners)) for c in cls] for g, cls in both.items()}
+            result = HomingSearch(library, library.opening_invariant).search(joint_initial, classes,
+                                                                             max(0.0, deadline - time.monotonic()))
+            for g, steps in result.plans.items():
+                if steps is not None:
+                    found[g] = CellPlan([PlannedStep(st.motion, frozenset(q % n for q in st.belief)) for st in steps],
+                                        ((mu_min, s), (s, mu_max)))
+                    del todo[g]
+            if not todo:
+                break
+            if not result.exhausted:     # (another split may still do, so the tries go on)
+                unfinished = f"the joint search of cells [{mu_min:g}, {s:g}] and [{s:g}, {mu_max:g}] stopped"
+    except CellsStopped as e:
+        return CellPlans(found, str(e))
+    return CellPlans(found, unfinished if todo else None)
 
 
-def _plannable(planner, initial: list[int], goal_classes: dict[int, list[int]], deadline: float) -> set[int]:
-    """The goals a cell's planner has a plan for from the initial states it can rest in."""
+def _plannable(planner, initial: list[int], goal_classes: dict[int, list[int]],
+               deadline: float) -> tuple[set[int], str | None]:
+    """The goals a cell's planner may have a plan for from the initial states it can rest in
+    (all but those it proved unreachable), and why its search stopped for some (None: it did not)."""
     cell_initial = [q for q in initial if q in planner.library.initial_states]
     if not cell_initial:
-        return set(goal_classes)      # no state of the belief is possible with this friction
+        return set(goal_classes), None      # no state of the belief is possible with this friction
     budget = max(0.0, deadline - time.monotonic())
-    return {p.goal for p in planner.plan_goals(list(goal_classes), cell_initial, budget) if p.steps is not None}
+    plans = planner.plan_goals(list(goal_classes), cell_initial, budget)
+    f = planner.settings.friction
+    stopped = (f"the search of cell [{f.mu_min:g}, {f.mu_max:g}] stopped"
+               if any(p.steps is None and not p.unreachable for p in plans) else None)
+    return {p.goal for p in plans if not p.unreachable}, stopped

@@ -48,6 +48,9 @@ class Plan:
     steps: list[PlanStep] | None
     goal_class: list[int] | None = None
     reason: str | None = None
+    # no plan, and the search proved none exists under the model (not stopped, nor busy); the
+    # planner's own knowledge, not written to the file (its reason says it to people)
+    unreachable: bool = False
 
 
 def state_json(part: Part, q: int) -> dict:

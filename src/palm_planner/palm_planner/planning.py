@@ -12,7 +12,7 @@ from palm_planner.background import BackgroundBuild, BuildLimit, BuildsBusy
 from palm_planner.config import PlannerSettings
 from palm_planner.errors import PalmInputError
 from palm_planner.friction import FrictionRange
-from palm_planner.friction_cells import plan_by_cells
+from palm_planner.friction_cells import CellsStopped, plan_by_cells
 from palm_planner.gc_pause import collector_paused
 from palm_planner.geometry import Part
 from palm_planner.mechanics import ConeMechanics, State
@@ -23,6 +23,14 @@ from palm_planner.tracking import Tracker
 
 
 NO_PLAN = "no homing sequence reaches this goal"    # the reason's start where the search proved it
+
+
+CELL_SLOT = "cell "
+
+
+def _cell_slot(mu_min: float, mu_max: float) -> str:
+    """The background build slot of one friction cell's planner."""
+    return f"{CELL_SLOT}{mu_min!r} {mu_max!r}"
 
 
 def build_description(part: Part, settings: PlannerSettings) -> str:
@@ -42,7 +50,8 @@ class Planner:
     `builds` that build counts against its limit, and while the limit is reached such a goal
     is answered "busy" instead (asked again, it is started then). Before that, a goal that the
     friction range as one has no plan for is planned with two friction cells of the range,
-    each alone (friction_cells.py; the cells' planners are built in the request's own time).
+    each alone (friction_cells.py; the cells' planners are built in the same way, kept while
+    a plan uses them).
 
     When no plan from the unknown initial state can start (neither half tilt is allowed from
     it), the library has no full tilts (`MotionLibrary.full_deferred`), and an initial belief
@@ -57,9 +66,9 @@ class Planner:
         # for goals the search leaves without a plan: two friction cells (friction_cells), and
         # the library of every distinct map; off for the planners of the cells themselves
         self._fallbacks = fallbacks
-        self._cell_planners: dict[tuple[float, float], Planner] = {}   # per cell (mu_min, mu_max)
         # built when first needed: every distinct map, for goals the margin leaves without a
-        # plan ("complete"), and the full tilts, when the library defers them ("full")
+        # plan ("complete"), the full tilts, when the library defers them ("full"), and the
+        # planners of friction cells (_cell_slot)
         self._background: dict[str, BackgroundBuild[Planner]] = {}
         self._background_lock = threading.Lock()
         self.mechanics = ConeMechanics(part, settings.limits.palm_length)
@@ -146,14 +155,12 @@ class Planner:
         by_cells = {}
         cells_tried = bool(missing and result.exhausted and blocked is None and self._fallbacks
                            and len(self.tracker.levels) >= 3 and left() > 0)
+        cells_stopped = None
         if cells_tried:
-            by_cells = plan_by_cells(self.tracker.levels, belief, missing, self._cell_planner, self.part.edge_count,
-                                     time.monotonic() + left())
+            cells = plan_by_cells(self.tracker.levels, belief, missing, self._cell_planner, time.monotonic() + left())
+            by_cells, cells_stopped = cells.plans, cells.stopped
             missing = {g: cls for g, cls in missing.items() if g not in by_cells}
-            # only the cells that gave plans are kept (a library each; other splits rarely come back)
-            used = {cell for plan in by_cells.values() for cell in plan.cells}
-            with self._background_lock:
-                self._cell_planners = {k: v for k, v in self._cell_planners.items() if k in used}
+            self._drop_cell_planners({cell for plan in by_cells.values() for cell in plan.cells})
         if missing and result.exhausted and self.settings.min_margin > 0 and blocked is None and self._fallbacks:
             try:
                 build = self._complete_build()
@@ -169,8 +176,7 @@ class Planner:
             steps = found[g]
             # (a goal the library of every distinct map surely has no plan for either: that
             # reason, with the friction cells tried before it)
-            if g in complete and (complete[g].steps is not None or not cells_tried
-                                  or not complete[g].reason.startswith(NO_PLAN)):
+            if g in complete and (complete[g].steps is not None or not cells_tried or not complete[g].unreachable):
                 plans.append(complete[g])
             elif g in by_cells:
                 cells = [[round(lo, 12), round(hi, 12)] for lo, hi in by_cells[g].cells]
@@ -183,7 +189,9 @@ class Planner:
                              f"of every distinct map was not started ({busy}; ask again when one is done)")
                        if busy
                        else (NO_PLAN + (", with every distinct map either" if g in complete else "")
-                             + (", nor one for two friction cells of the range" if cells_tried else ""))
+                             + (f", and trying two friction cells of the range stopped ({cells_stopped}; ask again: "
+                                "the cells' libraries are kept)" if cells_stopped
+                                else ", nor one for two friction cells of the range" if cells_tried else ""))
                        if result.exhausted
                        else f"search stopped: {result.note}" if result.note
                        else f"search stopped at its limit ({budget:g} s or "
@@ -195,29 +203,42 @@ class Planner:
                           f"{why} from the initial belief with tilts at openings "
                           f"{self.model['phi_min_deg']:g}-{self.model['phi_max_deg']:g} deg "
                           f"({friction}, {result.nodes} beliefs searched)")
-                plans.append(self._plan(belief, g, None, reason))
+                plans.append(self._plan(belief, g, None, reason, unreachable=bool(blocked) or result.exhausted
+                                        and not (every_map_pending or busy or cells_stopped)))
             else:
                 plans.append(self._plan(belief, g, self._plan_steps(steps)))
         return plans
 
     def _plan(self, belief: list[int], goal: int, steps: list[PlanStep] | None, reason: str | None = None,
-              model: dict | None = None) -> Plan:
+              model: dict | None = None, unreachable: bool = False) -> Plan:
         """A Plan of this planner's part and model (and what `model` adds to it) from the start
         pose (with the goal's class for a symmetric part)."""
         cls = self.goal_class(goal) if self.part.symmetry_order > 1 else None
-        return Plan(self.part, {**self.model, **(model or {})}, self._start_deg(), belief, goal, steps, cls, reason)
+        return Plan(self.part, {**self.model, **(model or {})}, self._start_deg(), belief, goal, steps, cls, reason,
+                    unreachable)
 
-    def _cell_planner(self, mu_min: float, mu_max: float) -> Planner:
-        """The planner of one friction cell (its full tilts at once, no fallbacks of its own), kept."""
-        key = (mu_min, mu_max)
+    def _cell_planner(self, mu_min: float, mu_max: float, deadline: float) -> Planner:
+        """The planner of one friction cell (its full tilts at once, no fallbacks of its own),
+        built as the library of every distinct map is (through the build limit, and on when a
+        request's time runs out), kept; CellsStopped when it cannot be had by `deadline`."""
+        settings = replace(self.settings, friction=FrictionRange(mu_min, mu_max))
+        try:
+            build = self._background_build(_cell_slot(mu_min, mu_max),
+                                           lambda: Planner(self.part, settings, defer_blocked=False, fallbacks=False),
+                                           "cell-library", build_description(self.part, settings))
+        except BuildsBusy as e:
+            raise CellsStopped(f"the library of cell [{mu_min:g}, {mu_max:g}] was not started: {e}") from None
+        if not build.wait(deadline - time.monotonic()):
+            raise CellsStopped(f"the time budget ran out while the library of cell [{mu_min:g}, {mu_max:g}] was built")
+        return build.result()
+
+    def _drop_cell_planners(self, used: set[tuple[float, float]]) -> None:
+        """Forget the cells' planners built and not used by a plan (a library each; other
+        splits rarely come back); those still being built are kept, for the next request."""
+        keep = {_cell_slot(*cell) for cell in used}
         with self._background_lock:
-            planner = self._cell_planners.get(key)
-        if planner is None:
-            settings = replace(self.settings, friction=FrictionRange(mu_min, mu_max))
-            planner = Planner(self.part, settings, defer_blocked=False, fallbacks=False)
-            with self._background_lock:
-                planner = self._cell_planners.setdefault(key, planner)
-        return planner
+            self._background = {k: b for k, b in self._background.items()
+                                if not k.startswith(CELL_SLOT) or k in keep or not b.done}
 
     def _friction_text(self) -> str:
         return f"friction {self.settings.friction.mu_min:g}-{self.settings.friction.mu_max:g}"

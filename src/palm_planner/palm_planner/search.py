@@ -48,16 +48,22 @@ class SearchResult:
 class HomingSearch:
     """Breadth-first search over beliefs with one motion library."""
 
-    def __init__(self, library: MotionLibrary):
+    def __init__(self, library: MotionLibrary, opening_invariant: tuple[int, int] | None = None):
+        """`opening_invariant` given: a library whose states are not one tracker's
+        (friction_cells.CellLibrary: its `n_states` and `edge_count`), with that invariant and
+        without the frictionless fast path."""
         self.library = library
-        tracker = library.tracker
-        self.m = tracker.mech.m
-        self.n_states = tracker.mech.n_states      # the bits of a belief
+        if opening_invariant is None:
+            self.m, self.n_states = library.tracker.mech.m, library.tracker.mech.n_states   # n_states: a belief's bits
+            self.opening_invariant = self._opening_invariant()
+            # frictionless, every tilt a function on the states the search meets: the fast search
+            self.automaton = fs.Automaton.build(library, self.opening_invariant)
+        else:
+            self.m, self.n_states = library.edge_count, library.n_states
+            self.opening_invariant = opening_invariant
+            self.automaton = None
         self._arrays: dict[int | None, tuple[np.ndarray, np.ndarray]] = {}     # _move_tables
         self._rows: dict[tuple[int, int, float], tuple[np.ndarray, np.ndarray]] = {}   # _change_rows
-        self.opening_invariant = self._opening_invariant()
-        # frictionless, every tilt a function on the states the search meets: the fast search
-        self.automaton = fs.Automaton.build(library, self.opening_invariant)
 
     def _opening_invariant(self) -> tuple[int, int]:
         """Per horizontal palm (left, right): the states on it that no change of opening can

@@ -3,11 +3,13 @@ range that its own model has none for, valid for each friction of it alone."""
 from __future__ import annotations
 
 import math
+import threading
 from pathlib import Path
 
+from palm_planner.background import BuildLimit
 from palm_planner.config import load_planner_settings
 from palm_planner.friction import FrictionRange
-from palm_planner.friction_cells import _joint
+from palm_planner.friction_cells import CellsStopped, _joint, plan_by_cells
 from palm_planner.motions import CW, Motion
 from palm_planner.part_io import load_part
 from palm_planner.planning import Planner
@@ -43,10 +45,18 @@ def test_the_trapezoid_at_0_to_0_2_is_planned_by_two_friction_cells_and_every_fr
     cell has none for). Each plan, tracked for one friction at a time across the range, never
     leaves a step's belief and ends in the goal."""
     part = load_part(CONFIG / "parts" / "trapezoid.yaml")
-    planner = Planner(part, load_planner_settings(CONFIG, mu_min=0.0, mu_max=0.2))
+    limit, release = BuildLimit(1), threading.Event()
+    other = limit.start(lambda: release.wait(30.0), "other", "something else")
+    planner = Planner(part, load_planner_settings(CONFIG, mu_min=0.0, mu_max=0.2), limit)
     m = part.edge_count
     three_left, zero_right, one_left = 3, m + 0, 1
+    # the cells' libraries count against the build limit: while it is full, no plan, and none proved impossible
+    busy = planner.plan(three_left)
+    assert busy.steps is None and not busy.unreachable and "busy: 1 motion library is being built" in busy.reason
+    release.set()
+    other.wait(30.0)
     plans = {p.goal: p for p in planner.plan_goals([three_left, zero_right, one_left])}
+    assert plans[one_left].unreachable and "nor one for two friction cells" in plans[one_left].reason
     assert plans[one_left].steps is None and "friction cells" in plans[one_left].reason
     start = planner.settings.limits.start
     for goal in (three_left, zero_right):
@@ -64,3 +74,13 @@ def test_the_trapezoid_at_0_to_0_2_is_planned_by_two_friction_cells_and_every_fr
                 belief = set().union(*(o.states for o in outs))
                 assert belief <= set(step.belief), (goal, mu, step.phi_deg)
             assert belief == {goal}, (goal, mu)
+
+
+def test_cells_that_cannot_be_had_in_time_stop_the_tries_and_say_why():
+    """A cell planner that raises CellsStopped (its library still being built, or the build
+    limit full) ends the tries: the plans found so far, and the reason."""
+    def unavailable(lo: float, hi: float, deadline: float):
+        raise CellsStopped(f"cell [{lo:g}, {hi:g}] not ready")
+
+    result = plan_by_cells((0.0, 0.1, 0.2), [0, 1], {0: [0]}, unavailable, math.inf)
+    assert result.plans == {} and result.stopped == "cell [0.1, 0.2] not ready"
