@@ -31,6 +31,10 @@ MAX_KEPT_REGIONS = 65536
 PREPARE_PROBLEMS = 20000   # (opening, level, state) triples per vectorised step of Tracker.prepare
 MAX_KEPT_TILTS = 256   # a tilt map's states share one; bisection's are one state each
 TWO_PI = 2.0 * math.pi
+# rad: a palm this close to horizontal is kept horizontal by a change of opening (the push of
+# a closing palm). A plan file's poses are rounded to 1e-6 deg, the tilt towards zero, which
+# leaves such a palm up to 2e-8 rad above horizontal: read back, its changes are the planner's
+HORIZONTAL_TOL = 1e-7
 JAM_FRACTIONS = np.array([0.1, 0.3, 0.5, 0.7, 0.9])   # where two-vertex rests are checked in a stretch
 
 
@@ -757,7 +761,7 @@ class _VaryingOpening:
         self._exits: dict[tuple[int, int, float], float] = {}
         # the palm kept horizontal while the cone closes, whose states the other palm pushes
         self.pushed = next((p for p in (LEFT, RIGHT) if b[0] < a[0]
-                            and all(abs(_elevation(x, p)) <= BOUNDARY_TOL for x in (a, b))), None)
+                            and all(abs(_elevation(x, p)) <= HORIZONTAL_TOL for x in (a, b))), None)
 
     def pose(self, u: float) -> Pose:
         return (self.a[0] + u * (self.b[0] - self.a[0]), self.a[1] + u * (self.b[1] - self.a[1]))

@@ -600,3 +600,25 @@ def test_regions_prepared_in_one_step_are_the_regions_of_each_opening(part, phis
             for gap in range(len(a.ring)):
                 for x, y in zip(a.jams(direction, gap, one.mech), b.jams(direction, gap, many.mech)):
                     np.testing.assert_array_equal(x, y)
+
+
+@pytest.mark.parametrize("palm", [LEFT, RIGHT])
+@pytest.mark.parametrize("phi_deg", [95.889423, 90.0, 61.3, 24.585337])
+def test_a_plan_files_rounded_poses_keep_their_palm_horizontal_for_the_push_rule(palm, phi_deg):
+    """A plan file rounds its poses to 1e-6 deg, the tilt towards zero, so a palm the planner
+    kept horizontal is read back a little above it; a change of opening from such a pose is
+    still one that keeps that palm horizontal, so a closing palm's push applies to it as in the
+    planning (a replay from the file once lost the push and missed a wedge)."""
+    from palm_planner.plan_io import _rounded_pose
+    tracker = Tracker(ConeMechanics(make_part([[0, 0], [12, 0], [12, 60], [0, 60]], units="mm"), 10.0),
+                      FrictionRange(0.0, 0.2))
+
+    def kept(phi: float) -> tuple[float, float]:
+        return phi, half_span(phi) if palm == LEFT else -half_span(phi)
+
+    for to_deg in (phi_deg - 10.0, phi_deg - 0.2):
+        a, b = kept(math.radians(phi_deg)), kept(math.radians(to_deg))
+        read_back = [tuple(math.radians(x) for x in _rounded_pose(*map(math.degrees, pose))) for pose in (a, b)]
+        assert read_back != [a, b] or phi_deg == 90.0
+        assert tracking._VaryingOpening(tracker, *read_back).pushed == palm
+        assert tracking._VaryingOpening(tracker, b, a).pushed is None      # opening: no push
