@@ -85,10 +85,10 @@ class CellLibrary:
         self.opening_invariant = tuple(sum(inv[side] << (k * n) for k, inv in enumerate(invariants)) for side in (0, 1))
 
     def opening_change_masks(self, q: int, side: int, phi_from: float, targets: list[float],
-                             deadline: float = math.inf) -> list[int | None]:
+                             bands: list[tuple[float, float]], deadline: float = math.inf) -> list[int | None]:
         k, s = divmod(q, self.n)
         return [None if mask is None else mask << (k * self.n)
-                for mask in self.cells[k].opening_change_masks(s, side, phi_from, targets, deadline)]
+                for mask in self.cells[k].opening_change_masks(s, side, phi_from, targets, bands, deadline)]
 
 
 @dataclass(frozen=True)

@@ -489,8 +489,9 @@ class MotionLibrary:
         return self.opening_changes.change(q, side, phi_from, phi_to, deadline)
 
     def opening_change_masks(self, q: int, side: int, phi_from: float, targets: list[float],
-                             deadline: float = math.inf) -> list[int | None]:
-        """`opening_change` from phi_from to each of `targets` (none equal to it) at once, as
-        bitmasks of the states the part may end in (None: the change must not be made)."""
+                             bands: list[tuple[float, float]], deadline: float = math.inf) -> list[int | None]:
+        """`opening_change` from phi_from to each of `targets` (phi_from itself: none) at once, as
+        bitmasks of the states the part may end in (None: the change must not be made), each
+        also for a change to the grid openings of its band (OpeningChanges.changes_from)."""
         return [None if isinstance(out, Outcome) else out
-                for out in self.opening_changes.changes_from(q, side, phi_from, targets, deadline)]
+                for out in self.opening_changes.changes_from(q, side, phi_from, targets, deadline, bands)]

@@ -116,32 +116,45 @@ class OpeningChanges:
         return out
 
     def changes_from(self, q: int, side: int, phi_from: float, targets: list[float],
-                     deadline: float = math.inf) -> list[int | Outcome]:
-        """`change` from phi_from to each of `targets` (none equal to phi_from), as bitmasks
+                     deadline: float = math.inf,
+                     bands: list[tuple[float, float]] | None = None) -> list[int | Outcome]:
+        """`change` from phi_from to each of `targets` (phi_from itself: none, q), as bitmasks
         of states or the failure, in one sweep each way: a change passes the grid legs in
         order, and between the legs where a state of it may move (`_moving_legs`) it stays,
         so the sweep jumps from one such leg to the next, and each target takes the states
-        the sweep holds at the last grid opening before it through its last leg."""
+        the sweep holds at the last grid opening before it through its last leg.
+
+        With `bands` (per target, openings lo <= target <= hi), a target's answer also holds
+        for a change to any grid opening of its band (the change to such an opening is the
+        sweep's states there; to phi_from itself, q): the union of those states, or the first
+        failure among them. A step whose opening may be off by its margin then says every
+        state the part may end in (a change ends where the opening stops, and a state can
+        depend on that within a tilt's interval of openings)."""
         if time.monotonic() > deadline:
             raise OutOfTime
-        out: list[int | Outcome] = [0] * len(targets)
+        out: list[int | Outcome] = [1 << q if t == phi_from else 0 for t in targets]    # (no change at all)
+        # per target, its band's grid openings as a range of grid indices
+        ranges = [(math.ceil(lo / SAMPLE_STEP), math.floor(hi / SAMPLE_STEP)) for lo, hi in bands or ()]
         for up in (True, False):
-            todo = sorted((t, i) for i, t in enumerate(targets) if (t > phi_from) == up)
-            if not todo:
-                continue
-            if not up:
-                todo.reverse()
-            # the first grid opening passed, and per target the last one (grid indices)
             first = math.floor(phi_from / SAMPLE_STEP) + 1 if up else math.ceil(phi_from / SAMPLE_STEP) - 1
+            # the stops of the sweep: (the last grid opening it passes before it, target, index):
+            # each target, and the far end of each band (a band's grid openings are passed)
+            todo = [(math.ceil(t / SAMPLE_STEP) - 1 if up else math.floor(t / SAMPLE_STEP) + 1, t, i)
+                    for i, t in enumerate(targets) if t != phi_from and (t > phi_from) == up]
+            todo += [(b if up else a, None, i) for i, (a, b) in enumerate(ranges)
+                     if (b >= first if up else a <= first) and a <= b]
+            todo.sort(key=lambda stop: stop[0] if up else -stop[0])
             mask: int | Outcome | None = None
             g = first
-            for t, i in todo:
-                last = math.ceil(t / SAMPLE_STEP) - 1 if up else math.floor(t / SAMPLE_STEP) + 1
+            # the sweep's states from grid opening k on (in its sense) until the next entry
+            history: list[tuple[int, int | Outcome]] = []
+            for last, t, i in todo:
                 if (last < first) if up else (last > first):          # no grid opening between
                     out[i] = self._leg_mask(q, side, phi_from, t, deadline)
                     continue
                 if mask is None:
                     mask = self._leg_mask(q, side, phi_from, first * SAMPLE_STEP, deadline)
+                    history.append((first, mask))
                 while not isinstance(mask, Outcome):
                     legs = [self._next_leg(s, side, up, g) for s in bits(mask)]
                     k = min(legs) if up else max(legs)             # the next leg to track
@@ -149,10 +162,22 @@ class OpeningChanges:
                         break
                     mask = _image(mask, lambda s: self._grid_leg(s, side, up, k, deadline))
                     g = k + 1 if up else k
+                    history.append((g, mask))
+                if t is None:
+                    continue
                 if isinstance(mask, Outcome):
                     out[i] = mask
                 else:
                     out[i] = _image(mask, lambda s: self._leg_mask(s, side, last * SAMPLE_STEP, t, deadline))
+            for i, (a, b) in enumerate(ranges):
+                lo, hi = (max(a, first), b) if up else (a, min(b, first))
+                if lo <= hi and not isinstance(out[i], Outcome):
+                    out[i] = _union_over(history, lo, hi, up, out[i])
+        # a grid opening neither sweep passes is phi_from itself: no change
+        above, below = math.floor(phi_from / SAMPLE_STEP) + 1, math.ceil(phi_from / SAMPLE_STEP) - 1
+        for i, (a, b) in enumerate(ranges):
+            if max(a, below + 1) <= min(b, above - 1) and not isinstance(out[i], Outcome):
+                out[i] |= 1 << q
         return out
 
     def _next_leg(self, s: int, side: int, up: bool, g: int) -> int:
@@ -219,6 +244,21 @@ class OpeningChanges:
         if out is None:
             out = self._legs[key] = self.tracker.track(q, list(self._poses(side, phi_from, phi_to)), deadline)
         return out
+
+
+def _union_over(history: list[tuple[int, int | Outcome]], lo: int, hi: int, up: bool,
+                mask: int) -> int | Outcome:
+    """`mask` with every state a sweep holds at grid openings lo..hi (its `history`: from
+    grid index k on, in its sense, these states or this failure), or the first failure."""
+    for j, (k, held) in enumerate(history):
+        nxt = history[j + 1][0] if j + 1 < len(history) else None
+        # the grid openings this entry covers: k up to the next entry's (up) or down to it
+        a, b = (k, math.inf if nxt is None else nxt - 1) if up else (-math.inf if nxt is None else nxt + 1, k)
+        if a <= hi and lo <= b:
+            if isinstance(held, Outcome):
+                return held
+            mask |= held
+    return mask
 
 
 def _image(mask: int, move: Callable[[int], int | Outcome]) -> int | Outcome:

@@ -124,8 +124,8 @@ class HomingSearch:
     def _change_rows(self, q: int, side: int, phi: float, deadline: float) -> tuple[np.ndarray, np.ndarray]:
         """Where state q goes when the opening changes from phi to each full tilt's from palm
         `side` horizontal: (M, S) bool, and (M,) bool where that change must not be made; kept.
-        A state in `opening_invariant` stays, and so does any state where the opening is the
-        tilt's already."""
+        A state in `opening_invariant` stays; so does any other where the opening is the tilt's
+        already, but for the grid openings within the tilt's margin."""
         key = (q, side, phi)
         rows = self._rows.get(key)
         if rows is None:
@@ -135,10 +135,14 @@ class HomingSearch:
             if (self.opening_invariant[side] >> q) & 1:
                 moved[:, q] = True
             else:
-                targets = sorted({motion.phi for motion in moves} - {phi})
-                after = dict(zip(targets, self.library.opening_change_masks(q, side, phi, targets, deadline)))
+                # each also to the grid openings within the tilt's margin: the step's outcome
+                # for an opening off by up to its margin (the contract's phi_margin_deg)
+                band = {motion.phi: (motion.phi - motion.margin, motion.phi + motion.margin) for motion in moves}
+                targets = sorted(band)
+                masks = self.library.opening_change_masks(q, side, phi, targets, [band[t] for t in targets], deadline)
+                after = dict(zip(targets, masks))
                 for i, motion in enumerate(moves):
-                    r = 1 << q if motion.phi == phi else after[motion.phi]
+                    r = after[motion.phi]
                     if r is None:
                         banned[i] = True
                     else:

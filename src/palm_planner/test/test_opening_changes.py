@@ -143,6 +143,38 @@ def test_changes_to_many_openings_in_one_sweep_are_each_change_tracked_leg_by_le
                     assert got == sum(1 << s for s in want.states), (q, math.degrees(phi_to))
 
 
+@pytest.mark.parametrize("outline", [PENTAGON, TALL], ids=["pentagon", "tall"])
+@pytest.mark.parametrize("side", [LEFT, RIGHT])
+def test_a_change_with_a_band_of_openings_is_every_change_to_its_grid_openings_as_well(outline, side):
+    """With a band per target (the openings a step's opening may be off to, by its margin),
+    each answer is the union of the change to the target and the changes to every grid
+    opening of its band, phi_from itself staying put, or a failure where one of them fails:
+    bands on either side of phi_from, across it, and without a grid opening."""
+    tracker = Tracker(ConeMechanics(make_part(outline, units="mm"), PALM), FrictionRange(0.0, 0.2))
+    changes = OpeningChanges(tracker, math.radians(20.0), math.radians(160.0))
+    cases = [(21.3, 20.0, 24.0), (40.0, 38.1, 41.9), (69.9, 69.8, 69.95), (88.0, 86.0, 91.0),
+             (90.0, 89.6, 90.4), (120.0, 110.0, 130.0), (159.9, 158.0, 160.0)]
+    targets = [math.radians(t) for t, _, _ in cases]
+    bands = [(math.radians(lo), math.radians(hi)) for _, lo, hi in cases]
+    widened = 0
+    for phi_from in (math.radians(70.15), math.radians(90.0)):
+        for q in tracker.restable(_poses(side, phi_from, phi_from)[0]):
+            got_all = changes.changes_from(q, side, phi_from, targets, bands=bands)
+            alone = changes.changes_from(q, side, phi_from, targets)
+            widened += sum(a != b for a, b in zip(got_all, alone))
+            for phi_to, (lo, hi), got in zip(targets, bands, got_all):
+                ends = [phi_to] + [k * SAMPLE_STEP for k in range(math.ceil(lo / SAMPLE_STEP),
+                                                                  math.floor(hi / SAMPLE_STEP) + 1)]
+                outs = [Outcome(frozenset([q])) if abs(e - phi_from) < 1e-12
+                        else _leg_by_leg(tracker, q, side, phi_from, e) for e in ends]
+                where = (q, math.degrees(phi_from), math.degrees(phi_to))
+                if any(o.failure for o in outs):
+                    assert isinstance(got, Outcome) and got.failure, where
+                else:
+                    assert got == sum(1 << s for s in set().union(*(o.states for o in outs))), where
+    assert widened      # some band's openings do take some state elsewhere than its target
+
+
 TRAPEZOID = [[0, 0], [60, 0], [45, 25], [15, 25]]
 
 

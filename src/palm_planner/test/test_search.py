@@ -30,7 +30,7 @@ from palm_planner.part_io import load_part
 from palm_planner.plan_io import Plan, plan_document, plan_from_document
 from palm_planner.planning import Planner
 from palm_planner.search import HomingSearch, transition_graph
-from palm_planner.tracking import OutOfTime, Tracker
+from palm_planner.tracking import SAMPLE_STEP, OutOfTime, Outcome, Tracker
 from part_strategies import WEDGED_AT_START  # this folder is on sys.path (conftest.py)
 
 ROOT = Path(__file__).resolve().parents[3]
@@ -200,15 +200,19 @@ def test_the_states_taken_as_unmoved_by_changes_of_opening_are_unmoved(mu_max):
 
 def image_one_by_one(search: HomingSearch, belief: int, side, phi, motion) -> int | None:
     """The belief after one motion, state by state: each state moved by the change of opening
-    (none before a half tilt, or for a state no change moves), then the motion's outcome of
-    every state it may be in; None where some state has no outcome or a failure."""
+    (none before a half tilt, or for a state no change moves) to the motion's opening or to any
+    grid opening within its margin, then the motion's outcome of every state it may be in;
+    None where some state has no outcome or a failure."""
     out = 0
+    ends = [motion.phi] + [k * SAMPLE_STEP for k in range(math.ceil((motion.phi - motion.margin) / SAMPLE_STEP),
+                                                           math.floor((motion.phi + motion.margin) / SAMPLE_STEP) + 1)]
     for q in bits(belief):
-        if side is None or phi is None or phi == motion.phi or (search.opening_invariant[side] >> q) & 1:
+        if side is None or phi is None or (search.opening_invariant[side] >> q) & 1:
             moved = 1 << q
         else:
-            change = search.library.opening_change(q, side, phi, motion.phi)
-            moved = None if change.failure else mask_of(change.states)
+            changes = [Outcome(frozenset([q])) if e == phi else search.library.opening_change(q, side, phi, e)
+                       for e in ends]
+            moved = None if any(c.failure for c in changes) else mask_of(set().union(*(c.states for c in changes)))
         if moved is None:
             return None
         for r in bits(moved):
@@ -553,6 +557,32 @@ def test_every_pentagon_plan_replays_into_its_beliefs_and_the_goal(mu_max):
         if found:
             problems[plan.goal] = found
     assert not problems, problems
+
+
+@pytest.mark.parametrize("mu_max", FRICTIONS)
+def test_every_pentagon_step_holds_with_its_opening_off_by_up_to_its_margin(mu_max):
+    """The contract's phi_margin_deg: how far phi_deg may be off before the step's outcome can
+    change. Each full tilt, redone from the pose before it with its opening off by 0.05 deg
+    steps up to its margin (at most min_phi_margin_deg: as far as the device is trusted), the
+    change of opening included, takes the step's belief before it inside its belief after,
+    with no failure. (At [0, 0.2] one step, closing from 95.9 to 24.585 deg with margin
+    0.73 deg, could end 0:right wedged at 24.39 deg before its change of opening counted.)"""
+    tracker = tracker_for("pentagon", mu_max)
+    trusted = math.degrees(load_planner_settings(CONFIG).min_margin)
+    off = []
+    for plan in all_plans("pentagon", mu_max):
+        for k, step in enumerate(plan.steps or []):
+            before = plan.steps[k - 1].belief if k else plan.initial
+            deltas = [0.05 * j * sign for j in range(1, int(min(step.phi_margin_deg, trusted) / 0.05 + 1e-9) + 1)
+                      for sign in (1, -1)]
+            for delta in deltas if k else []:
+                phi = math.radians(step.phi_deg + delta)
+                path = [_radians(step.waypoints)[0], tilt_start(step.direction, phi), tilt_end(step.direction, phi)]
+                for q in before:
+                    out = tracker.track(q, path)
+                    if out.failure or not out.states <= set(step.belief):
+                        off.append((plan.goal, k, step.phi_deg, delta, q, out))
+    assert not off, off[:5]
 
 
 @pytest.mark.parametrize("mu_max", FRICTIONS)
