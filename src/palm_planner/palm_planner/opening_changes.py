@@ -138,11 +138,12 @@ class OpeningChanges:
         for up in (True, False):
             first = math.floor(phi_from / SAMPLE_STEP) + 1 if up else math.ceil(phi_from / SAMPLE_STEP) - 1
             # the stops of the sweep: (the last grid opening it passes before it, target, index):
-            # each target, and the far end of each band (a band's grid openings are passed)
+            # each target, and the farthest grid opening of a band (so the sweep passes them all)
             todo = [(math.ceil(t / SAMPLE_STEP) - 1 if up else math.floor(t / SAMPLE_STEP) + 1, t, i)
                     for i, t in enumerate(targets) if t != phi_from and (t > phi_from) == up]
-            todo += [(b if up else a, None, i) for i, (a, b) in enumerate(ranges)
-                     if (b >= first if up else a <= first) and a <= b]
+            ends = [b if up else a for a, b in ranges if (b >= first if up else a <= first) and a <= b]
+            if ends:
+                todo.append((max(ends) if up else min(ends), None, -1))
             todo.sort(key=lambda stop: stop[0] if up else -stop[0])
             mask: int | Outcome | None = None
             g = first
@@ -169,10 +170,12 @@ class OpeningChanges:
                     out[i] = mask
                 else:
                     out[i] = _image(mask, lambda s: self._leg_mask(s, side, last * SAMPLE_STEP, t, deadline))
+            # (grid indices from the sweep's start on, increasing: negated for a sweep down)
+            starts = [k if up else -k for k, _ in history]
             for i, (a, b) in enumerate(ranges):
-                lo, hi = (max(a, first), b) if up else (a, min(b, first))
+                lo, hi = (max(a, first), b) if up else (-min(b, first), -a)
                 if lo <= hi and not isinstance(out[i], Outcome):
-                    out[i] = _union_over(history, lo, hi, up, out[i])
+                    out[i] = _union_over(history, starts, lo, hi, out[i])
         # a grid opening neither sweep passes is phi_from itself: no change
         above, below = math.floor(phi_from / SAMPLE_STEP) + 1, math.ceil(phi_from / SAMPLE_STEP) - 1
         for i, (a, b) in enumerate(ranges):
@@ -246,18 +249,15 @@ class OpeningChanges:
         return out
 
 
-def _union_over(history: list[tuple[int, int | Outcome]], lo: int, hi: int, up: bool,
+def _union_over(history: list[tuple[int, int | Outcome]], starts: list[int], lo: int, hi: int,
                 mask: int) -> int | Outcome:
-    """`mask` with every state a sweep holds at grid openings lo..hi (its `history`: from
-    grid index k on, in its sense, these states or this failure), or the first failure."""
-    for j, (k, held) in enumerate(history):
-        nxt = history[j + 1][0] if j + 1 < len(history) else None
-        # the grid openings this entry covers: k up to the next entry's (up) or down to it
-        a, b = (k, math.inf if nxt is None else nxt - 1) if up else (-math.inf if nxt is None else nxt + 1, k)
-        if a <= hi and lo <= b:
-            if isinstance(held, Outcome):
-                return held
-            mask |= held
+    """`mask` with every state a sweep holds at grid openings lo..hi, or the first failure:
+    its `history` holds these states (or this failure) from grid opening starts[j] on, in
+    the order the sweep passes them (`starts` increasing, and lo, hi in the same terms)."""
+    for _, held in history[max(bisect.bisect_right(starts, lo) - 1, 0):bisect.bisect_right(starts, hi)]:
+        if isinstance(held, Outcome):
+            return held
+        mask |= held
     return mask
 
 
