@@ -160,7 +160,8 @@ class Planner:
             cells = plan_by_cells(self.tracker.levels, belief, missing, self._cell_planner, time.monotonic() + left())
             by_cells, cells_stopped = cells.plans, cells.stopped
             missing = {g: cls for g, cls in missing.items() if g not in by_cells}
-            self._drop_cell_planners({cell for plan in by_cells.values() for cell in plan.cells})
+            if cells_stopped is None:     # (else kept for the next request, which goes on with them)
+                self._drop_cell_planners({cell for plan in by_cells.values() for cell in plan.cells})
         if missing and result.exhausted and self.settings.min_margin > 0 and blocked is None and self._fallbacks:
             try:
                 build = self._complete_build()
@@ -234,7 +235,7 @@ class Planner:
 
     def _drop_cell_planners(self, used: set[tuple[float, float]]) -> None:
         """Forget the cells' planners built and not used by a plan (a library each; other
-        splits rarely come back); those still being built are kept, for the next request."""
+        splits rarely come back) once the tries are done; those still being built are kept."""
         keep = {_cell_slot(*cell) for cell in used}
         with self._background_lock:
             self._background = {k: b for k, b in self._background.items()
