@@ -178,8 +178,17 @@ def _pushed_forces(mech: ConeMechanics, q: int, phi: float, mu: float):
     return np.linalg.solve(a, np.append(n_p, 0.0)), cross(f_p, f_q) * cross(n_p, n_q), slip_p, slip_q
 
 
+# a 10 mm part with a 1e-5 mm edge (make property-long drew it): at 91 deg its state 11 stands
+# with the support vertex 5.8 nm above the hinge, which push_tips pushes (and tips, as the forces
+# say) and a fixed slip threshold of 1e-15 m took as at the hinge
+NANO_HINGE_OUTLINE = [[-9.89992497, 1.41120008], [-6.53643621, -7.56802495], [10.0, 0.0], [10.0, 1e-05],
+                      [4.72764518, 7.36287112], [0.707372017, 9.97494987], [-1.78246056, 9.83985947],
+                      [-4.16146837, 9.09297427]]
+
+
 @PROPERTY
 @given(convex_parts(), st.floats(25.0, 155.0), st.floats(0.01, 0.6), st.sampled_from([LEFT, RIGHT]))
+@example(make_part(NANO_HINGE_OUTLINE, units="mm"), 91.0, 0.5, RIGHT)
 def test_push_tips_are_the_forces_of_a_sliding_part_pushed_by_a_closing_palm(part, phi_deg, mu, palm):
     assume(abs(phi_deg - 90.0) > 0.5)                 # at a right angle the pushing palm does not slide
     mech = ConeMechanics(part, 10.0)
@@ -191,8 +200,13 @@ def test_push_tips_are_the_forces_of_a_sliding_part_pushed_by_a_closing_palm(par
         if not cfg.lo[q] <= beta <= cfg.hi[q]:
             continue
         (n0, n1, nq), regular, slip_p, slip_q = _pushed_forces(mech, q, phi, mu)
-        if abs(slip_p) <= 1e-15:
-            assert tips[q] == 0                       # the support vertex at the hinge: nothing slides
+        # push_tips takes a support vertex within 1e-9 of the contacts' size above P as at the
+        # hinge; the reference's slip over its 1e-7 rad step is about that height times the step
+        # (times a factor of the opening's geometry: no assertion within 10x either way)
+        hinge = 1e-9 * float(np.abs(cfg.contacts[q][:2]).sum()) * 1e-7
+        if abs(slip_p) <= 10.0 * hinge:
+            if abs(slip_p) <= 0.1 * hinge:
+                assert tips[q] == 0                   # the support vertex at the hinge: nothing slides
             continue
         assert slip_p > 0.0                           # closing pushes the part outward
         total = n0 + n1
