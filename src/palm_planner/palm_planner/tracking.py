@@ -563,7 +563,11 @@ class Tracker:
             if failure:
                 return Outcome(frozenset(), failure)
             held_low = seg.held_over(0, t, ua, ub)
-            x_hi = seg.exit(-1, t, ub) if seg.held_over(-1, t, ub, ub) else ub
+            held_high = seg.held_over(-1, t, ub, ub)
+            x_hi = seg.exit(-1, t, ub) if held_high else ub
+            # a pure tilt's regions are closed: one that ends right at the tilt's end holds the
+            # part there (as frictionless_tilt has it), so its end is no exit
+            held_to_end = held_high and x_hi == 1.0 and seg.closed_end
             x_lo = min(max(ua, seg.exit(0, t, ua)) if held_low else ua, x_hi)
             spans: list[tuple[float, float, float, int]] = []   # u range, friction, sense
             kind = self.roll_kind[t]
@@ -583,11 +587,13 @@ class Tracker:
                 spans.append((u, u, self.friction.mu_max, sense))
                 if certain:
                     x_hi = tipped = u
-            if x_hi > 1.0:
+            held_to_end &= x_hi == 1.0          # (not where a certain roll or push ends it first)
+            if x_hi > 1.0 or held_to_end:
                 ends.add(t)
                 ending.add(key)
             if x_lo <= 1.0 and not (kind == "certain" and x_lo >= u_roll):
-                spans += [(u0, u1, mu, 0) for u0, u1, mu in seg.exit_spans(t, ua, x_lo, x_hi) if u0 < tipped]
+                spans += [(u0, u1, mu, 0) for u0, u1, mu in seg.exit_spans(t, ua, x_lo, x_hi)
+                          if u0 < tipped and not (held_to_end and u0 >= 1.0)]
             falls = [(u0, u1, mu, sense, 0.0) for u0, u1, mu, sense in spans]
             entries: dict[int, tuple[float, float, float]] = {}
             jammed: set[tuple[float, float]] = set()
@@ -632,6 +638,8 @@ class Tracker:
 
 class _FixedOpening:
     """A pure tilt: regions are fixed beta intervals, so every event is in closed form."""
+
+    closed_end = True     # `exit` is the last tilt its region holds the state at
 
     def __init__(self, tracker: Tracker, a: Pose, b: Pose):
         self.tracker = tracker
@@ -749,6 +757,8 @@ class _FixedOpening:
 
 class _VaryingOpening:
     """A segment along which the opening changes: events by sign change and bisection."""
+
+    closed_end = False    # `exit` is where the state is first not held (bisected)
 
     def __init__(self, tracker: Tracker, a: Pose, b: Pose):
         self.tracker = tracker

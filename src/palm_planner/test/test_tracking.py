@@ -95,9 +95,17 @@ REGULAR_DECAGON = [[-0.9548810667306613, 16.581903993179562], [-10.5191136327126
                    [15.4752533680674, 6.032235993787347], [8.974083611528636, 13.976307138293654]]
 
 
+# a square turned 45 deg (HYPOTHESIS_PROFILE=explore drew it): at 90 deg every state is flush
+# on both palms, and tilting from 45 to 0 deg ends exactly where each left state's region
+# begins; the fast path kept it there, the general tracker left it for its twin until a pure
+# tilt's closed region held it at its very end too
+SQUARE_AT_45 = [[6.1232340e-16, 10.0], [-10.0, 1.2246468e-15], [-1.8369702e-15, -10.0], [10.0, -2.4492936e-15]]
+
+
 @PROPERTY
 @given(any_part, tilts(), st.floats(1.0, 25.0))
 @example(make_part(REGULAR_DECAGON, units="mm"), (0.5 * math.pi, 0.25 * math.pi, -0.25 * math.pi), 1.0)
+@example(make_part(SQUARE_AT_45, units="mm"), (0.5 * math.pi, 0.25 * math.pi, 0.0), 1.0)
 def test_a_fall_lag_only_adds_outcomes_and_the_fast_path_still_matches(part, tilt, lag_deg):
     """With a fall lag the part may also land where a kink holds within that much more tilt:
     the lag-free outcome stays possible, and the fast path equals the general tracker."""
