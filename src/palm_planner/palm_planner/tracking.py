@@ -176,6 +176,15 @@ def jam_problems(regions: list[Regions], mech: ConeMechanics) -> tuple[np.ndarra
     return c, n, np.array(mus)[:, None, None, None, None], sense
 
 
+def _at_least_frictionless(lo: np.ndarray, hi: np.ndarray, zero_lo: np.ndarray,
+                           zero_hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Held regions with friction that hold at least the frictionless region (nan: empty): an
+    equilibrium without friction is one with any, but the two are computed apart, and where a
+    region's end lies exactly on a pose (a square in a right-angled cone: every state flush on
+    both palms, regions ending at beta = 0) the friction one rounded a hair short of it."""
+    return np.fmin(lo, zero_lo), np.fmax(hi, zero_hi)
+
+
 @dataclass(frozen=True)
 class _RegionRows:
     """A Regions' arrays as lists: lo/hi [level][state], zero_lo/zero_hi [state], the ring,
@@ -284,7 +293,7 @@ class Tracker:
         lo, hi = np.empty((len(self.levels), len(cfg.lo))), np.empty((len(self.levels), len(cfg.lo)))
         lo[frictionless], hi[frictionless] = cfg.lo, cfg.hi
         if held is not None:
-            lo[~frictionless], hi[~frictionless] = held
+            lo[~frictionless], hi[~frictionless] = _at_least_frictionless(*held, cfg.lo, cfg.hi)
         psi = np.mod(cfg.psi, 2.0 * math.pi)
         ring = np.argsort(psi, kind="stable")
         ring_psi = psi[ring]
@@ -311,7 +320,7 @@ class Tracker:
                 bounds.append((cfg.lo, cfg.hi))
             else:
                 lo, hi = feasible_reactions(cfg.contacts, cfg.contact_normals, mu)
-                bounds.append(_clip_to_half_span(lo, hi, h))
+                bounds.append(_at_least_frictionless(*_clip_to_half_span(lo, hi, h), cfg.lo, cfg.hi))
         return (np.stack([b[0] for b in bounds], 1), np.stack([b[1] for b in bounds], 1), cfg.reach)
 
     def push_tips_at(self, phis) -> np.ndarray:
@@ -330,7 +339,8 @@ class Tracker:
             lo, hi = cfg.lo[:, 0], cfg.hi[:, 0]
         else:
             lo, hi = feasible_reactions(cfg.contacts[:, 0], cfg.contact_normals[:, 0], mu)
-            lo, hi = _clip_to_half_span(lo, hi, 0.5 * (math.pi - cfg.phi))
+            lo, hi = _at_least_frictionless(*_clip_to_half_span(lo, hi, 0.5 * (math.pi - cfg.phi)),
+                                            cfg.lo[:, 0], cfg.hi[:, 0])
         return (lo <= betas) & (betas <= hi)
 
     def reach_at(self, q: int, phis: np.ndarray) -> np.ndarray:

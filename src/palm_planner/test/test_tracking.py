@@ -339,6 +339,7 @@ def test_zero_friction_tracking_is_deterministic(part, path):
 
 @PROPERTY
 @given(any_part, st.floats(20.0, 160.0))
+@example(make_part(SQUARE_AT_45, units="mm"), 90.0)     # (explore: friction held 5 of the 8 labels at beta 0)
 def test_restable_states(part, phi_deg):
     phi = math.radians(phi_deg)
     mech = ConeMechanics(part, PALM)
