@@ -135,8 +135,10 @@ class OpeningChanges:
         out: list[int | Outcome] = [1 << q if t == phi_from else 0 for t in targets]    # (no change at all)
         # per target, its band's grid openings as a range of grid indices
         ranges = [(math.ceil(lo / SAMPLE_STEP), math.floor(hi / SAMPLE_STEP)) for lo, hi in bands or ()]
+        # the first grid opening each sweep passes (up, down)
+        above, below = math.floor(phi_from / SAMPLE_STEP) + 1, math.ceil(phi_from / SAMPLE_STEP) - 1
         for up in (True, False):
-            first = math.floor(phi_from / SAMPLE_STEP) + 1 if up else math.ceil(phi_from / SAMPLE_STEP) - 1
+            first = above if up else below
             # the stops of the sweep: (the last grid opening it passes before it, target, index):
             # each target, and the farthest grid opening of a band (so the sweep passes them all)
             todo = [(math.ceil(t / SAMPLE_STEP) - 1 if up else math.floor(t / SAMPLE_STEP) + 1, t, i)
@@ -177,7 +179,6 @@ class OpeningChanges:
                 if lo <= hi and not isinstance(out[i], Outcome):
                     out[i] = _union_over(history, starts, lo, hi, out[i])
         # a grid opening neither sweep passes is phi_from itself: no change
-        above, below = math.floor(phi_from / SAMPLE_STEP) + 1, math.ceil(phi_from / SAMPLE_STEP) - 1
         for i, (a, b) in enumerate(ranges):
             if max(a, below + 1) <= min(b, above - 1) and not isinstance(out[i], Outcome):
                 out[i] |= 1 << q

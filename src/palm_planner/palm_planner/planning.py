@@ -204,8 +204,8 @@ class Planner:
                           f"{why} from the initial belief with tilts at openings "
                           f"{self.model['phi_min_deg']:g}-{self.model['phi_max_deg']:g} deg "
                           f"({friction}, {result.nodes} beliefs searched)")
-                plans.append(self._plan(belief, g, None, reason, unreachable=bool(blocked) or result.exhausted
-                                        and not (every_map_pending or busy or cells_stopped)))
+                plans.append(self._plan(belief, g, None, reason, unreachable=bool(blocked) or (result.exhausted
+                                        and not (every_map_pending or busy or cells_stopped))))
             else:
                 plans.append(self._plan(belief, g, self._plan_steps(steps)))
         return plans
