@@ -117,16 +117,17 @@ def test_client_waiting_through_a_planner_restart_gets_an_answer(ros, ros_domain
 
 
 def test_a_request_over_the_time_budget_is_answered_timed_out(start_node, tmp_path, PlanHoming, types):
-    """search_time_budget_s 1 s; the pentagon at friction 0-0.2 to 2:left takes a motion library
-    of about 3 s and a search of several seconds (measured in the library). The first request is
-    answered at its budget while the library is still being built: FAILED, "timed out before
-    searching". The build goes on; asked again, the node answers each time within its budget
-    (plus the time to answer), and once the library is cached the request runs out in the
-    search: NO_PLAN, "timed out after"."""
+    """search_time_budget_s 0.3 s; the pentagon at friction 0-0.2 to 2:left takes a motion
+    library of 1.2-3 s and a first search of 0.8 s or more (measured in the library on a fast
+    machine, 2026-12-24: with a budget of 1 s that search's greedy fallback found a 14-step plan
+    there, with 0.5 s and less it ran out). The first request is answered at its budget while the
+    library is still being built: FAILED, "timed out before searching". The build goes on; asked
+    again, the node answers each time within its budget (plus the time to answer), and once the
+    library is cached the request runs out in the search: NO_PLAN, "timed out after"."""
     node = None
     with quiet_domain(tmp_path / "log", "palm_test_budget") as (lease, session):
         try:
-            node = start_node([*COMMAND, "-p", "search_time_budget_s:=1.0"], lease, "planner-budget")
+            node = start_node([*COMMAND, "-p", "search_time_budget_s:=0.3"], lease, "planner-budget")
             session.wait_for_service(PlanHoming, PLAN_HOMING, process=node)
             request = homing_request(PENTAGON, GOAL_SLOW, None, (0.0, 0.2), types)
             asked = time.monotonic()
@@ -134,7 +135,7 @@ def test_a_request_over_the_time_budget_is_answered_timed_out(start_node, tmp_pa
             first_s = time.monotonic() - asked
             assert not first.success
             assert first.message.startswith("timed out before searching for a plan to 2:left: motion library "
-                                            "still being built after 1."), first.message
+                                            "still being built after 0."), first.message
             assert first.status == PlanHoming.Response.STATUS_FAILED, first.message
             assert first_s < 10.0, first_s      # not the whole build (or a lost response's resend)
             again = first
@@ -145,7 +146,7 @@ def test_a_request_over_the_time_budget_is_answered_timed_out(start_node, tmp_pa
                 assert time.monotonic() - asked < 10.0, again.message
             assert not again.success
             assert again.message.startswith("timed out after"), again.message
-            assert "time budget 1 s per request" in again.message, again.message
+            assert "time budget 0.3 s per request" in again.message, again.message
             assert again.status == PlanHoming.Response.STATUS_NO_PLAN, again.message
             assert json.loads(again.plan_json)["steps"] is None
             assert node.stop(signal.SIGINT) == 0, node.describe()
@@ -155,7 +156,7 @@ def test_a_request_over_the_time_budget_is_answered_timed_out(start_node, tmp_pa
                 node.kill()
 
 
-SLOW = ["--goal", "2:left", "--mu-min", "0", "--mu-max", "0.2"]    # about 3 s of motion library and 3.5 s of search
+SLOW = ["--goal", "2:left", "--mu-min", "0", "--mu-max", "0.2"]    # 1.2-3 s of motion library, 0.8 s or more of search
 
 
 def _palm_client(lease, out, *args: str) -> subprocess.Popen:
@@ -166,7 +167,7 @@ def _palm_client(lease, out, *args: str) -> subprocess.Popen:
 
 def _kill_mid_request(planner, client: subprocess.Popen) -> None:
     """Kill the planner once it has logged the client's request as received (the request takes
-    about 7 s, so it is in flight). Killing it at a fixed time after the client's node showed up
+    2 s or more, so it is in flight). Killing it at a fixed time after the client's node showed up
     sometimes came before the request was sent (CI, 2026-12-21): the client then waited for a
     service, a different path with a different message."""
     deadline = time.monotonic() + 60.0
