@@ -9,11 +9,15 @@ or end outside the step's belief. The cap defaults to planner.yaml's min_phi_mar
 margin the library keeps from every change it sees (the device is trusted that far); with a
 larger cap the check asks for the whole margin each step claims.
 
+With --from-off each step is redone at its own opening instead, from the end of the step
+before it made off its opening by the same offsets (up to that step's margin): where the step's
+change of opening starts then moves.
+
 Plans made with two friction cells are left out (their beliefs are the cells' union, which
 the range's own tracker cannot replay). Trackers use the planner's model (its tracker).
 
 Run: .venv/bin/python bench/margin_bench.py [--parts NAME ...] [--mu 0 0.1 0.2] [--step-deg 0.05]
-[--cap-deg C] [--jobs 2]; prints a markdown section (paste it into docs/benchmarks.md).
+[--cap-deg C] [--from-off] [--jobs 2]; prints a markdown section (paste it into docs/benchmarks.md).
 """
 from __future__ import annotations
 
@@ -37,8 +41,9 @@ CONFIG = ROOT / "config"
 WORST = 5       # off steps listed per case
 
 
-def check(name: str, mu_max: float, step_deg: float, cap_deg: float | None) -> dict:
-    """Plans of one part and range, and every step redone off its opening."""
+def check(name: str, mu_max: float, step_deg: float, cap_deg: float | None, from_off: bool = False) -> dict:
+    """Plans of one part and range, and every step redone off its opening (from_off: at its
+    opening, from the end of the step before it redone off that step's opening)."""
     started = time.perf_counter()
     part = load_part(CONFIG / "parts" / f"{name}.yaml")
     settings = load_planner_settings(CONFIG, mu_min=0.0, mu_max=mu_max)
@@ -52,12 +57,15 @@ def check(name: str, mu_max: float, step_deg: float, cap_deg: float | None) -> d
     for plan in plans:
         for k, step in enumerate(plan.steps[1:], start=1):
             steps += 1
-            before = plan.steps[k - 1].belief
+            previous = plan.steps[k - 1]
+            before = previous.belief
             start = tuple(math.radians(x) for x in step.waypoints[0])
-            n = int(min(step.phi_margin_deg, cap) / step_deg + 1e-9)
+            n = int(min((previous if from_off else step).phi_margin_deg, cap) / step_deg + 1e-9)
             hit = False
             for delta in (sign * j * step_deg for j in range(1, n + 1) for sign in (1, -1)):
-                phi = math.radians(step.phi_deg + delta)
+                phi = math.radians(step.phi_deg + (0.0 if from_off else delta))
+                if from_off:
+                    start = tilt_end(previous.direction, math.radians(previous.phi_deg + delta))
                 path = [start, tilt_start(step.direction, phi), tilt_end(step.direction, phi)]
                 redone += 1
                 for q in before:
@@ -91,6 +99,9 @@ def main() -> int:
     ap.add_argument("--step-deg", type=float, default=0.05, help="offsets of the opening this far apart, deg")
     ap.add_argument("--cap-deg", type=float, default=None,
                     help="largest offset, deg (default: planner.yaml's min_phi_margin_deg)")
+    ap.add_argument("--from-off", action="store_true",
+                    help="offsets of the step before instead: each step at its opening from the end of the "
+                         "step before it off by up to that step's margin (the opening a change starts from)")
     ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
     args = ap.parse_args()
     if not args.step_deg > 0 or (args.cap_deg is not None and not args.cap_deg > 0):
@@ -98,13 +109,17 @@ def main() -> int:
     started = time.time()
     cases = [(name, mu) for mu in args.mu for name in args.parts]
     with ProcessPoolExecutor(args.jobs) as pool:
-        results = list(pool.map(check, *zip(*cases), [args.step_deg] * len(cases), [args.cap_deg] * len(cases)))
+        results = list(pool.map(check, *zip(*cases), [args.step_deg] * len(cases), [args.cap_deg] * len(cases),
+                                [args.from_off] * len(cases)))
     cap = results[0]["cap"] if results else args.cap_deg
     print(f"Run {time.strftime('%Y-%m-%d')} on {machine_line()}; "
           f"{planner_version(Path(palm_planner.__file__).parent)}; {args.jobs} processes, "
-          f"{time.time() - started:.0f} s wall. Each full tilt of the all-goals plans redone from the pose "
-          f"before it with its opening off by {args.step_deg:g} deg steps up to min(its margin, {cap:g} deg), "
-          "its change of opening included, from every state of the belief before it; *off*: steps from "
+          f"{time.time() - started:.0f} s wall. Each full tilt of the all-goals plans redone "
+          + (f"at its opening from the end of the step before it, that step's opening off by {args.step_deg:g} deg "
+             f"steps up to min(that step's margin, {cap:g} deg)" if args.from_off else
+             f"from the pose before it with its opening off by {args.step_deg:g} deg steps up to min(its margin, "
+             f"{cap:g} deg)")
+          + ", its change of opening included, from every state of the belief before it; *off*: steps from "
           "which some state may then fail or end outside the step's belief (plan steps, and distinct "
           "steps: direction, opening, margin and the pose before it, with the offsets and why).\n")
     print("| part | range | plans | plan steps checked | openings redone | steps off | where |")

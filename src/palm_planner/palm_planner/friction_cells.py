@@ -54,9 +54,10 @@ def _joint(direction: str, per_cell: list[list[Motion]], n: int, resolution: flo
             runs.append((a, b, covering))
     out = []
     for lo, hi, covering in runs:
-        if hi - lo < resolution or 0.5 * (hi - lo) < min_margin:
+        error = max(m.end_error for m in covering)       # (each end is one of theirs)
+        if hi - lo < resolution or 0.5 * (hi - lo) - error < min_margin:
             continue
-        out.append(Motion("full", direction, 0.5 * (lo + hi), lo, hi, _on_pairs(covering, n)))
+        out.append(Motion("full", direction, 0.5 * (lo + hi), lo, hi, _on_pairs(covering, n), error))
     return out
 
 

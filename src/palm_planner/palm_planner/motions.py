@@ -7,7 +7,8 @@ ccw: the right, beta = -h, h = (pi - phi)/2) and turns the cone until the other 
 horizontal. Before it the device changes its opening with the horizontal palm kept
 horizontal. Transition maps are piecewise constant in phi; the library samples them on a grid
 and bisects every change down to `resolution` (with friction, each changing state on its
-own), then keeps the middle of each interval and its half-width as the margin.
+own), then keeps the middle of each interval and, as its margin, its half-width less the
+error of its ends (each cut in the middle of a last bracket: half of that bracket).
 
 Frictionless, the maps of every opening are array operations (tiltmaps), so the library
 samples them far more densely instead: at every `resolution` (or `grid_step` if finer) over
@@ -80,11 +81,16 @@ class Motion:
     phi_lo: float
     phi_hi: float
     transitions: dict[int, Outcome]
+    # how far the map's true change may lie inside either end of [phi_lo, phi_hi]: a change is
+    # cut in the middle of its last bracket, so half that bracket (0: the ends are openings
+    # the map was seen at, as the half tilts' are)
+    end_error: float = 0.0
 
     @property
     def margin(self) -> float:
-        """How far the opening may be off before the outcome can change."""
-        return min(self.phi - self.phi_lo, self.phi_hi - self.phi)
+        """How far the opening may be off before the outcome can change (for certain: the ends'
+        error taken off)."""
+        return max(0.0, min(self.phi - self.phi_lo, self.phi_hi - self.phi) - self.end_error)
 
     def path_from(self, pose: Pose) -> list[Pose]:
         """Waypoints from the device's current pose: for a full tilt, the change of opening
@@ -153,8 +159,9 @@ class MotionLibrary:
         self.grid_step = grid_step
         # with friction, full tilts are sampled on a grid and every change seen is bisected, so
         # a map is found wherever its interval is at least one grid step wide. A motion is kept
-        # when its interval, each end located to half the resolution, is at least 2 min_margin
-        # wide: a grid of 2 min_margin - resolution samples every map the library may keep
+        # when its margin, each end of its interval located to half the resolution and that
+        # taken off, is at least min_margin: its map holds over at least 2 min_margin, so a
+        # grid of 2 min_margin - resolution samples every map the library may keep
         self.full_grid_step = (max(resolution, min(grid_step, 2.0 * min_margin - resolution)) if min_margin > 0.0
                                else grid_step)
         # full tilts whose opening is closer than this to a map change are left out: next to a
@@ -254,6 +261,7 @@ class MotionLibrary:
                     seen[phi] = maps[phi].get(q)
             return maps[phi]
 
+        error = 0.5 * self.resolution        # each cut: the middle of a bracket no wider than this
         self.tracker.prepare(grid)
         for p in grid:
             full_map(p)
@@ -263,7 +271,8 @@ class MotionLibrary:
             cuts = {lo, hi} | {0.5 * (a + b) for a, b in self._state_changes(direction, changing, known)}
             ends = sorted(cuts)
             intervals = list(zip(ends[:-1], ends[1:]))
-            kept = [(a, b) for a, b in intervals if b - a >= self.resolution and 0.5 * (b - a) >= self.min_margin]
+            kept = [(a, b) for a, b in intervals
+                    if b - a >= self.resolution and 0.5 * (b - a) - error >= self.min_margin]
             self.tracker.prepare([0.5 * (a + b) for a, b in kept])
             consistent = True
             # each state's known openings in order, to find those inside an interval by bisection
@@ -281,7 +290,7 @@ class MotionLibrary:
         # simulator disagreed with half of such motions
         self.unresolved[direction] = [(a, b) for a, b in intervals if b - a < self.resolution]
         self.narrow[direction] = [(a, b) for a, b in intervals if (a, b) not in kept and b - a >= self.resolution]
-        return [Motion("full", direction, 0.5 * (a + b), a, b, maps[0.5 * (a + b)]) for a, b in kept]
+        return [Motion("full", direction, 0.5 * (a + b), a, b, maps[0.5 * (a + b)], error) for a, b in kept]
 
     def _state_changes(self, direction: str, changing: list[tuple[int, float, float]],
                        known: list[dict[float, Outcome | None]]) -> list[tuple[float, float]]:
@@ -407,11 +416,11 @@ class MotionLibrary:
             keep = b - a >= self.resolution
             self.unresolved[d] = [(float(x), float(y)) for x, y in zip(a[~keep], b[~keep])]
             mid = middles[d]
-            wide = np.minimum(mid - a, b - mid) >= self.min_margin
+            wide = np.minimum(mid - a, b - mid) - 0.5 * fine >= self.min_margin
             self.narrow[d] = [(float(x), float(y)) for x, y in zip(a[keep & ~wide], b[keep & ~wide])]
             keep &= wide
             self.codes[d] = exact[d][keep]
-            out[d] = [Motion("full", d, float(m_), float(x), float(y), self._transitions(c))
+            out[d] = [Motion("full", d, float(m_), float(x), float(y), self._transitions(c), 0.5 * fine)
                       for m_, x, y, c in zip(middles[d][keep], a[keep], b[keep], exact[d][keep])]
         return out
 

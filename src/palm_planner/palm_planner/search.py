@@ -388,8 +388,7 @@ class HomingSearch:
 
 
 def _bottleneck(steps: list[PlannedStep]) -> float:
-    return min((min(st.motion.phi - st.motion.phi_lo, st.motion.phi_hi - st.motion.phi) for st in steps),
-               default=math.inf)
+    return min((st.motion.margin for st in steps), default=math.inf)
 
 
 def transition_graph(library: MotionLibrary) -> nx.DiGraph:

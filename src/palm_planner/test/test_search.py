@@ -25,7 +25,8 @@ from palm_planner.config import PlannerSettings, load_planner_settings
 from palm_planner.errors import PalmInputError
 from palm_planner.friction import FrictionRange
 from palm_planner.mechanics import LEFT, RIGHT, ConeMechanics
-from palm_planner.motions import CCW, CW, MotionLibrary, _halvings, landing_palm, tilt_end, tilt_start
+from palm_planner.motions import (CCW, CW, FINE_DIVISIONS, MotionLibrary, _halvings, landing_palm, tilt_end,
+                                  tilt_start)
 from palm_planner.part_io import load_part
 from palm_planner.plan_io import Plan, plan_document, plan_from_document
 from palm_planner.planning import Planner
@@ -465,6 +466,32 @@ def test_a_friction_library_map_holds_wherever_it_was_sampled_in_its_interval():
                        + lib.unresolved[direction] + lib.narrow[direction])
         assert spans[0][0] == lo and spans[-1][1] == hi
         assert all(b == c for (_, b), (c, _) in zip(spans[:-1], spans[1:]))
+
+
+@pytest.mark.parametrize("mu_max", [0.0, 0.2])
+def test_a_motions_margin_is_its_half_width_less_the_error_of_its_ends(mu_max):
+    """A motion's margin is how far its opening may be off for certain: its interval's ends are
+    cut in the middle of a change's last bracket, so the margin is the half-width less half
+    that bracket (the resolution with friction; frictionless a quarter of the sample step)."""
+    lib = planner_for("pentagon", mu_max).library
+    error = 0.5 * (lib.resolution if mu_max else min(lib.grid_step, lib.resolution) / FINE_DIVISIONS)
+    assert lib.full[CW] and lib.full[CCW]
+    for motion in lib.full[CW] + lib.full[CCW]:
+        assert motion.end_error == pytest.approx(error)
+        assert motion.margin == pytest.approx(min(motion.phi - motion.phi_lo, motion.phi_hi - motion.phi) - error)
+    assert all(motion.end_error == 0.0 for motion in lib.half)     # (their ends are openings the map was seen at)
+
+
+@pytest.mark.parametrize("name", ["pentagon", "trapezoid"])
+def test_a_frictionless_motions_map_holds_at_both_ends_of_its_margin(name):
+    """Frictionless, every map is sampled at the resolution and each change bisected to a
+    quarter of it, so at phi +- margin the map is the motion's. (With the half-width as the
+    margin, 30 of the pentagon's 70 ends were its neighbours' maps: each end is a cut.)"""
+    lib = planner_for(name, 0.0).library
+    for direction in (CW, CCW):
+        for motion in lib.full[direction]:
+            for phi in (motion.phi - motion.margin, motion.phi + motion.margin):
+                assert lib.tilt_map(direction, phi) == motion.transitions, (direction, math.degrees(phi))
 
 
 def test_a_friction_library_with_a_margin_has_every_map_its_margin_admits():
