@@ -25,14 +25,6 @@ from palm_planner.tracking import Tracker
 NO_PLAN = "no homing sequence reaches this goal"    # the reason's start where the search proved it
 
 
-CELL_SLOT = "cell "
-
-
-def _cell_slot(mu_min: float, mu_max: float) -> str:
-    """The background build slot of one friction cell's planner."""
-    return f"{CELL_SLOT}{mu_min!r} {mu_max!r}"
-
-
 def build_description(part: Part, settings: PlannerSettings) -> str:
     """What a motion library build is of, for those told to wait for it."""
     f = settings.friction
@@ -68,8 +60,8 @@ class Planner:
         self._fallbacks = fallbacks
         # built when first needed: every distinct map, for goals the margin leaves without a
         # plan ("complete"), the full tilts, when the library defers them ("full"), and the
-        # planners of friction cells (_cell_slot)
-        self._background: dict[str, BackgroundBuild[Planner]] = {}
+        # planners of friction cells (the cell, (mu_min, mu_max))
+        self._background: dict[str | tuple[float, float], BackgroundBuild[Planner]] = {}
         self._background_lock = threading.Lock()
         self.mechanics = ConeMechanics(part, settings.limits.palm_length)
         # the pivot tie band only where the model has no friction: with friction its plans met the
@@ -224,7 +216,7 @@ class Planner:
         request's time runs out), kept; CellsStopped when it cannot be had by `deadline`."""
         settings = replace(self.settings, friction=FrictionRange(mu_min, mu_max))
         try:
-            build = self._background_build(_cell_slot(mu_min, mu_max),
+            build = self._background_build((mu_min, mu_max),
                                            lambda: Planner(self.part, settings, defer_blocked=False, fallbacks=False),
                                            "cell-library", build_description(self.part, settings))
         except BuildsBusy as e:
@@ -236,10 +228,9 @@ class Planner:
     def _drop_cell_planners(self, used: set[tuple[float, float]]) -> None:
         """Forget the cells' planners built and not used by a plan (a library each; other
         splits rarely come back) once the tries are done; those still being built are kept."""
-        keep = {_cell_slot(*cell) for cell in used}
         with self._background_lock:
             self._background = {k: b for k, b in self._background.items()
-                                if not k.startswith(CELL_SLOT) or k in keep or not b.done}
+                                if isinstance(k, str) or k in used or not b.done}
 
     def _friction_text(self) -> str:
         return f"friction {self.settings.friction.mu_min:g}-{self.settings.friction.mu_max:g}"
@@ -258,7 +249,7 @@ class Planner:
                                                               defer_blocked=False),
                                       "full-tilts", build_description(self.part, self.settings) + ", full tilts")
 
-    def _background_build(self, slot: str, make: Callable[[], Planner], name: str,
+    def _background_build(self, slot: str | tuple[float, float], make: Callable[[], Planner], name: str,
                           what: str) -> BackgroundBuild[Planner]:
         """A planner built on a thread: started when first needed (or again after it failed),
         through the build limit if there is one (BuildsBusy when it is full)."""

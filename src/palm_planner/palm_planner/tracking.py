@@ -185,6 +185,17 @@ def _at_least_frictionless(lo: np.ndarray, hi: np.ndarray, zero_lo: np.ndarray,
     return np.fmin(lo, zero_lo), np.fmax(hi, zero_hi)
 
 
+def _level_regions(contacts: np.ndarray, normals: np.ndarray, mu: float, h: np.ndarray, zero_lo: np.ndarray,
+                   zero_hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Held regions at one friction level at many openings, the numbers of `Tracker.regions`:
+    without friction the frictionless regions themselves, else the LP's intervals clipped to
+    valid poses (half span h) and holding at least the frictionless region."""
+    if mu == 0.0:
+        return zero_lo, zero_hi
+    lo, hi = feasible_reactions(contacts, normals, mu)
+    return _at_least_frictionless(*_clip_to_half_span(lo, hi, h), zero_lo, zero_hi)
+
+
 @dataclass(frozen=True)
 class _RegionRows:
     """A Regions' arrays as lists: lo/hi [level][state], zero_lo/zero_hi [state], the ring,
@@ -314,13 +325,8 @@ class Tracker:
         as `regions(phi)`'s levels 0 and -1 and reach, bit for bit."""
         cfg = self.mech.configure_many(phis)
         h = 0.5 * (math.pi - cfg.phi)[:, None]
-        bounds = []
-        for mu in (self.levels[0], self.levels[-1]):
-            if mu == 0.0:
-                bounds.append((cfg.lo, cfg.hi))
-            else:
-                lo, hi = feasible_reactions(cfg.contacts, cfg.contact_normals, mu)
-                bounds.append(_at_least_frictionless(*_clip_to_half_span(lo, hi, h), cfg.lo, cfg.hi))
+        bounds = [_level_regions(cfg.contacts, cfg.contact_normals, mu, h, cfg.lo, cfg.hi)
+                  for mu in (self.levels[0], self.levels[-1])]
         return (np.stack([b[0] for b in bounds], 1), np.stack([b[1] for b in bounds], 1), cfg.reach)
 
     def push_tips_at(self, phis) -> np.ndarray:
@@ -334,13 +340,8 @@ class Tracker:
         """`regions(phi).held(level, q, beta)` at many poses in one vectorised step, on the
         same numbers bit for bit (configure_many, and q's row of held_regions at that level)."""
         cfg = self.mech.configure_many(phis, states=[q])
-        mu = self.levels[level]
-        if mu == 0.0:
-            lo, hi = cfg.lo[:, 0], cfg.hi[:, 0]
-        else:
-            lo, hi = feasible_reactions(cfg.contacts[:, 0], cfg.contact_normals[:, 0], mu)
-            lo, hi = _at_least_frictionless(*_clip_to_half_span(lo, hi, 0.5 * (math.pi - cfg.phi)),
-                                            cfg.lo[:, 0], cfg.hi[:, 0])
+        lo, hi = _level_regions(cfg.contacts[:, 0], cfg.contact_normals[:, 0], self.levels[level],
+                                0.5 * (math.pi - cfg.phi), cfg.lo[:, 0], cfg.hi[:, 0])
         return (lo <= betas) & (betas <= hi)
 
     def reach_at(self, q: int, phis: np.ndarray) -> np.ndarray:
