@@ -676,6 +676,10 @@ class _FixedOpening:
             lo, hi = self.reg.rows.lo[level][q], self.reg.rows.hi[level][q]
             if math.isnan(lo):
                 out = math.nan, math.nan
+            elif self.span == 0.0:
+                # a segment of no length: the closed region holds the part there or not at all
+                # (by `_u` alone a region starting right at the pose would not hold it)
+                out = (-math.inf, math.inf) if lo <= self.beta_a <= hi else (math.inf, math.inf)
             else:
                 ua, ub = self._u(lo), self._u(hi)
                 out = (ua, ub) if ua <= ub else (ub, ua)

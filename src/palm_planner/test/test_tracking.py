@@ -310,6 +310,30 @@ def test_a_state_entered_past_the_pose_where_it_rolls_rolls_as_it_lands():
     assert all(states <= over_range.states for states in settled), (over_range, settled)
 
 
+# a regular nonagon of radius 3 mm, as star_parts drew it: in a cone of 20 deg at beta = 0 the
+# region of its state 2 starts at beta = 0.0 exactly
+REGULAR_NONAGON = np.c_[3.0 * np.cos(np.arange(1.0, 10.0) / 9.0 * 2 * math.pi),
+                        3.0 * np.sin(np.arange(1.0, 10.0) / 9.0 * 2 * math.pi)]
+
+
+@pytest.mark.parametrize("friction", [_GeneralZeroFriction(0.0, 0.0), FrictionRange(0.0, 0.2), FrictionRange(0.1, 0.2)])
+def test_a_path_of_no_length_keeps_every_state_held_there(friction):
+    """A pure tilt from a pose to itself moves nothing: every state the smallest friction holds
+    there stays. The event loop took a region that starts right at the pose as not holding the
+    part (the nonagon's state 2 at (20, 0) deg did not settle, state 0 at (60, 0) deg went to
+    12, and with friction both gained a state), as a closed region does."""
+    bad = []
+    for part in (make_part(REGULAR_NONAGON, units="mm"), make_part(SQUARE, units="mm")):
+        tracker = Tracker(ConeMechanics(part, PALM), friction)
+        for phi in np.radians([20.0, 60.0, 90.0, 120.0]):
+            for beta in (0.0, half_span(phi), -half_span(phi), 0.1):
+                for q in tracker.restable((phi, beta)):
+                    out = tracker.track(q, [(phi, beta), (phi, beta)])
+                    if out.failure or (tracker.regions(phi).held(0, q, beta) and out.states != {q}):
+                        bad.append((part.vertices.shape[0], math.degrees(phi), beta, q, out))
+    assert not bad, bad
+
+
 @st.composite
 def paths(draw):
     phi = math.radians(draw(st.floats(20.0, 160.0)))
