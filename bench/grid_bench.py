@@ -83,7 +83,7 @@ def why_missed(motion, prod, direction: str) -> str:
     narrow = [(a, b) for a, b in prod.narrow[direction] if min(b, hi) - max(a, lo) > 0.5 * (hi - lo)]
     if narrow:
         return ("the product measures it " + ", ".join(f"{math.degrees(a):.3f}-{math.degrees(b):.3f}" for a, b in narrow)
-                + " deg, narrower than twice the margin")
+                + " deg, too narrow for the margin")
     return "not explained"
 
 
@@ -129,7 +129,7 @@ def table(rows: list[dict], margin_deg: float, res_deg: float) -> list[str]:
     """One library's table, the list of the maps it missed, and whether that cost plans."""
     which = ("every distinct map (min_phi_margin_deg 0)" if margin_deg == 0 else
              f"the product's library (min_phi_margin_deg {margin_deg:g}: the maps of intervals at least "
-             f"{2 * margin_deg:g} deg wide)")
+             f"{2 * margin_deg + res_deg:g} deg wide as measured)")
     out = [f"### {which[0].upper() + which[1:]}, grid {rows[0]['grid']:.3g} deg", "",
            "| part | mu_max | distinct maps cw | missed cw | not in ref cw | change inside cw | "
            "distinct maps ccw | missed ccw | not in ref ccw | change inside ccw | plans (product) | "
@@ -189,9 +189,10 @@ def render(tables: list[tuple[float, list[dict]]], res_deg: float, wall: float) 
            f"*change inside*: product motions whose interval holds a change that the reference finds "
            f"more than {res_deg:g} deg inside it (the motion's margin is smaller than it says). "
            "*plans*: all-goals search from the unknown initial state with each library, "
-           "goals planned (shortest/median/longest steps). A map the reference keeps at the margin's "
-           "width (twice the margin) may be a little narrower as the product measures it, each end "
-           "being known to half the resolution, and so be left out there.", ""]
+           "goals planned (shortest/median/longest steps). A map the reference keeps at about the "
+           "smallest width the margin admits (twice the margin plus the resolution: each end is known "
+           "to half the resolution, which a margin takes off) may be a little narrower as the product "
+           "measures it, and so be left out there.", ""]
     for margin_deg, rows in tables:
         out += table(rows, margin_deg, res_deg)
     return "\n".join(out)
