@@ -496,9 +496,11 @@ def test_a_frictionless_motions_map_holds_at_both_ends_of_its_margin(name):
 
 def test_a_friction_library_with_a_margin_has_every_map_its_margin_admits():
     """The grid a friction library samples at is fine enough for every map wide enough to be
-    kept (2 min_margin): the pentagon's ccw map of 84.28-84.97 deg at [0, 0.2] (the 1 degree
-    grid of openings 83-87 passed it by) is in the library of 83-87 deg, and so is every
-    map a reference sampled at the resolution finds over at least 2 min_margin."""
+    kept: the pentagon's ccw map of 84.28-84.97 deg at [0, 0.2] (the 1 degree grid of openings
+    83-87 passed it by) is in the library of 83-87 deg, and so is every map a reference
+    sampled at the resolution sees at samples 2 min_margin + 2 resolution apart (the library
+    measures it at least 2 min_margin + resolution wide, each end within half the resolution,
+    so its margin, half of that less the ends' error, is at least min_margin)."""
     settings = load_planner_settings(CONFIG, mu_max=0.2)
     assert math.degrees(settings.min_margin) == pytest.approx(0.25)
     part = load_part(PARTS / "pentagon.yaml")
@@ -512,7 +514,8 @@ def test_a_friction_library_with_a_margin_has_every_map_its_margin_admits():
     runs = [(k, j) for k in range(81) for j in range(k, 81)
             if all(reference[i] == reference[k] for i in range(k, j + 1))
             and (k == 0 or reference[k - 1] != reference[k]) and (j == 80 or reference[j + 1] != reference[k])]
-    wide = [k for k, j in runs if 0.05 * (j - k) >= 2.0 * math.degrees(settings.min_margin)]
+    span = 2.0 * math.degrees(settings.min_margin + settings.resolution)
+    wide = [k for k, j in runs if 0.05 * (j - k) >= span - 1e-9]
     assert any(math.isclose(83.0 + 0.05 * k, 84.3, abs_tol=0.06) for k in wide)   # the map of 84.28-84.97
     for k in wide:
         assert reference[k] in kept, 83.0 + 0.05 * k
