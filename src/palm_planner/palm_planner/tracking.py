@@ -20,7 +20,7 @@ import numpy as np
 
 from palm_planner.friction import (FrictionRange, feasible_reactions, held_regions, held_regions_many, push_tips,
                                    roll_of, roll_possibility)
-from palm_planner.mechanics import (BOUNDARY_TOL, COINCIDENT_TOL, LEFT, RIGHT, ConeMechanics, Configuration,
+from palm_planner.mechanics import (COINCIDENT_TOL, LEFT, RIGHT, ConeMechanics, Configuration,
                                     _clip_to_half_span, clip_interval, half_span)
 
 Pose = tuple[float, float]   # (phi, beta), radians
