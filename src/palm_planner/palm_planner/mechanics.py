@@ -170,6 +170,13 @@ class ConeMechanics:
         self.edges = np.arange(self.m)
         self.palms = np.repeat([LEFT, RIGHT], self.m)
         self._cache: dict[float, Configuration] = {}
+        # edge a flush on the left palm and edge b on the right have one orientation where
+        # pi - phi = nu_b - nu_a (mod 2 pi): those openings, in order, with the pairs of states
+        a, b = np.meshgrid(np.arange(self.m), np.arange(self.m), indexing="ij")
+        at = np.mod(math.pi - (part.normals[b] - part.normals[a]), 2.0 * math.pi).ravel()
+        order = np.argsort(at, kind="stable")
+        self._twin_openings = at[order]
+        self._twin_pairs = np.stack([a.ravel(), b.ravel() + self.m], -1)[order]
 
     # --- placing the part ------------------------------------------------------------
     def psi(self, phi: float) -> np.ndarray:
@@ -258,6 +265,7 @@ class ConeMechanics:
         m1 = fp * k1[:, None] + fq * kj[:, None]
         coef = np.stack([m0, m1], 1)
         lo, hi = self._region_from_margins(coef, phi, on_left)
+        lo, hi = (a[0] for a in self.close_twin_gaps(np.array([phi]), psi[None], lo[None], hi[None]))
         return Configuration(phi=phi, psi=psi, contacts=contacts, contact_normals=normals,
                              reach=reach, margin_coef=coef, lo=lo, hi=hi)
 
@@ -338,6 +346,7 @@ class ConeMechanics:
         hi = np.min(c + 0.5 * math.pi, axis=2)
         lo, hi = _keep_other_palm_end_inside(lo, hi, h[:, None], left[None, :])
         lo, hi = _clip_to_half_span(lo, hi, h[:, None])
+        lo, hi = self.close_twin_gaps(phis, psi, lo, hi, states)
         return Configurations(phis, psi, contacts, reach, coef, lo, hi, normals)
 
     @staticmethod
@@ -356,6 +365,54 @@ class ConeMechanics:
         hi = np.min(c + 0.5 * math.pi, axis=1)
         lo, hi = _keep_other_palm_end_inside(lo, hi, half_span(phi), on_left)
         return clip_to_limits(lo, hi, phi)
+
+    def close_twin_gaps(self, phis: np.ndarray, psi: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                        states: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Regions (K, S) at openings phis (K,) made to meet where two labels are one rest
+        flush on both palms (`twins`): their ends where one hands the part to the other come
+        from different numbers and can miss each other by rounding (a square at 90 degrees:
+        (-inf, 0] and [2.2e-16, inf)), which left tilts in between with no label at rest. A gap
+        of up to COINCIDENT_TOL is closed by each label reaching the other's end. `states`: the
+        states of the columns (None: all, in order); with a twin outside them, those openings'
+        regions are taken from all states (the same numbers: each step is elementwise)."""
+        k_idx, pairs = self._twins_near(phis)
+        if not len(k_idx):
+            return lo, hi
+        everyone = np.arange(self.n_states)
+        if states is not None and not np.array_equal(np.sort(states), everyone):
+            ks = np.unique(k_idx)
+            full = self._configure_many(phis[ks], everyone)
+            lo, hi = lo.copy(), hi.copy()
+            lo[ks], hi[ks] = full.lo[:, states], full.hi[:, states]
+            return lo, hi
+        col = np.empty(self.n_states, dtype=np.intp)
+        col[everyone if states is None else states] = np.arange(self.n_states)
+        ca, cb = col[pairs[:, 0]], col[pairs[:, 1]]
+        d = np.abs(np.mod(psi[k_idx, ca] - psi[k_idx, cb] + math.pi, 2.0 * math.pi) - math.pi)
+        twin = d <= COINCIDENT_TOL
+        k_idx, ca, cb = k_idx[twin], ca[twin], cb[twin]
+        lo, hi = lo.copy(), hi.copy()
+        for x, y in ((ca, cb), (cb, ca)):             # x's region ends below y's begins
+            gap = lo[k_idx, y] - hi[k_idx, x]
+            near = (gap > 0.0) & (gap <= COINCIDENT_TOL)
+            k, x, y = k_idx[near], x[near], y[near]
+            top, bottom = hi[k, x], lo[k, y]
+            hi[k, x], lo[k, y] = bottom, top
+        return lo, hi
+
+    def _twins_near(self, phis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(opening index, (left state, right state)) of every pair of states that may be
+        twins at these openings (within twice COINCIDENT_TOL of their common opening)."""
+        at = self._twin_openings
+        a = np.searchsorted(at, phis - 2.0 * COINCIDENT_TOL, side="left")
+        b = np.searchsorted(at, phis + 2.0 * COINCIDENT_TOL, side="right")
+        hit = np.flatnonzero(b > a)
+        if not len(hit):
+            return hit, np.empty((0, 2), dtype=np.intp)
+        counts = (b - a)[hit]
+        k_idx = np.repeat(hit, counts)
+        first = np.repeat(a[hit] - np.concatenate([[0], np.cumsum(counts)[:-1]]), counts)
+        return k_idx, self._twin_pairs[first + np.arange(len(k_idx))]
 
     # --- queries -----------------------------------------------------------------------
     def orientation(self, q: int, phi: float, beta: float) -> float:

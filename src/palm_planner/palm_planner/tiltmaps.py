@@ -93,6 +93,7 @@ def fast_configurations(mech: ConeMechanics, phis) -> Configurations:
     hi = np.minimum(c0, c1) + 0.5 * math.pi
     lo, hi = _keep_other_palm_end_inside(lo, hi, h, left)
     lo, hi = _clip_to_half_span(lo, hi, h)
+    lo, hi = mech.close_twin_gaps(phis, psi, lo, hi)
     coef = np.stack([a0, b0, a1, b1], -1).reshape(lo.shape + (2, 2))
     return Configurations(phis, psi, None, reach, coef, lo, hi)
 

@@ -17,7 +17,7 @@ from palm_planner.friction import FrictionRange, feasible_reactions
 from palm_planner.geometry import Part, make_part
 from palm_planner.mechanics import (LEFT, PIVOT_TIE_ROUNDING, RIGHT, ConeMechanics, half_span, palm_normals,
                                    pivot_gap)
-from palm_planner.tiltmaps import tilt_codes
+from palm_planner.tiltmaps import fast_configurations, tilt_codes
 from palm_planner.tracking import SAMPLE_STEP, Outcome, Tracker
 from part_strategies import any_part, property_settings  # this folder is on sys.path (conftest.py)
 
@@ -128,6 +128,40 @@ def test_a_fall_lag_only_adds_outcomes_and_the_fast_path_still_matches(part, til
 TWIN_GAP_OUTLINE = [[r * math.cos(a), r * math.sin(a)]
                     for a, r in zip(np.radians([60.0, 120.0, 180.0, 240.0, 300.0, 360.0]),
                                     [10.0, 5.0, 10.0, 10.0, 10.0, 10.0])]
+
+
+# a square of radius 15 mm turned 2 rad: at 90 deg its states 7 and 2 are one rest flush on
+# both palms, whose regions (-inf, 0] and [2.2e-16, inf) rounding parted
+# (HYPOTHESIS_PROFILE=explore make property-long drew it)
+TURNED_SQUARE = [[15.0 * math.cos(a), 15.0 * math.sin(a)] for a in 2.0 + np.arange(1, 5) * 0.5 * math.pi]
+IN_THE_ROUNDING_GAP = 5.914968007093737e-59
+
+
+def test_the_labels_of_a_rest_flush_on_both_palms_meet_where_rounding_parted_them():
+    """No tilt between two twins' regions is left without a label at rest: each reaches the
+    other's end, the same numbers from configure, configure_many (all states, or a few whose
+    twin is not among them) and fast_configurations, and tracking settles there."""
+    mech = ConeMechanics(make_part(TURNED_SQUARE, units="mm"), PALM)
+    phi = 0.5 * math.pi
+    assert mech.twins(phi)[7] == (2,)
+    one = mech.configure(phi)
+    assert one.lo[2] <= IN_THE_ROUNDING_GAP <= one.hi[7]
+    assert mech.is_stable(7, phi, IN_THE_ROUNDING_GAP) and mech.is_stable(2, phi, IN_THE_ROUNDING_GAP)
+    phis = np.array([math.radians(20.0), phi])
+    for states in (None, [2], [7], [2, 5, 7]):
+        many = mech.configure_many(phis, states=states)
+        cols = list(range(mech.n_states)) if states is None else states
+        assert np.array_equal(many.lo[1], one.lo[cols]) and np.array_equal(many.hi[1], one.hi[cols])
+    fast = fast_configurations(mech, phis)
+    assert any(fast.lo[1, q] <= IN_THE_ROUNDING_GAP <= fast.hi[1, q] for q in (2, 7))    # (its own rounding)
+    for tracker in (Tracker(mech, FrictionRange(0.0, 0.0)), Tracker(mech, _GeneralZeroFriction(0.0, 0.0)),
+                    Tracker(mech, FrictionRange(0.0, 0.2))):
+        for path in ([(phi, 0.0), (phi, IN_THE_ROUNDING_GAP)],
+                     [(math.radians(20.0), 0.0), (phi, IN_THE_ROUNDING_GAP)]):
+            for q in tracker.restable(path[0]):
+                out = tracker.track(q, path)
+                assert out.failure is None and out.states, (q, path, out)
+                assert all(tracker.regions(phi).held(len(tracker.levels) - 1, r, path[-1][1]) for r in out.states)
 
 
 def test_a_twin_holding_within_the_fall_lag_catches_the_part():
@@ -347,6 +381,7 @@ def paths(draw):
 
 @property_settings(40)
 @given(any_part, paths())
+@example(make_part(TURNED_SQUARE, units="mm"), [(math.radians(20.0), 0.0), (0.5 * math.pi, IN_THE_ROUNDING_GAP)])
 def test_zero_friction_tracking_is_deterministic(part, path):
     mech = ConeMechanics(part, PALM)
     tracker = Tracker(mech, FrictionRange(0.0, 0.0))
