@@ -681,10 +681,28 @@ class _FixedOpening:
                 # (by `_u` alone a region starting right at the pose would not hold it)
                 out = (-math.inf, math.inf) if lo <= self.beta_a <= hi else (math.inf, math.inf)
             else:
-                ua, ub = self._u(lo), self._u(hi)
+                ua, ub = self._end_u(lo), self._end_u(hi)
                 out = (ua, ub) if ua <= ub else (ub, ua)
             self._intervals[(level, q)] = out
         return out
+
+    def _end_u(self, beta: float) -> float:
+        """`_u` of a region end, on the side of the tilt's ends that beta is on: a tilt a hair
+        past a region's end (a square at 90 deg tilted from -45 deg to 5.9e-59 past the end at
+        0) would otherwise round it onto u = 1, and the part be held at the end pose where its
+        region (and is_stable) does not hold it."""
+        u = self._u(beta)
+        into = (beta - self.beta_a) * self.span           # > 0: past the start, into the tilt
+        left = (self.beta_b - beta) * self.span           # > 0: before the end
+        if into > 0.0 and u <= 0.0:
+            u = math.nextafter(0.0, 1.0)
+        elif into < 0.0 and u >= 0.0:
+            u = -math.nextafter(0.0, 1.0)
+        if left > 0.0 and u >= 1.0:
+            u = math.nextafter(1.0, 0.0)
+        elif left < 0.0 and u <= 1.0:
+            u = math.nextafter(1.0, 2.0)
+        return u
 
     def held_over(self, level: int, q: int, ua: float, ub: float) -> bool:
         lo, hi = self.interval(level, q)

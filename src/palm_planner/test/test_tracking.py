@@ -382,6 +382,7 @@ def paths(draw):
 @property_settings(40)
 @given(any_part, paths())
 @example(make_part(TURNED_SQUARE, units="mm"), [(math.radians(20.0), 0.0), (0.5 * math.pi, IN_THE_ROUNDING_GAP)])
+@example(make_part(SQUARE_AT_45, units="mm"), [(0.5 * math.pi, -0.25 * math.pi), (0.5 * math.pi, IN_THE_ROUNDING_GAP)])
 def test_zero_friction_tracking_is_deterministic(part, path):
     mech = ConeMechanics(part, PALM)
     tracker = Tracker(mech, FrictionRange(0.0, 0.0))
