@@ -253,6 +253,16 @@ NEAR_COM = (np.array([[1.01e-4, 0.0], [5.85e-4, 0.0], [1e-6, 1e-6]]),
             np.array([[0.0, 1.0], [0.0, 1.0], [math.sin(1.0), math.cos(1.0)]]))
 
 
+def _no_contact_at_the_com(pts: np.ndarray) -> bool:
+    """A contact right at the com (a point of contact_sets' grid) has no lever: the set of held
+    reactions jumps there, and each method lands on another side of the jump. HYPOTHESIS_PROFILE=
+    explore drew (0, 0) beside two contacts 0.1 mm away with antiparallel normals at mu 0: 1 pm
+    off the com the closed form holds about [0, 180) deg (squeezing forces grow without bound);
+    at the com itself it holds none and the LP (forces bounded) only 0 deg. In the cone the com
+    is strictly inside the hull, so no contact is ever there."""
+    return bool(np.min(np.linalg.norm(pts, axis=1)) > 0.0)
+
+
 @PROPERTY
 @given(st.one_of(contact_sets(), cone_contact_sets()), st.floats(0.0, 0.5), st.floats(-math.pi, math.pi),
        st.floats(-0.5, 1.5))
@@ -261,6 +271,7 @@ NEAR_COM = (np.array([[1.01e-4, 0.0], [5.85e-4, 0.0], [1e-6, 1e-6]]),
 def test_closed_form_agrees_with_the_linear_program(contacts, mu, gamma, frac):
     pts, normals = contacts
     assume(min(np.linalg.norm(pts[i] - pts[j]) for i in range(len(pts)) for j in range(i)) > 1e-4)
+    assume(_no_contact_at_the_com(pts))
     lo, hi = (float(x) for x in feasible_reactions(pts, normals, mu))
     if math.isfinite(lo) and math.isfinite(hi) and hi - lo > 1e-6:
         gamma = lo + frac * (hi - lo)            # probe inside and outside, near the ends too
@@ -282,6 +293,7 @@ def test_half_cones_agree_with_the_linear_program(contacts, mu, gamma, frac, sen
     # coincident contacts (every moment about the com is the same multiple of one force
     # component) give a line of reactions, which no interval of directions describes
     assume(min(np.linalg.norm(pts[i] - pts[j]) for i in range(len(pts)) for j in range(i)) > 1e-4)
+    assume(_no_contact_at_the_com(pts))
     assume(len(senses) >= len(pts))
     sense = np.array(senses[:len(pts)], float)
     lo, hi = (float(x) for x in feasible_reactions(pts, normals, mu, sense))
