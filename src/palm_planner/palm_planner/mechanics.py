@@ -265,7 +265,8 @@ class ConeMechanics:
         m1 = fp * k1[:, None] + fq * kj[:, None]
         coef = np.stack([m0, m1], 1)
         lo, hi = self._region_from_margins(coef, phi, on_left)
-        lo, hi = (a[0] for a in self.close_twin_gaps(np.array([phi]), psi[None], lo[None], hi[None]))
+        lo, hi = self.close_twin_gaps(np.array([phi]), psi[None], lo[None], hi[None])
+        lo, hi = lo[0], hi[0]
         return Configuration(phi=phi, psi=psi, contacts=contacts, contact_normals=normals,
                              reach=reach, margin_coef=coef, lo=lo, hi=hi)
 
