@@ -263,6 +263,17 @@ def _no_contact_at_the_com(pts: np.ndarray) -> bool:
     return bool(np.min(np.linalg.norm(pts, axis=1)) > 0.0)
 
 
+def _no_pinch(normals: np.ndarray) -> bool:
+    """No two normals (nearly) opposite: contacts pressed from opposite sides can squeeze with
+    forces that grow without bound, so the closed form holds reactions that the LP, at forces of
+    1e13 times the weight, calls infeasible to its tolerance (HYPOTHESIS_PROFILE=explore drew
+    two contacts 1 um beside the com, 0.17 mm apart, normals 5.7e-16 rad from opposite, at mu
+    0.5: every direction against none). In the cone the palms' normals are at most
+    180 - phi_min = 160 deg apart; the test keeps pairs up to 170 deg apart."""
+    cosines = normals @ normals.T
+    return bool(np.min(cosines) > math.cos(math.radians(170.0)))
+
+
 @PROPERTY
 @given(st.one_of(contact_sets(), cone_contact_sets()), st.floats(0.0, 0.5), st.floats(-math.pi, math.pi),
        st.floats(-0.5, 1.5))
@@ -271,7 +282,7 @@ def _no_contact_at_the_com(pts: np.ndarray) -> bool:
 def test_closed_form_agrees_with_the_linear_program(contacts, mu, gamma, frac):
     pts, normals = contacts
     assume(min(np.linalg.norm(pts[i] - pts[j]) for i in range(len(pts)) for j in range(i)) > 1e-4)
-    assume(_no_contact_at_the_com(pts))
+    assume(_no_contact_at_the_com(pts) and _no_pinch(normals))
     lo, hi = (float(x) for x in feasible_reactions(pts, normals, mu))
     if math.isfinite(lo) and math.isfinite(hi) and hi - lo > 1e-6:
         gamma = lo + frac * (hi - lo)            # probe inside and outside, near the ends too
@@ -293,7 +304,7 @@ def test_half_cones_agree_with_the_linear_program(contacts, mu, gamma, frac, sen
     # coincident contacts (every moment about the com is the same multiple of one force
     # component) give a line of reactions, which no interval of directions describes
     assume(min(np.linalg.norm(pts[i] - pts[j]) for i in range(len(pts)) for j in range(i)) > 1e-4)
-    assume(_no_contact_at_the_com(pts))
+    assume(_no_contact_at_the_com(pts) and _no_pinch(normals))
     assume(len(senses) >= len(pts))
     sense = np.array(senses[:len(pts)], float)
     lo, hi = (float(x) for x in feasible_reactions(pts, normals, mu, sense))
