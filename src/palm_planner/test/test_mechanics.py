@@ -135,6 +135,11 @@ def test_closed_form_stability_matches_grid_minima_of_u(part, pose):
 
 
 PROBE_DEG = 0.12     # just outside the ambiguous band around a region end
+# how far to either side the probes look for U to rise: 0.12 deg inside an end the basin can
+# still be narrower than LOCAL_DEG on one side, where the margin of that side's vertex barely
+# grows with the tilt (HYPOTHESIS_PROFILE=explore drew an octagon at 25.16 deg whose basin
+# there is 4e-5 deg wide); first-order changes of U this close still stand far above rounding
+PROBE_LOCAL_DEG = 1e-6
 
 
 # a triangle with an edge 6e-7 mm long, as `make PROPERTY_SCALE=10 property-long` drew it: that
@@ -142,9 +147,16 @@ PROBE_DEG = 0.12     # just outside the ambiguous band around a region end
 SLIVER_TRIANGLE = [[-9.8999249660044537, 1.4112000805986722], [10.0, 0.0], [9.9999999999999822, 5.9604644775390593e-07]]
 
 
+# the octagon of PROBE_LOCAL_DEG (its vertices to 8 digits, as the explore profile printed them)
+SHALLOW_END_OCTAGON = [[-9.89992497, 1.41120008], [-9.82653227, -1.85452516], [6.09967576, -9.49930986],
+                       [8.61192417, -5.08279077], [11.09375, 0.0], [9.71306821, 6.55632576],
+                       [0.71605302, 8.08138441], [-7.73363671, 7.8224589]]
+
+
 @PROPERTY
 @given(any_part, st.floats(20.0, 160.0))
 @example(make_part(SLIVER_TRIANGLE, units="mm"), 20.0)
+@example(make_part(SHALLOW_END_OCTAGON, units="mm"), 25.15625)
 def test_region_ends_are_where_u_stops_having_a_minimum(part, phi_deg):
     """Random poses rarely come near a region end, so probe each end directly: a little inside
     the region the state's orientation is a local minimum of U, a little outside it is not
@@ -169,7 +181,7 @@ def test_region_ends_are_where_u_stops_having_a_minimum(part, phi_deg):
                 probes += 1
                 expect = side > 0
                 assert mech.is_stable(q, phi, beta) is expect, (q, math.degrees(end), side)
-                is_min = bool(_kink_minima(mech, phi, beta, psi_q)[0])
+                is_min = bool(_kink_minima(mech, phi, beta, psi_q, PROBE_LOCAL_DEG)[0])
                 assert is_min is expect, (q, math.degrees(end), side, math.degrees(beta))
     event(f"{min(probes, 10)}+ probes" if probes >= 10 else f"{probes} probes")
 
