@@ -7,7 +7,9 @@ sys.path: pytest runs with --import-mode=importlib, which does not do that).
 - `types`, `PlanHoming` (session): palm_planner.ros_types' message types and the service type.
 - `start_node` (session): `start_node(cmd, domain, name, base_env=None)` starts a NodeProcess
   with the domain's environment (on `base_env`, default this process's) and a log in a
-  temporary folder; whatever still runs at the end is killed.
+  temporary folder; `start_node.kill_in(domain)` kills those of a domain that still run (a
+  test does so before it releases a domain of its own); whatever still runs at the end is
+  killed.
 """
 import sys
 from pathlib import Path
@@ -16,6 +18,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from palm_driver.ros_domain import DomainLease  # noqa: E402
 from ros_helpers import NodeProcess, quiet_domain  # noqa: E402
 
 
@@ -35,17 +38,33 @@ def ros(_quiet_domain):
     return _quiet_domain[1]
 
 
-@pytest.fixture(scope="session")
-def start_node(tmp_path_factory):
-    started: list[NodeProcess] = []
+class NodeStarter:
+    """`start_node`: starts NodeProcesses in a domain and kills what still runs in one."""
 
-    def start(cmd, domain, name: str, base_env=None) -> NodeProcess:
-        node = NodeProcess(cmd, domain.env(base_env), tmp_path_factory.mktemp(name) / "output.log")
-        started.append(node)
+    def __init__(self, tmp_path_factory):
+        self._tmp = tmp_path_factory
+        self.started: list[tuple[NodeProcess, DomainLease]] = []
+
+    def __call__(self, cmd, domain: DomainLease, name: str, base_env=None) -> NodeProcess:
+        node = NodeProcess(cmd, domain.env(base_env), self._tmp.mktemp(name) / "output.log")
+        self.started.append((node, domain))
         return node
 
-    yield start
-    for node in started:
+    def kill_in(self, domain: DomainLease) -> None:
+        """Kill every node started in `domain` that still runs: before a test releases a domain
+        of its own. Leases take the first free id, so the next test gets the same one, and a
+        node left there by a failed test answered that test's requests (a fresh clone's run,
+        2026-12-24: one failure became five)."""
+        for node, where in self.started:
+            if where is domain and node.alive:
+                node.kill()
+
+
+@pytest.fixture(scope="session")
+def start_node(tmp_path_factory):
+    starter = NodeStarter(tmp_path_factory)
+    yield starter
+    for node, _ in starter.started:
         if node.alive:
             node.kill()
 

@@ -34,6 +34,7 @@ __all__ = ["ROOT", "VENV_BIN", "DomainLease", "lease_domain", "NodeProcess", "Ro
 ROOT = Path(__file__).resolve().parents[1]
 VENV_BIN = ROOT / ".venv" / "bin"
 DISCOVERY_TIMEOUT = 15.0            # s; discovery sometimes takes 3 s on a loaded 2-core machine
+RESEND_S = 15.0                     # s; a service call unanswered this long is sent again (RosSession.call)
 
 
 class NodeProcess:
@@ -143,8 +144,31 @@ class RosSession:
             raise AssertionError(f"no response within {timeout:g} s")
         return future.result()
 
-    def call(self, srv_type: Any, name: str, request: Any, timeout: float = 60.0) -> Any:
-        return self.result(self.call_async(srv_type, name, request), timeout)
+    def call(self, srv_type: Any, name: str, request: Any, timeout: float = 60.0,
+             resend_s: float = RESEND_S) -> Any:
+        """The response to `request`, sent again every `resend_s` while none has come: Fast DDS
+        drops a response sent before the server has discovered the client's response reader
+        (the server logs "failed to send response (timeout)"; a fresh clone's test_colcon met
+        it on 2026-12-24), as palm-client knows. The services called here answer a request
+        sent again alike: the planner shares one answer among equal requests, and a reset
+        with a seed (or a state) places the part the same way."""
+        client = self.client(srv_type, name)
+        done = threading.Event()
+        sent: list[Any] = []
+        deadline = time.monotonic() + timeout
+        try:
+            while True:
+                future = client.call_async(request)
+                future.add_done_callback(lambda _: done.set())
+                sent.append(future)
+                if done.wait(max(0.0, min(resend_s, deadline - time.monotonic()))):
+                    return next(f for f in sent if f.done()).result()
+                if time.monotonic() >= deadline:
+                    raise AssertionError(f"no response within {timeout:g} s ({len(sent)} sent)")
+        finally:
+            for future in sent:
+                if not future.done():
+                    client.remove_pending_request(future)
 
     def close(self) -> None:
         import rclpy

@@ -99,6 +99,7 @@ def test_planner_node_from_the_install_tree_serves(workspace, start_node, tmp_pa
         assert node.stop(signal.SIGINT) == 0
     finally:
         session.close()
+        start_node.kill_in(domain)
         domain.release()
     assert "Traceback" not in node.output()
 

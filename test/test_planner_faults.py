@@ -37,17 +37,6 @@ def _library_steps() -> dict[int, list]:
     return {g: plan_document(planner.plan(g))["steps"] for g in GOALS}
 
 
-def _call_until_answered(ros, client, request, attempts: int, timeout: float):
-    """Send again after `timeout` s without an answer: the way a client survives a restart."""
-    for _ in range(attempts):
-        future = client.call_async(request)
-        try:
-            return ros.result(future, timeout)
-        except AssertionError:
-            client.remove_pending_request(future)
-    raise AssertionError(f"no answer to {attempts} attempts of {timeout:g} s")
-
-
 def test_twenty_concurrent_requests_are_all_answered_with_the_librarys_plans(ros, ros_domain, start_node,
                                                                             PlanHoming, types):
     """20 clients (as 20 processes would be) with the services' default QoS, one request each,
@@ -108,7 +97,7 @@ def test_client_waiting_through_a_planner_restart_gets_an_answer(ros, ros_domain
     second = start_node(COMMAND, ros_domain, "planner-second")
     try:
         ros.wait_for_service(PlanHoming, PLAN_HOMING, timeout=30, process=second)
-        response = _call_until_answered(ros, ros.client(PlanHoming, PLAN_HOMING), request, attempts=4, timeout=20.0)
+        response = ros.call(PlanHoming, PLAN_HOMING, request, timeout=80.0, resend_s=20.0)
         assert response.status == PlanHoming.Response.STATUS_NO_PLAN and not response.success, response.message
         model = json.loads(response.plan_json)["model"]
         assert (model["mu_min"], model["mu_max"]) == (0.6, 0.65)
@@ -124,7 +113,6 @@ def test_a_request_over_the_time_budget_is_answered_timed_out(start_node, tmp_pa
     library is still being built: FAILED, "timed out before searching". The build goes on; asked
     again, the node answers each time within its budget (plus the time to answer), and once the
     library is cached the request runs out in the search: NO_PLAN, "timed out after"."""
-    node = None
     with quiet_domain(tmp_path / "log", "palm_test_budget") as (lease, session):
         try:
             node = start_node([*COMMAND, "-p", "search_time_budget_s:=0.3"], lease, "planner-budget")
@@ -152,8 +140,7 @@ def test_a_request_over_the_time_budget_is_answered_timed_out(start_node, tmp_pa
             assert node.stop(signal.SIGINT) == 0, node.describe()
             assert "Traceback" not in node.output()
         finally:
-            if node is not None and node.alive:
-                node.kill()
+            start_node.kill_in(lease)
 
 
 SLOW = ["--goal", "2:left", "--mu-min", "0", "--mu-max", "0.2"]    # 1.2-3 s of motion library, 0.8 s or more of search
@@ -186,17 +173,20 @@ def test_palm_client_sends_again_to_a_restarted_planner(start_node, tmp_path):
     from palm_interfaces.srv import PlanHoming
     out = tmp_path / "plan.json"
     with quiet_domain(tmp_path / "log", "palm_test_client_restart") as (lease, session):
-        first = start_node(COMMAND, lease, "planner-client-first")
-        session.wait_for_service(PlanHoming, PLAN_HOMING, process=first)
-        client = _palm_client(lease, out, "--wait", "30", "--timeout", "300")
-        _kill_mid_request(first, client)
-        second = start_node(COMMAND, lease, "planner-client-second")
-        stdout, stderr = client.communicate(timeout=300)
-        assert client.returncode == 0, stderr
-        assert "goal 2:left" in stdout
-        doc = json.loads(out.read_text())
-        assert doc["steps"] and doc["goal"]["edge"] == 2 and doc["goal"]["palm"] == "left"
-        assert second.stop(signal.SIGINT) == 0, second.describe()
+        try:
+            first = start_node(COMMAND, lease, "planner-client-first")
+            session.wait_for_service(PlanHoming, PLAN_HOMING, process=first)
+            client = _palm_client(lease, out, "--wait", "30", "--timeout", "300")
+            _kill_mid_request(first, client)
+            second = start_node(COMMAND, lease, "planner-client-second")
+            stdout, stderr = client.communicate(timeout=300)
+            assert client.returncode == 0, stderr
+            assert "goal 2:left" in stdout
+            doc = json.loads(out.read_text())
+            assert doc["steps"] and doc["goal"]["edge"] == 2 and doc["goal"]["palm"] == "left"
+            assert second.stop(signal.SIGINT) == 0, second.describe()
+        finally:
+            start_node.kill_in(lease)
 
 
 def test_palm_client_exits_2_soon_after_the_planner_goes_away(start_node, tmp_path):
@@ -206,13 +196,16 @@ def test_palm_client_exits_2_soon_after_the_planner_goes_away(start_node, tmp_pa
     from palm_interfaces.srv import PlanHoming
     out = tmp_path / "plan.json"
     with quiet_domain(tmp_path / "log", "palm_test_client_gone") as (lease, session):
-        planner = start_node(COMMAND, lease, "planner-client-gone")
-        session.wait_for_service(PlanHoming, PLAN_HOMING, process=planner)
-        client = _palm_client(lease, out, "--wait", "5", "--timeout", "300")
-        _kill_mid_request(planner, client)
-        killed = time.monotonic()
-        stdout, stderr = client.communicate(timeout=300)
-        waited = time.monotonic() - killed
+        try:
+            planner = start_node(COMMAND, lease, "planner-client-gone")
+            session.wait_for_service(PlanHoming, PLAN_HOMING, process=planner)
+            client = _palm_client(lease, out, "--wait", "5", "--timeout", "300")
+            _kill_mid_request(planner, client)
+            killed = time.monotonic()
+            stdout, stderr = client.communicate(timeout=300)
+            waited = time.monotonic() - killed
+        finally:
+            start_node.kill_in(lease)
         assert client.returncode == 2, (stdout, stderr)
         assert stderr == (f"palm-client: {PLAN_HOMING} went away with the request unanswered and was not back "
                           "within 5 s\n")

@@ -194,6 +194,7 @@ def test_params_file_and_bad_parameters(start_node, tmp_path, PlanHoming, types)
         assert node.stop(signal.SIGTERM) == 0
     finally:
         session.close()
+        start_node.kill_in(domain)
         domain.release()
     bad = subprocess.run([str(NODE), "--ros-args", "-p", "phi_resolution_deg:=0.0"], env=domain.env(), cwd=ROOT,
                          capture_output=True, text=True, timeout=60)
@@ -222,6 +223,7 @@ def test_signal_in_the_middle_of_a_request_exits_0(start_node, tmp_path, PlanHom
         assert time.monotonic() - started < 5
     finally:
         session.close()
+        start_node.kill_in(domain)
         domain.release()
     output = node.output()
     assert "Traceback" not in output and "stopping with 1 request(s) unanswered" in output
