@@ -389,8 +389,7 @@ class ConeMechanics:
         col = np.empty(self.n_states, dtype=np.intp)
         col[everyone if states is None else states] = np.arange(self.n_states)
         ca, cb = col[pairs[:, 0]], col[pairs[:, 1]]
-        d = np.abs(np.mod(psi[k_idx, ca] - psi[k_idx, cb] + math.pi, 2.0 * math.pi) - math.pi)
-        twin = d <= COINCIDENT_TOL
+        twin = one_rest(psi[k_idx, ca], psi[k_idx, cb])
         k_idx, ca, cb = k_idx[twin], ca[twin], cb[twin]
         lo, hi = lo.copy(), hi.copy()
         for x, y in ((ca, cb), (cb, ca)):             # x's region ends below y's begins
@@ -462,8 +461,7 @@ class ConeMechanics:
         """For every state, the others with its orientation at this opening: its edge flush on
         its palm and another edge flush on the other palm, one rest under two labels."""
         psi = self.configure(phi).psi
-        d = np.abs(np.mod(psi[:, None] - psi[None, :] + math.pi, 2.0 * math.pi) - math.pi)
-        close = (d <= COINCIDENT_TOL) & ~np.eye(len(psi), dtype=bool)
+        close = one_rest(psi[:, None], psi[None, :]) & ~np.eye(len(psi), dtype=bool)
         if not close.any():
             return ((),) * len(psi)
         return tuple(tuple(int(t) for t in np.flatnonzero(row)) for row in close)
@@ -477,6 +475,13 @@ class ConeMechanics:
             if in_region(cfg.lo[t], cfg.hi[t], beta):
                 return t
         raise RuntimeError("no stable state at a valid pose: the part model is inconsistent")
+
+
+def one_rest(psi_a: np.ndarray, psi_b: np.ndarray) -> np.ndarray:
+    """Whether states of orientations psi_a and psi_b (elementwise) are one rest under two labels
+    (flush on both palms): the one test of twins for `ConeMechanics.twins`, its regions'
+    gaps and the array maps (tiltmaps), which must agree on it."""
+    return np.abs(np.mod(psi_a - psi_b + math.pi, 2.0 * math.pi) - math.pi) <= COINCIDENT_TOL
 
 
 def pivot_gap(margin_coef: np.ndarray) -> np.ndarray:

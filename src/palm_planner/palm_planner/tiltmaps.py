@@ -28,7 +28,7 @@ import numpy as np
 import numpy.ma  # noqa: F401  (np.unique imports it on its first call, 15-25 ms; here that is import time)
 
 from palm_planner.mechanics import (COINCIDENT_TOL, PIVOT_TIE_ROUNDING, ConeMechanics, Configurations,
-                                   _clip_to_half_span, _keep_other_palm_end_inside, pivot_gap)
+                                   _clip_to_half_span, _keep_other_palm_end_inside, one_rest, pivot_gap)
 
 FAIL = -1      # the tilt must not be used from this state: a contact would leave the palm
 ABSENT = -2    # the state cannot rest at the tilt's start (not in the transition map)
@@ -101,7 +101,7 @@ def fast_configurations(mech: ConeMechanics, phis) -> Configurations:
 class _Ring:
     """What both tilt directions share at a set of openings: the states in order of
     orientation (`Regions.ring`) and, at the few openings where two orientations coincide, the
-    twins (`ConeMechanics.twins`, the same formula)."""
+    twins (`one_rest`, the test `ConeMechanics.twins` makes)."""
 
     def __init__(self, psi: np.ndarray):
         k_n, s_n = psi.shape
@@ -115,8 +115,7 @@ class _Ring:
         self.near = np.full(k_n, -1)
         self.near[near] = np.arange(len(near))
         p = psi[near]
-        d = np.abs(np.mod(p[:, :, None] - p[:, None, :] + math.pi, 2.0 * math.pi) - math.pi)
-        self.close = (d <= COINCIDENT_TOL) & ~np.eye(s_n, dtype=bool)     # (openings near, S, S)
+        self.close = one_rest(p[:, :, None], p[:, None, :]) & ~np.eye(s_n, dtype=bool)  # (openings near, S, S)
 
     def twin(self, k: np.ndarray, q: np.ndarray, t: np.ndarray) -> np.ndarray:
         """Is t a twin of q at opening k (arrays)?"""
