@@ -253,25 +253,26 @@ NEAR_COM = (np.array([[1.01e-4, 0.0], [5.85e-4, 0.0], [1e-6, 1e-6]]),
             np.array([[0.0, 1.0], [0.0, 1.0], [math.sin(1.0), math.cos(1.0)]]))
 
 
-def _no_contact_at_the_com(pts: np.ndarray) -> bool:
-    """A contact right at the com (a point of contact_sets' grid) has no lever: the set of held
-    reactions jumps there, and each method lands on another side of the jump. HYPOTHESIS_PROFILE=
-    explore drew (0, 0) beside two contacts 0.1 mm away with antiparallel normals at mu 0: 1 pm
-    off the com the closed form holds about [0, 180) deg (squeezing forces grow without bound);
-    at the com itself it holds none and the LP (forces bounded) only 0 deg. In the cone the com
-    is strictly inside the hull, so no contact is ever there."""
-    return bool(np.min(np.linalg.norm(pts, axis=1)) > 0.0)
-
-
-def _no_pinch(normals: np.ndarray) -> bool:
-    """No two normals (nearly) opposite: contacts pressed from opposite sides can squeeze with
-    forces that grow without bound, so the closed form holds reactions that the LP, at forces of
-    1e13 times the weight, calls infeasible to its tolerance (HYPOTHESIS_PROFILE=explore drew
-    two contacts 1 um beside the com, 0.17 mm apart, normals 5.7e-16 rad from opposite, at mu
-    0.5: every direction against none). In the cone the palms' normals are at most
-    180 - phi_min = 160 deg apart; the test keeps pairs up to 170 deg apart."""
-    cosines = normals @ normals.T
-    return bool(np.min(cosines) > math.cos(math.radians(170.0)))
+def _an_interval_describes(pts: np.ndarray, normals: np.ndarray) -> bool:
+    """Whether the held reactions of these random contacts are what an interval of directions
+    can describe, as they are for every contact set of a part in the cone:
+    - no two contacts coincide: every moment about the com is then the same multiple of one
+      force component, and the reactions make a line;
+    - no contact right at the com (a point of contact_sets' grid): with no lever the set jumps
+      there, and each method lands on another side of the jump (HYPOTHESIS_PROFILE=explore drew
+      (0, 0) beside two contacts 0.1 mm away with antiparallel normals at mu 0: 1 pm off the
+      com the closed form holds about [0, 180) deg, at the com none, the LP only 0 deg); in the
+      cone the com is strictly inside the hull;
+    - no two normals (nearly) opposite: contacts pressed from opposite sides can squeeze with
+      forces that grow without bound, so the closed form holds reactions that the LP, at forces
+      of 1e13 times the weight, calls infeasible to its tolerance (explore drew two contacts
+      1 um beside the com, 0.17 mm apart, normals 5.7e-16 rad from opposite, at mu 0.5: every
+      direction against none); in the cone the palms' normals are at most 180 - phi_min =
+      160 deg apart, and pairs up to 170 deg apart are kept."""
+    apart = min(np.linalg.norm(pts[i] - pts[j]) for i in range(len(pts)) for j in range(i)) > 1e-4
+    off_com = np.min(np.linalg.norm(pts, axis=1)) > 0.0
+    no_pinch = np.min(normals @ normals.T) > math.cos(math.radians(170.0))
+    return bool(apart and off_com and no_pinch)
 
 
 @PROPERTY
@@ -281,8 +282,7 @@ def _no_pinch(normals: np.ndarray) -> bool:
 @example(NEAR_COM, 0.5, 0.0, -6.103515625e-05)
 def test_closed_form_agrees_with_the_linear_program(contacts, mu, gamma, frac):
     pts, normals = contacts
-    assume(min(np.linalg.norm(pts[i] - pts[j]) for i in range(len(pts)) for j in range(i)) > 1e-4)
-    assume(_no_contact_at_the_com(pts) and _no_pinch(normals))
+    assume(_an_interval_describes(pts, normals))
     lo, hi = (float(x) for x in feasible_reactions(pts, normals, mu))
     if math.isfinite(lo) and math.isfinite(hi) and hi - lo > 1e-6:
         gamma = lo + frac * (hi - lo)            # probe inside and outside, near the ends too
@@ -301,10 +301,7 @@ def test_closed_form_agrees_with_the_linear_program(contacts, mu, gamma, frac):
 def test_half_cones_agree_with_the_linear_program(contacts, mu, gamma, frac, senses):
     """Sliding friction (a half of each cone) in the closed form and in the LP."""
     pts, normals = contacts
-    # coincident contacts (every moment about the com is the same multiple of one force
-    # component) give a line of reactions, which no interval of directions describes
-    assume(min(np.linalg.norm(pts[i] - pts[j]) for i in range(len(pts)) for j in range(i)) > 1e-4)
-    assume(_no_contact_at_the_com(pts) and _no_pinch(normals))
+    assume(_an_interval_describes(pts, normals))
     assume(len(senses) >= len(pts))
     sense = np.array(senses[:len(pts)], float)
     lo, hi = (float(x) for x in feasible_reactions(pts, normals, mu, sense))
