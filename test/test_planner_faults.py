@@ -6,6 +6,7 @@ on serving; palm-client sends its request again to a planner restarted while it 
 with exit status 2 soon after a planner goes away for good (not after --timeout)."""
 from __future__ import annotations
 
+import contextlib
 import json
 import signal
 import subprocess
@@ -146,10 +147,19 @@ def test_a_request_over_the_time_budget_is_answered_timed_out(start_node, tmp_pa
 SLOW = ["--goal", "2:left", "--mu-min", "0", "--mu-max", "0.2"]    # 1.2-3 s of motion library, 0.8 s or more of search
 
 
-def _palm_client(lease, out, *args: str) -> subprocess.Popen:
-    return subprocess.Popen([str(VENV_BIN / "palm-client"), "plan", str(CONFIG / "parts" / "pentagon.yaml"), *SLOW,
-                             "--out", str(out), *args], env=lease.env(), cwd=ROOT,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+@contextlib.contextmanager
+def _palm_client(lease, out, *args: str):
+    """palm-client as a process, killed on the way out if it still runs (a failed assertion
+    would otherwise leave it waiting for a planner, up to its --timeout)."""
+    client = subprocess.Popen([str(VENV_BIN / "palm-client"), "plan", str(CONFIG / "parts" / "pentagon.yaml"), *SLOW,
+                               "--out", str(out), *args], env=lease.env(), cwd=ROOT,
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        yield client
+    finally:
+        if client.poll() is None:
+            client.kill()
+            client.communicate()
 
 
 def _kill_mid_request(planner, client: subprocess.Popen) -> None:
@@ -176,10 +186,10 @@ def test_palm_client_sends_again_to_a_restarted_planner(start_node, tmp_path):
         try:
             first = start_node(COMMAND, lease, "planner-client-first")
             session.wait_for_service(PlanHoming, PLAN_HOMING, process=first)
-            client = _palm_client(lease, out, "--wait", "30", "--timeout", "300")
-            _kill_mid_request(first, client)
-            second = start_node(COMMAND, lease, "planner-client-second")
-            stdout, stderr = client.communicate(timeout=300)
+            with _palm_client(lease, out, "--wait", "30", "--timeout", "300") as client:
+                _kill_mid_request(first, client)
+                second = start_node(COMMAND, lease, "planner-client-second")
+                stdout, stderr = client.communicate(timeout=300)
             assert client.returncode == 0, stderr
             assert "goal 2:left" in stdout
             doc = json.loads(out.read_text())
@@ -199,11 +209,11 @@ def test_palm_client_exits_2_soon_after_the_planner_goes_away(start_node, tmp_pa
         try:
             planner = start_node(COMMAND, lease, "planner-client-gone")
             session.wait_for_service(PlanHoming, PLAN_HOMING, process=planner)
-            client = _palm_client(lease, out, "--wait", "5", "--timeout", "300")
-            _kill_mid_request(planner, client)
-            killed = time.monotonic()
-            stdout, stderr = client.communicate(timeout=300)
-            waited = time.monotonic() - killed
+            with _palm_client(lease, out, "--wait", "5", "--timeout", "300") as client:
+                _kill_mid_request(planner, client)
+                killed = time.monotonic()
+                stdout, stderr = client.communicate(timeout=300)
+                waited = time.monotonic() - killed
         finally:
             start_node.kill_in(lease)
         assert client.returncode == 2, (stdout, stderr)
