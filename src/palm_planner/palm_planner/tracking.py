@@ -716,8 +716,12 @@ class _FixedOpening:
 
     def release(self, lo: float, hi: float, u: float) -> float:
         """Where a jam that holds over beta in [lo, hi] lets go as the tilt goes on (the
-        jammed part is rigid in the cone frame); beyond 1 if it holds to the end."""
-        lo, hi = clip_interval(lo, hi, self.phi)
+        jammed part is rigid in the cone frame); beyond 1 if it holds to the end. A jam
+        that holds at one tilt alone (lo = hi, which clip_interval calls empty) lets go just
+        past it: taken as empty, nan would drop the part's fall there and every state after."""
+        clipped = clip_interval(lo, hi, self.phi)
+        if clipped[0] == clipped[0]:
+            lo, hi = clipped
         return max(self._u(lo), self._u(hi)) + 1e-9
 
     def off_palm(self, q: int, u: float) -> str | None:

@@ -571,6 +571,27 @@ def test_a_jam_let_go_as_the_cone_opens_is_not_met_again():
     assert out == Outcome(frozenset({1, 2, 8}))
 
 
+def test_a_jam_that_holds_at_one_tilt_alone_lets_the_fall_go_on(monkeypatch):
+    """Falling from state 8 in a ccw tilt at 135.05 deg (fall lag 12 deg), the pentagon meets two
+    jams whose reactions balance gravity at one tilt alone (lo = hi). clip_interval calls such
+    an interval empty, so their release was nan, and the fall after each (and every state it
+    leads to) was dropped: 14 falls of the pentagon's [0, 0.2] planning, 24 of the l_bracket's.
+    Now every fall is taken at tilts that are numbers."""
+    falls = []
+    fall = Tracker.fall
+
+    def spy(self, q, phi, betas, *args):
+        falls.append(betas)
+        return fall(self, q, phi, betas, *args)
+
+    monkeypatch.setattr(Tracker, "fall", spy)
+    tracker = Tracker(ConeMechanics(make_part(PENTAGON, units="mm"), 0.3), FrictionRange(0.0, 0.2), math.radians(12.0))
+    phi = 2.3571384783695053
+    out = tracker.track(8, [(phi, -half_span(phi)), (phi, half_span(phi))])
+    assert out == Outcome(frozenset({1, 2, 7}))
+    assert falls and all(not math.isnan(b) for betas in falls for b in betas)
+
+
 def test_states_that_fall_into_each_other_at_a_pose_are_processed_once_there(monkeypatch):
     """Where 1 may fall into 2 or 8 on that leg, 8 may fall into 2 as well: the states the part
     may be in at that pose are the closure {1, 2, 8}, and each is followed on once. (Falls
