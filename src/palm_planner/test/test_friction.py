@@ -204,7 +204,11 @@ def test_push_tips_are_the_forces_of_a_sliding_part_pushed_by_a_closing_palm(par
         # hinge; the reference's slip over its 1e-7 rad step is about that height times the step
         # (times a factor of the opening's geometry: no assertion within 10x either way)
         hinge = 1e-9 * float(np.abs(cfg.contacts[q][:2]).sum()) * 1e-7
-        if abs(slip_p) <= 10.0 * hinge:
+        # and the reference's slip is a difference of two positions of the centre of mass, each
+        # rounded (the explore profile drew a triangle at 25 deg, its support vertex at the hinge,
+        # whose slip came out -1.1e-17 m: more than ten times `hinge`)
+        rounding = 16.0 * np.finfo(float).eps * float(np.abs(mech.push_into_cone(cfg.psi[[q]], phi)[1][0]).sum())
+        if abs(slip_p) <= 10.0 * hinge + rounding:
             if abs(slip_p) <= 0.1 * hinge:
                 assert tips[q] == 0                   # the support vertex at the hinge: nothing slides
             continue
