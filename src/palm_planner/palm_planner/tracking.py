@@ -573,13 +573,12 @@ class Tracker:
             failure = seg.off_palm(t, ua)
             if failure:
                 return Outcome(frozenset(), failure)
-            held_low = seg.held_over(0, t, ua, ub)
             held_high = seg.held_over(-1, t, ub, ub)
             x_hi = seg.exit(-1, t, ub) if held_high else ub
             # a pure tilt's regions are closed: one that ends right at the tilt's end holds the
             # part there (as frictionless_tilt has it), so its end is no exit
             held_to_end = held_high and x_hi == 1.0 and seg.closed_end
-            x_lo = min(max(ua, seg.exit(0, t, ua)) if held_low else ua, x_hi)
+            x_lo = seg.exit_from(t, ua, ub, x_hi)
             spans: list[tuple[float, float, float, int]] = []   # u range, friction, sense
             kind = self.roll_kind[t]
             u_roll = seg.roll(t, ua) if kind != "none" else math.inf
@@ -711,6 +710,28 @@ class _FixedOpening:
     def exit(self, level: int, q: int, u: float) -> float:
         return self.interval(level, q)[1]
 
+    def exit_from(self, q: int, ua: float, ub: float, x_hi: float) -> float:
+        """Where q, entered over [ua, ub], may first be left as the tilt goes on (x_hi: where
+        the largest friction lets it go). The part is in q only where the friction at hand
+        holds it (it rests there, or it landed there, which only a friction that holds it there
+        lets it do), and that friction keeps it to the end of its region, which lies between
+        the ends of the levels' regions around it (regions grow with friction). So q is left
+        past the end of the region of the level below the lowest one that holds it somewhere
+        in the entry. Where that region lies beyond the entry (it holds q again further on, as
+        on a palm turning towards horizontal), the tilt between is no exit: it was taken as one
+        before, with the far end's friction, and the falls from there added states no friction
+        of the range gives, which moreover came and went with rounding in a symmetric part."""
+        if self.held_over(0, q, ua, ub):
+            return min(max(ua, self.exit(0, q, ua)), x_hi)
+        first = next((k for k in range(len(self.reg.levels)) if self._meets(k, q, ua, ub)), 0)
+        below = self.interval(max(first - 1, 0), q)[1]
+        return min(max(ua, below) if below == below else ua, x_hi)    # (nan: an empty region)
+
+    def _meets(self, level: int, q: int, ua: float, ub: float) -> bool:
+        """Whether the level's held region holds q somewhere in [ua, ub] (as held_over, to 1e-12)."""
+        lo, hi = self.interval(level, q)
+        return lo <= ub + 1e-12 and ua <= hi + 1e-12
+
     def friction_to_hold(self, q: int, u: float) -> float:
         return self.reg.friction_to_hold(q, self.pose(u)[1])
 
@@ -823,6 +844,14 @@ class _VaryingOpening:
 
     def held_over(self, level: int, q: int, ua: float, ub: float) -> bool:
         return self._held(level, q, ua) and self._held(level, q, ub)
+
+    def exit_from(self, q: int, ua: float, ub: float, x_hi: float) -> float:
+        """Where q, entered over [ua, ub], may first be left along the segment: at the smallest
+        friction's exit if it holds q over the whole entry, else from the entry on (exits are
+        sampled, and a sample where the smallest friction holds q is none: `exit_spans`)."""
+        if self.held_over(0, q, ua, ub):
+            return min(max(ua, self.exit(0, q, ua)), x_hi)
+        return min(ua, x_hi)
 
     def exit(self, level: int, q: int, u: float) -> float:
         key = (level, q, u)

@@ -1,7 +1,9 @@
 """The fall lag (planner.yaml fall_time_s): without it (and without a minimum margin or a pivot tie band) the
 model is the one before either existed, bit for bit (libraries, plans and friction-aware tilts of the example parts against
 data/lag_free_model.json, written by the code of commit 5589f65; the square's library since 545f213, where exact pivot
-ties fall both ways: its maps at exactly 45 and 135 deg, where it balances on a corner, are set-valued); with it (and planner.yaml's band, when set) every plan of the
+ties fall both ways: its maps at exactly 45 and 135 deg, where it balances on a corner, are set-valued; the friction-aware
+tilts since session 21, where a state is no longer left over the tilt before a region that holds it again, each outcome
+the same or fewer states); with it (and planner.yaml's band, when set) every plan of the
 example parts is valid under the set-valued model (each initial state, tracked alone along
 the plan's waypoints by the lagged tracker, stays inside every step's belief and ends in the
 goal class)."""

@@ -775,7 +775,7 @@ def test_no_full_tilts_are_built_until_an_initial_belief_a_half_tilt_is_allowed_
     def documents(planner, initial):
         return [plan_document(p) for p in planner.plan_goals(goals, initial)]
 
-    for initial in (None, [0, 3]):          # cw may wedge state 3 and ccw state 0: no plan can start
+    for initial in (None, [3, 5]):          # cw may wedge state 3 and ccw state 5: no plan can start
         assert documents(deferred, initial) == documents(eager, initial)
     assert "full" not in deferred._background
     for initial in ([0], [1], [3, 4]):      # a half tilt is allowed from each

@@ -300,6 +300,45 @@ def test_a_friction_coefficient_inside_the_range_ends_inside_the_ranges_outcome_
     _assert_one_friction_inside_the_range(part, mu, (phi_a, sign * half_span(phi_a)), (phi_b, sign * half_span(phi_b)))
 
 
+@PROPERTY
+@given(any_part, tilts(), st.sampled_from([(0.0, 0.2), (0.05, 0.1), (0.0, 0.5)]))
+def test_a_state_every_holding_friction_keeps_to_the_end_stays(part, tilt, mus):
+    """The part rests in q at the tilt's start only for a friction that holds it there. Where
+    every friction level that holds q at the start holds it over the whole tilt, and the level
+    below the lowest of them holds q at the tilt's end (a palm turning towards horizontal: its
+    region lies further along the tilt), every friction between those two levels holds q over
+    the whole tilt too (regions are intervals that grow with friction), so q is never left: the
+    outcome is q alone. Before, a state the smallest friction did not hold at the start was
+    taken as left anywhere along the tilt, with the friction of the far end, and the falls from
+    there added states no friction of the range gives (the pentagon's 150 deg ccw tilt from
+    state 0: {0, 4, 5})."""
+    phi, a, b = tilt
+    tracker = Tracker(ConeMechanics(part, PALM), FrictionRange(*mus))
+    reg = tracker.regions(phi)
+    for q in tracker.restable((phi, a)):
+        holding = [k for k in range(len(reg.levels)) if reg.held(k, q, a)]
+        if (tracker.roll_kind[q] == "none" and reg.cfg.reach[q] <= PALM
+                and (holding[0] == 0 or reg.held(holding[0] - 1, q, b))
+                and all(reg.rows.lo[k][q] <= min(a, b) and max(a, b) <= reg.rows.hi[k][q] for k in holding)):
+            assert tracker.track(q, [(phi, a), (phi, b)]) == Outcome(frozenset({q})), (q, holding)
+
+
+def test_the_pentagon_held_by_friction_at_a_tilts_start_stays():
+    """The pentagon (config/parts) in a full ccw tilt at 150 deg: state 0 rests at the start for
+    friction 0.05 or more (of the levels; not for 0.025 or less), and each such friction holds it
+    to the end."""
+    pentagon = make_part(PENTAGON, units="mm")
+    phi = math.radians(150.0)
+    a, b = (phi, -half_span(phi)), (phi, half_span(phi))
+    tracker = Tracker(ConeMechanics(pentagon, 0.3), FrictionRange(0.0, 0.2))
+    assert not tracker.regions(phi).held(0, 0, a[1]) and 0 in tracker.restable(a)
+    assert tracker.track(0, [a, b]) == Outcome(frozenset({0}))
+    for mu in np.arange(0.0, 0.2001, 0.025):
+        alone = Tracker(ConeMechanics(pentagon, 0.3), FrictionRange(mu, mu))
+        if alone.can_rest(0, a):
+            assert alone.track(0, [a, b]) == Outcome(frozenset({0})), mu
+
+
 # a star-shaped part: in a full ccw tilt at 91 deg with friction 0.2, state 10 falls into 9 at
 # beta 3.884 deg, where 9's held region ends, and 9 falls back into 10, whose region ends there too
 BACK_AND_FORTH_STAR = [[8.44658314, 4.06766005], [5.06585464, 6.35238080], [1.11260467, 4.87463956],
