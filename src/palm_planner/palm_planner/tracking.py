@@ -718,9 +718,8 @@ class _FixedOpening:
         the ends of the levels' regions around it (regions grow with friction). So q is left
         past the end of the region of the level below the lowest one that holds it somewhere
         in the entry. Where that region lies beyond the entry (it holds q again further on, as
-        on a palm turning towards horizontal), the tilt between is no exit: it was taken as one
-        before, with the far end's friction, and the falls from there added states no friction
-        of the range gives, which moreover came and went with rounding in a symmetric part."""
+        on a palm turning towards horizontal), the tilt between is no exit: falls from there
+        would add states that no friction of the range gives."""
         if self.held_over(0, q, ua, ub):
             return min(max(ua, self.exit(0, q, ua)), x_hi)
         first = next((k for k in range(len(self.reg.levels)) if self._meets(k, q, ua, ub)), 0)
