@@ -719,12 +719,11 @@ class _FixedOpening:
         past the end of the region of the level below the lowest one that holds it somewhere
         in the entry. Where that region lies beyond the entry (it holds q again further on, as
         on a palm turning towards horizontal), the tilt between is no exit: falls from there
-        would add states that no friction of the range gives."""
-        if self.held_over(0, q, ua, ub):
-            return min(max(ua, self.exit(0, q, ua)), x_hi)
+        would add states that no friction of the range gives. (Level 0 holding q: its own
+        region's end, as where it holds q over the whole entry.)"""
         first = next((k for k in range(len(self.reg.levels)) if self._meets(k, q, ua, ub)), 0)
         below = self.interval(max(first - 1, 0), q)[1]
-        return min(max(ua, below) if below == below else ua, x_hi)    # (nan: an empty region)
+        return min(ua if math.isnan(below) else max(ua, below), x_hi)    # (nan: an empty region)
 
     def _meets(self, level: int, q: int, ua: float, ub: float) -> bool:
         """Whether the level's held region holds q somewhere in [ua, ub] (as held_over, to 1e-12)."""

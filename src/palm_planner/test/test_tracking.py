@@ -327,14 +327,14 @@ def test_the_pentagon_held_by_friction_at_a_tilts_start_stays():
     """The pentagon (config/parts) in a full ccw tilt at 150 deg: state 0 rests at the start for
     friction 0.05 or more (of the levels; not for 0.025 or less), and each such friction holds it
     to the end."""
-    pentagon = make_part(PENTAGON, units="mm")
+    mech = ConeMechanics(make_part(PENTAGON, units="mm"), 0.3)
     phi = math.radians(150.0)
     a, b = (phi, -half_span(phi)), (phi, half_span(phi))
-    tracker = Tracker(ConeMechanics(pentagon, 0.3), FrictionRange(0.0, 0.2))
+    tracker = Tracker(mech, FrictionRange(0.0, 0.2))
     assert not tracker.regions(phi).held(0, 0, a[1]) and 0 in tracker.restable(a)
     assert tracker.track(0, [a, b]) == Outcome(frozenset({0}))
     for mu in np.arange(0.0, 0.2001, 0.025):
-        alone = Tracker(ConeMechanics(pentagon, 0.3), FrictionRange(mu, mu))
+        alone = Tracker(mech, FrictionRange(mu, mu))
         if alone.can_rest(0, a):
             assert alone.track(0, [a, b]) == Outcome(frozenset({0})), mu
 
