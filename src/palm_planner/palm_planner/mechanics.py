@@ -434,17 +434,20 @@ class ConeMechanics:
     def pivot_direction(self, q: int, phi: float, beta: float) -> int:
         """Sense (+1 ccw, -1 cw) in which the part turns when state q is lost at this pose:
         about the edge's start vertex when that margin is the smaller one, else its end."""
-        m = self.configure(phi).margin_coef[q] @ np.array([math.sin(beta), math.cos(beta)])
-        return 1 if m[0] < m[1] else -1
+        return pivot_sign(self.configure(phi).margin_coef[q].ravel().tolist(), beta)
 
     def pivot_senses(self, q: int, phi: float, beta: float, tie: float) -> tuple[int, ...]:
         """The senses the part may turn in when state q is lost at this pose: the pivot's, and
         the other one too where the two pivots are within `tie` (rad) of a tie (`pivot_gap`),
         or tie exactly (`PIVOT_TIE_ROUNDING`: then which margin fails first is the last bit's
         call, and another computation of the same numbers may round the other way)."""
-        d = self.pivot_direction(q, phi, beta)
-        tied = float(pivot_gap(self.configure(phi).margin_coef[q])) < max(tie, PIVOT_TIE_ROUNDING)
-        return (d, -d) if tied else (d,)
+        return pivot_senses_of(*self.pivot_coefficients(q, phi, tie), beta)
+
+    def pivot_coefficients(self, q: int, phi: float, tie: float) -> tuple[list[float], bool]:
+        """What `pivot_senses` of q at this opening needs, whatever the tilt: the margins'
+        coefficients (a0, b0, a1, b1) and whether the pivots tie within `tie`."""
+        coef = self.configure(phi).margin_coef[q]
+        return coef.ravel().tolist(), bool(pivot_gap(coef) < max(tie, PIVOT_TIE_ROUNDING))
 
     def kinks(self, q: int, phi: float, direction: int) -> list[tuple[int, float]]:
         """The other states in the order a part leaving q in `direction` meets them, with the
@@ -482,6 +485,20 @@ def one_rest(psi_a: np.ndarray, psi_b: np.ndarray) -> np.ndarray:
     (flush on both palms): the one test of twins for `ConeMechanics.twins`, its regions'
     gaps and the array maps (tiltmaps), which must agree on it."""
     return np.abs(np.mod(psi_a - psi_b + math.pi, 2.0 * math.pi) - math.pi) <= COINCIDENT_TOL
+
+
+def pivot_sign(coef: list[float], beta: float) -> int:
+    """+1 where the margin about the edge's start vertex is the smaller one at tilt beta, else
+    -1; coef: a state's margin_coef flattened (a0, b0, a1, b1), each margin a sin + b cos. Two
+    products and a sum per margin, as the array maps compute it (tiltmaps._pivot_sense)."""
+    s, c = math.sin(beta), math.cos(beta)
+    return 1 if coef[0] * s + coef[1] * c < coef[2] * s + coef[3] * c else -1
+
+
+def pivot_senses_of(coef: list[float], tied: bool, beta: float) -> tuple[int, ...]:
+    """`ConeMechanics.pivot_senses` from its `pivot_coefficients`."""
+    d = pivot_sign(coef, beta)
+    return (d, -d) if tied else (d,)
 
 
 def pivot_gap(margin_coef: np.ndarray) -> np.ndarray:

@@ -21,7 +21,7 @@ import numpy as np
 from palm_planner.friction import (FrictionRange, feasible_reactions, held_regions, held_regions_many, push_tips,
                                    roll_of, roll_possibility)
 from palm_planner.mechanics import (COINCIDENT_TOL, LEFT, RIGHT, ConeMechanics, Configuration,
-                                    _clip_to_half_span, clip_interval, half_span)
+                                    _clip_to_half_span, clip_interval, half_span, pivot_senses_of)
 
 Pose = tuple[float, float]   # (phi, beta), radians
 SAMPLE_STEP = math.radians(0.25)   # sign-change search step along segments whose opening varies
@@ -246,7 +246,7 @@ class Tracker:
         self._falls: dict[tuple, Fall] = {}
         self._level_index: dict[float, int] = {}
         self._tilts: dict[tuple[Pose, Pose], _FixedOpening] = {}
-        self._pivots: dict[tuple[int, float, float], tuple[int, ...]] = {}
+        self._pivots: dict[tuple[int, float], tuple[list[float], bool]] = {}
 
         lo, hi = self.friction.mu_min, self.friction.mu_max
         n = max(1, math.ceil((hi - lo) / FRICTION_LEVEL_STEP - 1e-9))
@@ -482,7 +482,7 @@ class Tracker:
             if not window:
                 continue
             p = int(reg.ring_pos[q])
-            for d in self.mech.pivot_senses(q, phi, exit_beta, self.pivot_tie):
+            for d in self.pivots(q, phi, exit_beta):
                 falling = list(window)
                 for k in range(1, n + 1):
                     t = int(reg.ring[(p + d * k) % n])
@@ -532,15 +532,16 @@ class Tracker:
         return seg
 
     def pivots(self, q: int, phi: float, beta: float) -> tuple[int, ...]:
-        """mech.pivot_senses with this tracker's tie, kept (the same exits come up for every
-        start state of a tilt)."""
-        key = (q, phi, beta)
-        d = self._pivots.get(key)
-        if d is None:
+        """mech.pivot_senses with this tracker's tie: what does not depend on beta (the
+        margins' coefficients, whether the pivots tie) kept per state and opening, as
+        exits at many tilts of one opening come up for every start state of a tilt."""
+        key = (q, phi)
+        rows = self._pivots.get(key)
+        if rows is None:
             if len(self._pivots) >= MAX_KEPT_FALLS:
                 self._pivots.clear()
-            d = self._pivots[key] = self.mech.pivot_senses(q, phi, beta, self.pivot_tie)
-        return d
+            rows = self._pivots[key] = self.mech.pivot_coefficients(q, phi, self.pivot_tie)
+        return pivot_senses_of(*rows, beta)
 
     def _events(self, q: int, a: Pose, b: Pose, deadline: float = math.inf) -> Outcome:
         """The general event loop of `_track_segment`: exits, falls, rolls, jams."""
