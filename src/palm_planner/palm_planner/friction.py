@@ -43,20 +43,39 @@ class FrictionRange:
         return self.mu_max == 0.0
 
 
+def _generator_columns(contacts: np.ndarray, normals: np.ndarray, mu,
+                       sense: np.ndarray | None = None) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """The two edge forces of every contact's friction cone and their moments about the
+    centre of mass (the origin), one column per generator: (fx, fy, moment), each an array
+    over the problems (the C edges n + mu t, then the C edges n - mu t). contacts, normals:
+    (..., C, 2); mu: a number, or an array that broadcasts against them with two trailing
+    axes of size 1. With `sense` (..., C) of +1/-1, a contact's cone is only its half whose
+    friction points along +-tangent (sliding friction opposes the slip): its generators are
+    then n and n +- mu t. Columns, not one array with a generator axis: every later step is
+    then a few operations on whole contiguous arrays, and the geometry is broadcast against
+    the friction levels only where they meet."""
+    mu = np.asarray(mu, dtype=float)
+    mu = mu.reshape(mu.shape[:-1]) if mu.ndim >= 2 else mu
+    plus, minus = [], []
+    for c in range(contacts.shape[-2]):
+        # (..., 1): a column is an array even for one problem
+        px, py = contacts[..., c:c + 1, 0], contacts[..., c:c + 1, 1]
+        nx, ny = normals[..., c:c + 1, 0], normals[..., c:c + 1, 1]
+        tx, ty = -ny, nx
+        up = down = mu
+        if sense is not None:
+            s = np.asarray(sense, dtype=float)[..., c:c + 1]
+            up, down = mu * np.where(s < 0, 0.0, 1.0), mu * np.where(s > 0, 0.0, 1.0)
+        for out, fx, fy in ((plus, nx + up * tx, ny + up * ty), (minus, nx - down * tx, ny - down * ty)):
+            out.append((fx, fy, px * fy - py * fx))
+    return plus + minus
+
+
 def _cone_generators(contacts: np.ndarray, normals: np.ndarray, mu, sense: np.ndarray | None = None):
-    """The two edge forces of every contact's friction cone and their moments (mu: a number,
-    or an array that broadcasts against (..., C, 2)). With `sense`
-    (..., C) of +1/-1, a contact's cone is only its half whose friction points along
-    +-tangent (sliding friction opposes the slip): its generators are then n and n +- mu t."""
-    tangents = np.stack([-normals[..., 1], normals[..., 0]], -1)
-    up = down = np.ones(normals.shape[:-1] + (1,))
-    if sense is not None:
-        sense = np.asarray(sense, float)[..., None]
-        up, down = np.where(sense < 0, 0.0, 1.0), np.where(sense > 0, 0.0, 1.0)
-    forces = np.concatenate([normals + mu * up * tangents, normals - mu * down * tangents], axis=-2)
-    points = np.concatenate([contacts, contacts], axis=-2)
-    torques = points[..., 0] * forces[..., 1] - points[..., 1] * forces[..., 0]
-    return forces, torques
+    """`_generator_columns` as arrays with a generator axis: forces (..., 2C, 2), moments (..., 2C)."""
+    columns = [np.broadcast_arrays(*col) for col in _generator_columns(contacts, normals, mu, sense)]
+    forces = np.stack([np.stack([fx, fy], -1) for fx, fy, _ in columns], -2)[..., 0, :, :]
+    return forces, np.stack([t for _, _, t in columns], -1)[..., 0, :]
 
 
 def feasible_reactions(contacts: np.ndarray, normals: np.ndarray, mu,
@@ -64,36 +83,37 @@ def feasible_reactions(contacts: np.ndarray, normals: np.ndarray, mu,
     """Interval [lo, hi] of the angle (from +y towards +x) of the net reaction that the contacts
     can exert with zero moment about the centre of mass; nan when none, +-inf when every
     direction can be balanced. contacts/normals: (..., C, 2), relative to the centre of mass;
-    `sense` restricts contacts to half-cones (see _cone_generators)."""
-    forces, torques = _cone_generators(contacts, normals, mu, sense)
-    # the largest |torque| of each problem: np.maximum over the few generators one by one
-    # (a reduction over a short last axis costs numpy about 10 times more; max is exact)
-    size = np.abs(torques)
-    scale = size[..., 0]
-    for k in range(1, size.shape[-1]):
-        scale = np.maximum(scale, size[..., k])
-    tau = torques / (scale + 1e-300)[..., None]
-    # the zero-moment edge rays: for each pair a < b of generators with torques of opposite
-    # signs, |tau_a| f_b + |tau_b| f_a (each pair once: half the work of every ordered pair),
-    # one component at a time (gathering whole force rows costs twice as much)
-    a, b = _pairs(tau.shape[-1])
-    size = np.abs(tau)
-    fx, fy = np.ascontiguousarray(forces[..., 0]), np.ascontiguousarray(forces[..., 1])
-    size_a, size_b = size[..., a], size[..., b]
-    gx = size_a * fx[..., b] + size_b * fx[..., a]
-    gy = size_a * fy[..., b] + size_b * fy[..., a]
-    tau_a, tau_b = tau[..., a], tau[..., b]
-    opposite = ((tau_a > 1e-12) & (tau_b < -1e-12)) | ((tau_a < -1e-12) & (tau_b > 1e-12))
-    single = size <= 1e-12
-    cand = np.concatenate([np.where(opposite, np.arctan2(gx, gy), np.nan),
-                           np.where(single, np.arctan2(fx, fy), np.nan)], axis=-1)
-    return _angular_hull(cand)
+    `sense` restricts contacts to half-cones (see _generator_columns)."""
+    columns = _generator_columns(contacts, normals, mu, sense)
+    # the largest |moment| of each problem, over the generators in order (max is exact)
+    scale = np.abs(columns[0][2])
+    for _, _, t in columns[1:]:
+        scale = np.maximum(scale, np.abs(t))
+    scale = scale + 1e-300
+    tau = [t / scale for _, _, t in columns]
+    size = [np.abs(t) for t in tau]
+    positive, negative = [t > 1e-12 for t in tau], [t < -1e-12 for t in tau]
+    # the zero-moment edge rays: for each pair a < b of generators with moments of opposite
+    # signs, |tau_a| f_b + |tau_b| f_a (each pair once: half the work of every ordered pair)
+    cand = []
+    for a, b in _pairs(len(columns)):
+        (fxa, fya, _), (fxb, fyb, _) = columns[a], columns[b]
+        ray = np.arctan2(size[a] * fxb + size[b] * fxa, size[a] * fyb + size[b] * fya)
+        ray[~((positive[a] & negative[b]) | (negative[a] & positive[b]))] = np.nan
+        cand.append(ray)
+    # a generator of no moment is such a ray itself
+    for (fx, fy, _), s in zip(columns, size):
+        ray = np.arctan2(*np.broadcast_arrays(fx, fy, s)[:2])
+        ray[s > 1e-12] = np.nan
+        cand.append(ray)
+    lo, hi = _angular_hull_columns(cand)
+    return lo[..., 0], hi[..., 0]
 
 
 @lru_cache(maxsize=None)
-def _pairs(count: int) -> tuple[np.ndarray, np.ndarray]:
-    """Indices (a, b) of every pair a < b of `count` generators."""
-    return np.triu_indices(count, 1)
+def _pairs(count: int) -> list[tuple[int, int]]:
+    """Every pair a < b of `count` generators, in order."""
+    return [(a, b) for a in range(count) for b in range(a + 1, count)]
 
 
 # directions spread over less than this lie in one open half-plane: the widest gap between
@@ -101,18 +121,17 @@ def _pairs(count: int) -> tuple[np.ndarray, np.ndarray]:
 _NARROW = math.pi - 1e-6
 
 
-def _angular_hull(angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Smallest arc holding every (non-nan) direction, as [lo, hi] centred nearest 0: the
-    positive hull of the directions; nan if none, +-inf if they span more than half a turn.
-    Most rows span less than half a turn: their arc comes from the smallest and the largest
-    direction, with the very numbers `_angular_hull_sorted` gives (whose widest gap is then
-    the wrapping one), and a row without any is nan either way; the other rows go through
-    that general method."""
-    # column by column (as for the torques' scale: a reduction over the short last axis costs
-    # about 10 times more); fmin/fmax skip nan, so nan only where every direction is
-    first = last = angles[..., 0]
-    for k in range(1, angles.shape[-1]):
-        first, last = np.fmin(first, angles[..., k]), np.fmax(last, angles[..., k])
+def _angular_hull_columns(columns: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """Smallest arc holding every (non-nan) direction of each problem (its elements of the
+    columns), as [lo, hi] centred nearest 0: the positive hull of the directions; nan if
+    none, +-inf if they span more than half a turn. Most problems span less than half a
+    turn: their arc comes from the smallest and the largest direction, with the very numbers
+    `_angular_hull_sorted` gives (whose widest gap is then the wrapping one), and a problem
+    without any is nan either way; the others go through that general method."""
+    # fmin/fmax skip nan, so nan only where every direction is
+    first = last = columns[0]
+    for col in columns[1:]:
+        first, last = np.fmin(first, col), np.fmax(last, col)
     # rows without any direction come out nan here, as in the general method
     narrow = (last - first < _NARROW) | np.isnan(first)
     wrap = first + 2.0 * math.pi - last
@@ -121,14 +140,14 @@ def _angular_hull(angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     lo, hi = centre - 0.5 * width, centre + 0.5 * width
     if not narrow.all():
         if narrow.ndim == 0:
-            return _angular_hull_sorted(angles)
+            return _angular_hull_sorted(np.stack(columns, -1))
         rest = ~narrow
-        lo[rest], hi[rest] = _angular_hull_sorted(angles[rest])
+        lo[rest], hi[rest] = _angular_hull_sorted(np.stack([col[rest] for col in columns], -1))
     return lo, hi
 
 
 def _angular_hull_sorted(angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """`_angular_hull` of rows of any spread: the arc left by the widest gap between the
+    """`_angular_hull_columns` of rows (..., N) of any spread: the arc left by the widest gap between the
     sorted directions (the one wrapping around included)."""
     srt = np.sort(angles, axis=-1)                       # nan sort last
     finite = np.isfinite(srt)
@@ -171,9 +190,7 @@ def held_regions(cfg: Configuration, mu) -> tuple[np.ndarray, np.ndarray]:
     frictionless equivalence regions. mu may be an array of L levels: (L, 2m) intervals from
     one vectorised step, each row the same numbers as that level alone."""
     mu = np.asarray(mu, dtype=float)
-    levels = mu.reshape(mu.shape + (1, 1, 1))
-    shape = mu.shape + cfg.contacts.shape
-    lo, hi = feasible_reactions(np.broadcast_to(cfg.contacts, shape), np.broadcast_to(cfg.contact_normals, shape), levels)
+    lo, hi = feasible_reactions(cfg.contacts, cfg.contact_normals, mu.reshape(mu.shape + (1, 1, 1)))
     return clip_to_limits(lo, hi, cfg.phi)
 
 
@@ -181,10 +198,7 @@ def held_regions_many(cfgs: Configurations, mu) -> tuple[np.ndarray, np.ndarray]
     """`held_regions` at K openings at once: (L, K, 2m) intervals for the L levels of mu,
     each [:, k] the same numbers as held_regions at opening k."""
     mu = np.asarray(mu, dtype=float).reshape(-1)
-    levels = mu.reshape(mu.shape + (1, 1, 1, 1))
-    shape = mu.shape + cfgs.contacts.shape
-    lo, hi = feasible_reactions(np.broadcast_to(cfgs.contacts, shape), np.broadcast_to(cfgs.contact_normals, shape),
-                                levels)
+    lo, hi = feasible_reactions(cfgs.contacts, cfgs.contact_normals, mu.reshape(mu.shape + (1, 1, 1, 1)))
     return _clip_to_half_span(lo, hi, 0.5 * (math.pi - cfgs.phi)[None, :, None])
 
 

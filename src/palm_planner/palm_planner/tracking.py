@@ -160,20 +160,19 @@ class Regions:
 
 def jam_problems(regions: list[Regions], mech: ConeMechanics) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The friction problems of every jam rest at the openings of `regions` (one tracker's,
-    so the same friction levels), for feasible_reactions: contacts and normals (opening, level
-    with friction, direction +1 / -1, sample, contact, xy), friction (level, 1, 1, 1, 1) and
-    the slip senses (opening, level, direction, sample, contact). The geometry of every
-    opening in one vectorised step (ConeMechanics.two_contacts_many), so an opening's problems
-    are the same numbers in a batch of many as alone."""
+    so the same friction levels), for feasible_reactions, in arrays that broadcast to
+    (opening, level with friction, direction +1 / -1, sample): contacts and normals (..,
+    contact, xy), friction (level, 1, 1, 1, 1) and the slip senses (..., contact); the
+    geometry is the same at every level and the contacts in both directions, so it is not
+    repeated. The geometry of every opening in one vectorised step
+    (ConeMechanics.two_contacts_many), so an opening's problems are the same numbers in a
+    batch of many as alone."""
     psi = np.stack([reg.jam_psi.ravel() for reg in regions])
     contacts, normals, rate = mech.two_contacts_many(psi, np.array([reg.cfg.phi for reg in regions]))
     mus = [mu for mu in regions[0].levels if mu > 0.0]     # a fall without friction is never jammed
-    k_n, j_n = psi.shape
-    c = np.broadcast_to(contacts[:, None, None], (k_n, len(mus), 2, j_n, 2, 2))
-    n = np.broadcast_to(normals[:, None, None, None], c.shape)
     r = rate[:, None] * np.array([1.0, -1.0])[None, :, None, None]     # directions +1, -1
-    sense = np.broadcast_to(np.where(np.abs(r) > 1e-12, -np.sign(r), 0.0)[:, None], c.shape[:-1])
-    return c, n, np.array(mus)[:, None, None, None, None], sense
+    sense = np.where(np.abs(r) > 1e-12, -np.sign(r), 0.0)[:, None]
+    return contacts[:, None, None], normals[:, None, None, None], np.array(mus)[:, None, None, None, None], sense
 
 
 def _at_least_frictionless(lo: np.ndarray, hi: np.ndarray, zero_lo: np.ndarray,
