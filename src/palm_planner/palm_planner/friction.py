@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import lru_cache
 
 import numpy as np
 
@@ -43,39 +42,36 @@ class FrictionRange:
         return self.mu_max == 0.0
 
 
-def _generator_columns(contacts: np.ndarray, normals: np.ndarray, mu,
-                       sense: np.ndarray | None = None) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+def _cone_generators(contacts: np.ndarray, normals: np.ndarray, mu,
+                     sense: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The two edge forces of every contact's friction cone and their moments about the
-    centre of mass (the origin), one column per generator: (fx, fy, moment), each an array
-    over the problems (the C edges n + mu t, then the C edges n - mu t). contacts, normals:
-    (..., C, 2); mu: a number, or an array that broadcasts against them with two trailing
-    axes of size 1. With `sense` (..., C) of +1/-1, a contact's cone is only its half whose
-    friction points along +-tangent (sliding friction opposes the slip): its generators are
-    then n and n +- mu t. Columns, not one array with a generator axis: every later step is
-    then a few operations on whole contiguous arrays, and the geometry is broadcast against
+    centre of mass (the origin), the generator first: fx, fy, moment (2C, ...) for the C edges
+    n + mu t, then the C edges n - mu t. contacts, normals: (..., C, 2); mu: a number, or an
+    array that broadcasts against them with two trailing axes of size 1. With `sense` (..., C)
+    of +1/-1, a contact's cone is only its half whose friction points along +-tangent (sliding
+    friction opposes the slip): its generators are then n and n +- mu t. The generator axis
+    first, so each generator's numbers lie together, and the geometry is broadcast against
     the friction levels only where they meet."""
     mu = np.asarray(mu, dtype=float)
-    mu = mu.reshape(mu.shape[:-1]) if mu.ndim >= 2 else mu
-    plus, minus = [], []
-    for c in range(contacts.shape[-2]):
-        # (..., 1): a column is an array even for one problem
-        px, py = contacts[..., c:c + 1, 0], contacts[..., c:c + 1, 1]
-        nx, ny = normals[..., c:c + 1, 0], normals[..., c:c + 1, 1]
-        tx, ty = -ny, nx
-        up = down = mu
-        if sense is not None:
-            s = np.asarray(sense, dtype=float)[..., c:c + 1]
-            up, down = mu * np.where(s < 0, 0.0, 1.0), mu * np.where(s > 0, 0.0, 1.0)
-        for out, fx, fy in ((plus, nx + up * tx, ny + up * ty), (minus, nx - down * tx, ny - down * ty)):
-            out.append((fx, fy, px * fy - py * fx))
-    return plus + minus
+    mu = mu.reshape(mu.shape[:-2]) if mu.ndim >= 2 else mu        # against the problems' shape
+    shapes = [contacts.shape[:-2], normals.shape[:-2], mu.shape] + ([] if sense is None else [np.shape(sense)[:-1]])
+    ndim = len(np.broadcast_shapes(*shapes))
 
+    def first(x: np.ndarray) -> np.ndarray:
+        """(..., C) -> (C, ...), aligned against the problems' shape; contiguous, so what is
+        computed from it has each generator's numbers together too."""
+        x = np.ascontiguousarray(np.moveaxis(x, -1, 0))
+        return x.reshape(x.shape[:1] + (1,) * (ndim - x.ndim + 1) + x.shape[1:])
 
-def _cone_generators(contacts: np.ndarray, normals: np.ndarray, mu, sense: np.ndarray | None = None):
-    """`_generator_columns` as arrays with a generator axis: forces (..., 2C, 2), moments (..., 2C)."""
-    columns = [np.broadcast_arrays(*col) for col in _generator_columns(contacts, normals, mu, sense)]
-    forces = np.stack([np.stack([fx, fy], -1) for fx, fy, _ in columns], -2)[..., 0, :, :]
-    return forces, np.stack([t for _, _, t in columns], -1)[..., 0, :]
+    px, py = first(contacts[..., 0]), first(contacts[..., 1])
+    nx, ny = first(normals[..., 0]), first(normals[..., 1])
+    tx, ty = -ny, nx
+    up = down = mu
+    if sense is not None:
+        side = first(np.asarray(sense, dtype=float))
+        up, down = mu * np.where(side < 0, 0.0, 1.0), mu * np.where(side > 0, 0.0, 1.0)
+    fx, fy = (np.concatenate(np.broadcast_arrays(n + up * t, n - down * t)) for n, t in ((nx, tx), (ny, ty)))
+    return fx, fy, np.concatenate([px, px]) * fy - np.concatenate([py, py]) * fx
 
 
 def feasible_reactions(contacts: np.ndarray, normals: np.ndarray, mu,
@@ -83,37 +79,28 @@ def feasible_reactions(contacts: np.ndarray, normals: np.ndarray, mu,
     """Interval [lo, hi] of the angle (from +y towards +x) of the net reaction that the contacts
     can exert with zero moment about the centre of mass; nan when none, +-inf when every
     direction can be balanced. contacts/normals: (..., C, 2), relative to the centre of mass;
-    `sense` restricts contacts to half-cones (see _generator_columns)."""
-    columns = _generator_columns(contacts, normals, mu, sense)
-    # the largest |moment| of each problem, over the generators in order (max is exact)
-    scale = np.abs(columns[0][2])
-    for _, _, t in columns[1:]:
-        scale = np.maximum(scale, np.abs(t))
-    scale = scale + 1e-300
-    tau = [t / scale for _, _, t in columns]
-    size = [np.abs(t) for t in tau]
-    positive, negative = [t > 1e-12 for t in tau], [t < -1e-12 for t in tau]
+    `sense` restricts contacts to half-cones (see _cone_generators)."""
+    fx, fy, moment = _cone_generators(contacts, normals, mu, sense)
+    tau = moment / (np.max(np.abs(moment), axis=0) + 1e-300)       # (max is exact)
+    size = np.abs(tau)
+    sign = (tau > 1e-12).view(np.int8) - (tau < -1e-12).view(np.int8)
     # the zero-moment edge rays: for each pair a < b of generators with moments of opposite
-    # signs, |tau_a| f_b + |tau_b| f_a (each pair once: half the work of every ordered pair)
-    cand = []
-    for a, b in _pairs(len(columns)):
-        (fxa, fya, _), (fxb, fyb, _) = columns[a], columns[b]
-        ray = np.arctan2(size[a] * fxb + size[b] * fxa, size[a] * fyb + size[b] * fya)
-        ray[~((positive[a] & negative[b]) | (negative[a] & positive[b]))] = np.nan
-        cand.append(ray)
-    # a generator of no moment is such a ray itself
-    for (fx, fy, _), s in zip(columns, size):
-        ray = np.arctan2(*np.broadcast_arrays(fx, fy, s)[:2])
-        ray[s > 1e-12] = np.nan
-        cand.append(ray)
-    lo, hi = _angular_hull_columns(cand)
-    return lo[..., 0], hi[..., 0]
-
-
-@lru_cache(maxsize=None)
-def _pairs(count: int) -> list[tuple[int, int]]:
-    """Every pair a < b of `count` generators, in order."""
-    return [(a, b) for a in range(count) for b in range(a + 1, count)]
+    # signs, |tau_a| f_b + |tau_b| f_a (each pair once: half the work of every ordered pair;
+    # with each a, all its b at once)
+    g = len(fx)
+    directions = np.empty((g * (g - 1) // 2 + g,) + size.shape[1:])
+    k = 0
+    for a in range(g - 1):
+        b = slice(a + 1, g)
+        rays = directions[k:k + g - 1 - a]
+        np.arctan2(size[a] * fx[b] + size[b] * fx[a], size[a] * fy[b] + size[b] * fy[a], out=rays)
+        rays[sign[a] * sign[b] >= 0] = np.nan
+        k += g - 1 - a
+    # and a generator of no moment is such a ray itself
+    alone = directions[k:]
+    np.arctan2(fx, fy, out=alone)
+    alone[size > 1e-12] = np.nan
+    return _angular_hull(directions)
 
 
 # directions spread over less than this lie in one open half-plane: the widest gap between
@@ -121,17 +108,15 @@ def _pairs(count: int) -> list[tuple[int, int]]:
 _NARROW = math.pi - 1e-6
 
 
-def _angular_hull_columns(columns: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-    """Smallest arc holding every (non-nan) direction of each problem (its elements of the
-    columns), as [lo, hi] centred nearest 0: the positive hull of the directions; nan if
-    none, +-inf if they span more than half a turn. Most problems span less than half a
-    turn: their arc comes from the smallest and the largest direction, with the very numbers
-    `_angular_hull_sorted` gives (whose widest gap is then the wrapping one), and a problem
-    without any is nan either way; the others go through that general method."""
+def _angular_hull(angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Smallest arc holding every (non-nan) direction of each problem, angles (N, ...) with
+    its N directions first, as [lo, hi] centred nearest 0: the positive hull of the
+    directions; nan if none, +-inf if they span more than half a turn. Most problems span less
+    than half a turn: their arc comes from the smallest and the largest direction, with the
+    very numbers `_angular_hull_sorted` gives (whose widest gap is then the wrapping one), and
+    a problem without any is nan either way; the others go through that general method."""
     # fmin/fmax skip nan, so nan only where every direction is
-    first = last = columns[0]
-    for col in columns[1:]:
-        first, last = np.fmin(first, col), np.fmax(last, col)
+    first, last = np.fmin.reduce(angles, axis=0), np.fmax.reduce(angles, axis=0)
     # rows without any direction come out nan here, as in the general method
     narrow = (last - first < _NARROW) | np.isnan(first)
     wrap = first + 2.0 * math.pi - last
@@ -140,14 +125,14 @@ def _angular_hull_columns(columns: list[np.ndarray]) -> tuple[np.ndarray, np.nda
     lo, hi = centre - 0.5 * width, centre + 0.5 * width
     if not narrow.all():
         if narrow.ndim == 0:
-            return _angular_hull_sorted(np.stack(columns, -1))
+            return _angular_hull_sorted(angles)
         rest = ~narrow
-        lo[rest], hi[rest] = _angular_hull_sorted(np.stack([col[rest] for col in columns], -1))
+        lo[rest], hi[rest] = _angular_hull_sorted(np.moveaxis(angles[:, rest], 0, -1))
     return lo, hi
 
 
 def _angular_hull_sorted(angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """`_angular_hull_columns` of rows (..., N) of any spread: the arc left by the widest gap between the
+    """`_angular_hull` of rows (..., N) of any spread: the arc left by the widest gap between the
     sorted directions (the one wrapping around included)."""
     srt = np.sort(angles, axis=-1)                       # nan sort last
     finite = np.isfinite(srt)
@@ -254,9 +239,9 @@ def held_by_lp(contacts: np.ndarray, normals: np.ndarray, reaction: np.ndarray, 
     others 0.1-0.6 mm away moved the answer 4e-5 rad at 1e-7."""
     from scipy.optimize import linprog   # the reference only: importing scipy costs every command ~1 s
     contacts = np.asarray(contacts, float)
-    forces, torques = _cone_generators(contacts, np.asarray(normals, float), mu, sense)
+    fx, fy, torques = _cone_generators(contacts, np.asarray(normals, float), mu, sense)
     scale = float(np.max(np.linalg.norm(contacts, axis=-1)))
-    a_eq = np.vstack([forces[:, 0], forces[:, 1], torques / scale if scale > 0.0 else torques])
+    a_eq = np.vstack([fx, fy, torques / scale if scale > 0.0 else torques])
     b_eq = np.array([reaction[0], reaction[1], 0.0])
     res = linprog(np.zeros(len(torques)), A_eq=a_eq, b_eq=b_eq, bounds=(0, None), method="highs",
                   options={"primal_feasibility_tolerance": 1e-9, "dual_feasibility_tolerance": 1e-9})

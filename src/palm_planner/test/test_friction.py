@@ -12,7 +12,7 @@ from hypothesis import assume, event, example, given
 from hypothesis import strategies as st
 
 from palm_planner.errors import PalmInputError
-from palm_planner.friction import (FrictionRange, Roll, _angular_hull_columns, _angular_hull_sorted, feasible_reactions,
+from palm_planner.friction import (FrictionRange, Roll, _angular_hull, _angular_hull_sorted, feasible_reactions,
                                    gravity_reaction, held_by_lp, held_regions, push_tips, roll_of, roll_possibility)
 from palm_planner.geometry import make_part
 from palm_planner.mechanics import LEFT, RIGHT, ConeMechanics, half_span
@@ -363,7 +363,7 @@ def test_angular_hull_shortcut_gives_the_general_methods_numbers(rows):
     arc must hold each of its directions (to rounding: the arc is re-centred modulo a turn),
     but for two opposite directions alone, whose positive hull is a line: empty."""
     angles = np.array(rows, float)
-    lo, hi = _angular_hull_columns(list(angles.T))
+    lo, hi = _angular_hull(angles.T)
     ref_lo, ref_hi = _angular_hull_sorted(angles)
     np.testing.assert_array_equal(lo, ref_lo)
     np.testing.assert_array_equal(hi, ref_hi)
@@ -375,7 +375,7 @@ def test_angular_hull_shortcut_gives_the_general_methods_numbers(rows):
         if _on_a_line(finite, 2e-12) and math.isnan(a):
             continue          # off a line by the hull's own tolerance (1e-12), to rounding: either answer
         assert all(_inside(float(a) - 1e-12, float(b) + 1e-12, float(x)) for x in row if not math.isnan(x))
-    one_lo, one_hi = _angular_hull_columns(list(angles[0]))
+    one_lo, one_hi = _angular_hull(angles[0])
     assert (float(one_lo), float(one_hi)) == (float(lo[0]), float(hi[0])) or math.isnan(lo[0])
 
 
