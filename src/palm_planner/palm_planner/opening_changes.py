@@ -151,6 +151,7 @@ class OpeningChanges:
             g = first
             # the sweep's states from grid opening k on (in its sense) until the next entry
             history: list[tuple[int, int | Outcome]] = []
+            moving = self._moving_legs(side, up)
             for last, t, i in todo:
                 if (last < first) if up else (last > first):          # no grid opening between
                     out[i] = self._leg_mask(q, side, phi_from, t, deadline)
@@ -159,7 +160,7 @@ class OpeningChanges:
                     mask = self._leg_mask(q, side, phi_from, first * SAMPLE_STEP, deadline)
                     history.append((first, mask))
                 while not isinstance(mask, Outcome):
-                    legs = [self._next_leg(s, side, up, g) for s in bits(mask)]
+                    legs = [self._next_leg(moving[s], up, g) for s in bits(mask)]
                     k = min(legs) if up else max(legs)             # the next leg to track
                     if (k >= last) if up else (k < last):
                         break
@@ -184,11 +185,11 @@ class OpeningChanges:
                 out[i] |= 1 << q
         return out
 
-    def _next_leg(self, s: int, side: int, up: bool, g: int) -> int:
+    def _next_leg(self, legs: list[int], up: bool, g: int) -> int:
         """The first grid leg from grid opening g on (up: leg k from k to k + 1, k >= g; down:
-        leg k from k + 1 to k, k < g, the largest) that state s may leave: one it may move
-        over, or one beyond the table (Tracker.stays itself is asked there)."""
-        legs = self._moving_legs(side, up)[s]
+        leg k from k + 1 to k, k < g, the largest) that a state may leave: one it may move
+        over (`legs`, its row of `_moving_legs`), or one beyond the table (Tracker.stays
+        itself is asked there)."""
         if up:
             if g < self.k0 or g >= self.k1:
                 return g
