@@ -29,7 +29,7 @@ MAX_EVENTS = 20000
 MAX_KEPT_FALLS = 200000
 MAX_KEPT_REGIONS = 65536
 PREPARE_PROBLEMS = 20000   # (opening, level, state) triples per vectorised step of Tracker.prepare
-MAX_KEPT_TILTS = 256   # a tilt map's states share one; bisection's are one state each
+MAX_KEPT_SEGMENTS = 256   # a tilt map's states share one; bisection's are one state each
 TWO_PI = 2.0 * math.pi
 # rad: a palm this close to horizontal is kept horizontal by a change of opening (the push of
 # a closing palm). A plan file's poses are rounded to 1e-6 deg, the tilt towards zero, which
@@ -70,8 +70,8 @@ class Regions:
     ring_psi: np.ndarray     # their orientations, increasing, in [0, 2 pi)
     jam_psi: np.ndarray      # (2m, J) orientations sampled between ring[g] and ring[g+1]
     # "rests" -> the jam rests (Regions.jams): with those of many openings by Tracker.prepare,
-    # or when a fall first needs them; ("rows", ...) and ("offsets", ...) -> what falls read of
-    # them (jam_rows, jam_offsets)
+    # or when a fall first needs them; (p, direction, gap, level) -> what falls read of them
+    # (jams_met)
     jam_tables: dict = field(default_factory=dict, compare=False, repr=False)
     twins: tuple[tuple[int, ...], ...] = ()   # per state: the others with its orientation (flush on both palms)
     pushes: list = field(default_factory=list, compare=False, repr=False)   # `push`, once computed
@@ -106,24 +106,20 @@ class Regions:
         k = 0 if direction > 0 else 1
         return tables[0][k, :, gap], tables[1][k, :, gap]
 
-    def jam_rows(self, direction: int, gap: int, level: int, mech: ConeMechanics) -> tuple[list, list]:
-        """`jams(direction, gap)` at one friction level as lists (a fall reads them number by
-        number, and the same few come up again and again), kept."""
-        key = ("rows", direction, gap, level)
-        rows = self.jam_tables.get(key)
-        if rows is None:
-            lo, hi = self.jams(direction, gap, mech)
-            rows = self.jam_tables[key] = (lo[level].tolist(), hi[level].tolist())
-        return rows
-
-    def jam_offsets(self, p: int, direction: int, gap: int) -> list[float]:
-        """How far (rad, in `direction`) past the ring's p-th orientation each jam orientation
-        sampled in `gap` lies, kept."""
-        key = ("offsets", p, direction, gap)
+    def jams_met(self, p: int, direction: int, gap: int, level: int,
+                 mech: ConeMechanics) -> list[tuple[float, float, float]]:
+        """The jam rests of one gap at one friction level in the order a part falling from the
+        ring's p-th orientation in `direction` meets them: (how far past that orientation, in
+        `direction`, lo, hi), as floats (a fall reads them number by number, and the same few
+        come up again and again), kept."""
+        key = (p, direction, gap, level)
         out = self.jam_tables.get(key)
         if out is None:
+            lo, hi = self.jams(direction, gap, mech)
             psi = self.rows.ring_psi[p]
-            out = self.jam_tables[key] = [((x - psi) * direction) % TWO_PI for x in self.rows.jam_psi[gap]]
+            out = [(((x - psi) * direction) % TWO_PI, a, b)
+                   for x, a, b in zip(self.rows.jam_psi[gap], lo[level].tolist(), hi[level].tolist())]
+            out = self.jam_tables[key] = out if direction > 0 else out[::-1]
         return out
 
     def _jam_rests(self, mech: ConeMechanics) -> tuple[np.ndarray, np.ndarray]:
@@ -244,7 +240,7 @@ class Tracker:
         # about 40 % of the library's and 70 % of the search's are repeats
         self._falls: dict[tuple, Fall] = {}
         self._level_index: dict[float, int] = {}
-        self._tilts: dict[tuple[Pose, Pose], _FixedOpening] = {}
+        self._segments: dict[tuple[Pose, Pose, bool], _FixedOpening | _VaryingOpening] = {}
         self._pivots: dict[tuple[int, float], tuple[list[float], bool]] = {}
 
         lo, hi = self.friction.mu_min, self.friction.mu_max
@@ -353,7 +349,7 @@ class Tracker:
         palms there, no roll and no push of a closing palm that tips it on the way. The
         general event loop then finds nothing, so this is its shortcut (and what
         `opening_changes` checks for whole grids at once)."""
-        seg = _VaryingOpening(self, a, b)
+        seg = self._segment(a, b, varying=True)
         limit = self.mech.palm_length
         for u in seg.samples:
             phi, beta = seg.pose(u)
@@ -425,12 +421,9 @@ class Tracker:
             if COINCIDENT_TOL < width < TWO_PI - COINCIDENT_TOL and mu > 0:
                 # (a gap of no width lies between two labels of one rest flush on both palms:
                 # the two-vertex rest there is that flush rest itself, not a jam)
-                jam_lo, jam_hi = reg.jam_rows(direction, gap, cap, self.mech)
-                offsets = reg.jam_offsets(p, direction, gap)
-                order = range(len(offsets)) if direction > 0 else range(len(offsets) - 1, -1, -1)
-                for j in order:
-                    if offsets[j] > start and _meets(falling, jam_lo[j], jam_hi[j]):
-                        result.jams.append((offsets[j], jam_lo[j], jam_hi[j]))
+                for jam in reg.jams_met(p, direction, gap, cap, self.mech):
+                    if jam[0] > start and _meets(falling, jam[1], jam[2]):
+                        result.jams.append(jam)
                         break
             if t in twins or ((ring_psi[(p + direction * k) % n] - psi_q) * direction) % TWO_PI <= start:
                 continue
@@ -520,14 +513,17 @@ class Tracker:
             return Outcome(frozenset([q]))
         return self._events(q, a, b, deadline)
 
-    def _pure_tilt(self, a: Pose, b: Pose) -> "_FixedOpening":
-        """The segment of a pure tilt, kept: a tilt map tracks every state along the same one,
-        and the segment keeps what they share (intervals, exit spans)."""
-        seg = self._tilts.get((a, b))
+    def _segment(self, a: Pose, b: Pose, varying: bool) -> "_FixedOpening | _VaryingOpening":
+        """The segment from a to b (`varying`: as one whose opening changes, sampled), kept: a
+        tilt map tracks every state along the same one, a change of opening every state of a
+        belief along the same legs (after `stays` asked for each), and the segment keeps
+        what they share (intervals, exit spans, samples)."""
+        key = (a, b, varying)
+        seg = self._segments.get(key)
         if seg is None:
-            if len(self._tilts) >= MAX_KEPT_TILTS:
-                self._tilts.clear()
-            seg = self._tilts[(a, b)] = _FixedOpening(self, a, b)
+            if len(self._segments) >= MAX_KEPT_SEGMENTS:
+                self._segments.clear()
+            seg = self._segments[key] = (_VaryingOpening if varying else _FixedOpening)(self, a, b)
         return seg
 
     def pivots(self, q: int, phi: float, beta: float) -> tuple[int, ...]:
@@ -544,7 +540,7 @@ class Tracker:
 
     def _events(self, q: int, a: Pose, b: Pose, deadline: float = math.inf) -> Outcome:
         """The general event loop of `_track_segment`: exits, falls, rolls, jams."""
-        seg = self._pure_tilt(a, b) if a[0] == b[0] else _VaryingOpening(self, a, b)
+        seg = self._segment(a, b, varying=a[0] != b[0])
         # the sense beta moves in, for the fall's twin rule (where the opening changes, the
         # fall is taken just past the exit, so the state left no longer holds: either sense)
         ahead = float(np.sign(b[1] - a[1])) if a[0] == b[0] else 0.0
