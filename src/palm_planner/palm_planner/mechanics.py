@@ -463,11 +463,14 @@ class ConeMechanics:
     def twins(self, phi: float) -> tuple[tuple[int, ...], ...]:
         """For every state, the others with its orientation at this opening: its edge flush on
         its palm and another edge flush on the other palm, one rest under two labels."""
-        psi = self.configure(phi).psi
-        close = one_rest(psi[:, None], psi[None, :]) & ~np.eye(len(psi), dtype=bool)
-        if not close.any():
-            return ((),) * len(psi)
-        return tuple(tuple(int(t) for t in np.flatnonzero(row)) for row in close)
+        return self.twins_many(self.configure(phi).psi[None, :])[0]
+
+    def twins_many(self, psi: np.ndarray) -> list[tuple[tuple[int, ...], ...]]:
+        """`twins` at K openings from the states' orientations there, psi (K, 2m)."""
+        close = one_rest(psi[:, :, None], psi[:, None, :]) & ~np.eye(psi.shape[1], dtype=bool)
+        none = ((),) * psi.shape[1]
+        return [tuple(tuple(int(t) for t in np.flatnonzero(row)) for row in rows) if some else none
+                for rows, some in zip(close, close.any(axis=(1, 2)).tolist())]
 
     def landing(self, q: int, phi: float, beta: float, direction: int) -> int:
         """Frictionless fall from q at a fixed pose: the part turns downhill in `direction`

@@ -265,8 +265,7 @@ class Tracker:
         for i in range(0, len(todo), per):
             many = self.mech.configure_many(todo[i:i + per])
             held = held_regions_many(many, self._with_friction) if self._with_friction.size else None
-            kept = [self._keep(cfg, None if held is None else (held[0][:, k], held[1][:, k]))
-                    for k, cfg in enumerate(self.mech.configure_each(many))]
+            kept = self._keep(self.mech.configure_each(many), held)
             # the push tips too (elementwise: the numbers Regions.push gives one opening at a time)
             tips = push_tips(many.contacts, many.contact_normals, many.phi, self.mech.palms == LEFT, self.levels)
             for k, reg in enumerate(kept):
@@ -290,29 +289,37 @@ class Tracker:
     def _regions(self, phi: float) -> Regions:
         cfg = self.mech.configure(phi)
         # every level with friction in one step
-        return self._keep(cfg, held_regions(cfg, self._with_friction) if self._with_friction.size else None)
+        held = held_regions(cfg, self._with_friction) if self._with_friction.size else None
+        return self._keep([cfg], None if held is None else (held[0][:, None], held[1][:, None]))[0]
 
-    def _keep(self, cfg: Configuration, held: tuple[np.ndarray, np.ndarray] | None) -> Regions:
-        """The Regions of one opening from its configuration and the held regions of the
-        levels with friction; a level without is the frictionless region itself."""
+    def _keep(self, cfgs: list[Configuration], held: tuple[np.ndarray, np.ndarray] | None) -> list[Regions]:
+        """The Regions of openings from their configurations and the held regions of the
+        levels with friction (levels, openings, states); a level without is the frictionless
+        region itself. Every step is elementwise or row by row, so an opening's numbers are the
+        same in a batch of many as alone."""
+        cfg_lo, cfg_hi = np.stack([cfg.lo for cfg in cfgs]), np.stack([cfg.hi for cfg in cfgs])
         frictionless = np.array(self.levels) == 0.0
-        lo, hi = np.empty((len(self.levels), len(cfg.lo))), np.empty((len(self.levels), len(cfg.lo)))
-        lo[frictionless], hi[frictionless] = cfg.lo, cfg.hi
+        lo, hi = np.empty((len(self.levels),) + cfg_lo.shape), np.empty((len(self.levels),) + cfg_lo.shape)
+        lo[frictionless], hi[frictionless] = cfg_lo, cfg_hi
         if held is not None:
-            lo[~frictionless], hi[~frictionless] = _at_least_frictionless(*held, cfg.lo, cfg.hi)
-        psi = np.mod(cfg.psi, 2.0 * math.pi)
-        ring = np.argsort(psi, kind="stable")
-        ring_psi = psi[ring]
-        width = np.diff(np.append(ring_psi, ring_psi[0] + 2.0 * math.pi))
-        jam_psi = ring_psi[:, None] + width[:, None] * JAM_FRACTIONS[None, :]
+            lo[~frictionless], hi[~frictionless] = _at_least_frictionless(*held, cfg_lo, cfg_hi)
+        orientations = np.stack([cfg.psi for cfg in cfgs])
+        psi = np.mod(orientations, 2.0 * math.pi)
+        ring = np.argsort(psi, axis=1, kind="stable")
+        ring_psi = np.take_along_axis(psi, ring, axis=1)
+        width = np.diff(np.concatenate([ring_psi, ring_psi[:, :1] + 2.0 * math.pi], axis=1), axis=1)
+        jam_psi = ring_psi[:, :, None] + width[:, :, None] * JAM_FRACTIONS[None, None, :]
         ring_pos = np.empty_like(ring)
-        ring_pos[ring] = np.arange(len(ring))
-        twins = self.mech.twins(cfg.phi)
-        reg = Regions(cfg, (cfg.lo, cfg.hi), self.levels, lo, hi, ring, ring_pos, ring_psi, jam_psi, twins=twins)
-        if len(self._regions_at) >= MAX_KEPT_REGIONS:
-            self._regions_at.clear()
-        self._regions_at[cfg.phi] = reg
-        return reg
+        np.put_along_axis(ring_pos, ring, np.arange(ring.shape[1])[None, :], axis=1)
+        out = []
+        for k, (cfg, twins) in enumerate(zip(cfgs, self.mech.twins_many(orientations))):
+            reg = Regions(cfg, (cfg.lo, cfg.hi), self.levels, lo[:, k], hi[:, k], ring[k], ring_pos[k], ring_psi[k],
+                          jam_psi[k], twins=twins)
+            if len(self._regions_at) >= MAX_KEPT_REGIONS:
+                self._regions_at.clear()
+            self._regions_at[cfg.phi] = reg
+            out.append(reg)
+        return out
 
     def extreme_regions(self, phis) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Held regions at the smallest and the largest friction level, and the reach, at many
