@@ -436,16 +436,12 @@ class ConeMechanics:
         about the edge's start vertex when that margin is the smaller one, else its end."""
         return pivot_sign(self.configure(phi).margin_coef[q].ravel().tolist(), beta)
 
-    def pivot_senses(self, q: int, phi: float, beta: float, tie: float) -> tuple[int, ...]:
-        """The senses the part may turn in when state q is lost at this pose: the pivot's, and
-        the other one too where the two pivots are within `tie` (rad) of a tie (`pivot_gap`),
-        or tie exactly (`PIVOT_TIE_ROUNDING`: then which margin fails first is the last bit's
-        call, and another computation of the same numbers may round the other way)."""
-        return pivot_senses_of(*self.pivot_coefficients(q, phi, tie), beta)
-
     def pivot_coefficients(self, q: int, phi: float, tie: float) -> tuple[list[float], bool]:
-        """What `pivot_senses` of q at this opening needs, whatever the tilt: the margins'
-        coefficients (a0, b0, a1, b1) and whether the pivots tie within `tie`."""
+        """What the senses a part leaving q at this opening may turn in depend on, whatever
+        the tilt (`pivot_senses_of`): the margins' coefficients (a0, b0, a1, b1) and whether
+        the two pivots are within `tie` (rad) of a tie (`pivot_gap`) or tie exactly
+        (`PIVOT_TIE_ROUNDING`: then which margin fails first is the last bit's call, and
+        another computation of the same numbers may round the other way)."""
         coef = self.configure(phi).margin_coef[q]
         return coef.ravel().tolist(), bool(pivot_gap(coef) < max(tie, PIVOT_TIE_ROUNDING))
 
@@ -499,7 +495,8 @@ def pivot_sign(coef: list[float], beta: float) -> int:
 
 
 def pivot_senses_of(coef: list[float], tied: bool, beta: float) -> tuple[int, ...]:
-    """`ConeMechanics.pivot_senses` from its `pivot_coefficients`."""
+    """The senses the part may turn in when a state is lost at tilt beta, from the state's
+    `pivot_coefficients` at that opening: the pivot's, and the other one too where they tie."""
     d = pivot_sign(coef, beta)
     return (d, -d) if tied else (d,)
 

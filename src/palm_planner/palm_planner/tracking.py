@@ -29,7 +29,7 @@ MAX_EVENTS = 20000
 MAX_KEPT_FALLS = 200000
 MAX_KEPT_REGIONS = 65536
 PREPARE_PROBLEMS = 20000   # (opening, level, state) triples per vectorised step of Tracker.prepare
-MAX_KEPT_SEGMENTS = 256   # a tilt map's states share one; bisection's are one state each
+MAX_KEPT_SEGMENTS = 256   # a tilt map's states share one, a belief's states a leg; bisection's are one state each
 TWO_PI = 2.0 * math.pi
 # rad: a palm this close to horizontal is kept horizontal by a change of opening (the push of
 # a closing palm). A plan file's poses are rounded to 1e-6 deg, the tilt towards zero, which
@@ -157,7 +157,7 @@ class Regions:
 def jam_problems(regions: list[Regions], mech: ConeMechanics) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The friction problems of every jam rest at the openings of `regions` (one tracker's,
     so the same friction levels), for feasible_reactions, in arrays that broadcast to
-    (opening, level with friction, direction +1 / -1, sample): contacts and normals (..,
+    (opening, level with friction, direction +1 / -1, sample): contacts and normals (...,
     contact, xy), friction (level, 1, 1, 1, 1) and the slip senses (..., contact); the
     geometry is the same at every level and the contacts in both directions, so it is not
     repeated. The geometry of every opening in one vectorised step
@@ -534,9 +534,9 @@ class Tracker:
         return seg
 
     def pivots(self, q: int, phi: float, beta: float) -> tuple[int, ...]:
-        """mech.pivot_senses with this tracker's tie: what does not depend on beta (the
-        margins' coefficients, whether the pivots tie) kept per state and opening, as
-        exits at many tilts of one opening come up for every start state of a tilt."""
+        """The senses a part leaving q at this pose may turn in (`pivot_senses_of`), with this
+        tracker's tie; what does not depend on beta (`pivot_coefficients`) kept per state and
+        opening, as exits at many tilts of one opening come up for every start state of a tilt."""
         key = (q, phi)
         rows = self._pivots.get(key)
         if rows is None:
