@@ -188,6 +188,7 @@ class SectionTimer:
         self.changes_depth = 0
         self.grid_left = 0
         self.openings = {"fast": 0, "exact": 0}     # openings of array maps (frictionless library)
+        self.region_openings = 0                   # openings whose Regions were made (Tracker._keep)
         self.t = time.perf_counter()
 
     def flush(self) -> None:
@@ -231,6 +232,9 @@ class SectionTimer:
             setattr(cls, name, wrapper)
             undo.append((cls, name, orig))
 
+        def count_regions(args):
+            timer.region_openings += len(args[1]) if isinstance(args[1], list) else 1
+
         def grid_size(args):
             lib = args[0]
             lo, hi = lib.limits.phi_min, lib.limits.phi_max
@@ -263,7 +267,8 @@ class SectionTimer:
         wrap(Planner, "plan_goals", phase="search")
         wrap(tracking.Tracker, "_regions", kind="held regions")
         wrap(tracking.Tracker, "prepare", kind="held regions")     # many openings at once
-        wrap(tracking.Tracker, "_keep", kind="held regions")       # one per opening: counted
+        # counted: its openings (a list of them, or one in older code)
+        wrap(tracking.Tracker, "_keep", kind="held regions", before=count_regions)
         wrap(tracking.Tracker, "held_at", kind="held regions")     # bisection along opening changes
         wrap(tracking.Tracker, "reach_at", kind="held regions")
         wrap(tracking.Tracker, "track", kind="tracking")
@@ -301,7 +306,7 @@ def sections_summary(timer: SectionTimer, total: float) -> dict:
     return {"total_s": total,
             "acc": [[ph, k, t] for (ph, k), t in timer.acc.items()],
             "calls": [[name, ph, n] for (name, ph), n in timer.calls.items()],
-            "openings": timer.openings}
+            "openings": timer.openings, "region_openings": timer.region_openings}
 
 
 def run_case(spec: dict) -> dict:
@@ -486,9 +491,8 @@ def breakdown_md(title: str, sec: dict, prof: dict) -> tuple[list[str], str]:
                                                 for k in KINDS)
                    + f" | {fmt_t(tot)} | 100 % | {sum(n for (nm, _), n in calls.items() if nm == 'tilt_map')} "
                    f"| {sum(n for (nm, _), n in calls.items() if nm == 'track')} |")
-        # one _keep per opening (runs before it had _keep: one _regions per opening)
-        per_opening = "_keep" if any(nm == "_keep" for nm, _ in calls) else "_regions"
-        regions = sum(n for (nm, _), n in calls.items() if nm == per_opening)
+        # the openings _keep made Regions of (runs before it had _keep: one _regions per opening)
+        regions = S.get("region_openings") or sum(n for (nm, _), n in calls.items() if nm == "_regions")
         op = S.get("openings") or {}
         arrays = (f"; array maps at {op.get('fast', 0)} openings with the sampling numbers and "
                   f"{op.get('exact', 0)} with configure's" if sum(op.values()) else "")
