@@ -117,7 +117,7 @@ def _angular_hull(angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     a problem without any is nan either way; the others go through that general method."""
     # fmin/fmax skip nan, so nan only where every direction is
     first, last = np.fmin.reduce(angles, axis=0), np.fmax.reduce(angles, axis=0)
-    # rows without any direction come out nan here, as in the general method
+    # problems without any direction come out nan here, as in the general method
     narrow = (last - first < _NARROW) | np.isnan(first)
     wrap = first + 2.0 * math.pi - last
     width = 2.0 * math.pi - wrap
@@ -132,8 +132,8 @@ def _angular_hull(angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _angular_hull_sorted(angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """`_angular_hull` of rows (..., N) of any spread: the arc left by the widest gap between the
-    sorted directions (the one wrapping around included)."""
+    """`_angular_hull` of problems of any spread, their N directions last (..., N): the arc
+    left by the widest gap between the sorted directions (the one wrapping around included)."""
     srt = np.sort(angles, axis=-1)                       # nan sort last
     finite = np.isfinite(srt)
     none = ~finite[..., 0]
