@@ -73,7 +73,9 @@ def convex_hull(points: np.ndarray, tol: float) -> np.ndarray:
     return hull  # monotone chain already starts at the smallest (x, y)
 
 
-def _segments_intersect(p1, p2, q1, q2, tol: float) -> bool:
+def _segments_intersect(p1, p2, q1, q2, tol: float, slack: float) -> bool:
+    """Whether two segments cross or touch, to `tol` on cross products (an area) and `slack`
+    on coordinates (a length), so the answer does not depend on the units of the outline."""
     d1, d2 = _cross(q1, q2, p1), _cross(q1, q2, p2)
     d3, d4 = _cross(p1, p2, q1), _cross(p1, p2, q2)
     if ((d1 > tol and d2 < -tol) or (d1 < -tol and d2 > tol)) and (
@@ -83,8 +85,8 @@ def _segments_intersect(p1, p2, q1, q2, tol: float) -> bool:
 
     def on_segment(a, b, p) -> bool:
         return (abs(_cross(a, b, p)) <= tol
-                and min(a[0], b[0]) - tol <= p[0] <= max(a[0], b[0]) + tol
-                and min(a[1], b[1]) - tol <= p[1] <= max(a[1], b[1]) + tol)
+                and min(a[0], b[0]) - slack <= p[0] <= max(a[0], b[0]) + slack
+                and min(a[1], b[1]) - slack <= p[1] <= max(a[1], b[1]) + slack)
 
     return (on_segment(q1, q2, p1) or on_segment(q1, q2, p2)
             or on_segment(p1, p2, q1) or on_segment(p1, p2, q2))
@@ -126,7 +128,7 @@ def validate_outline(vertices: np.ndarray) -> np.ndarray:
                 if abs(_cross(a, b, c)) <= tol and np.dot(b - a, c - b) < 0:
                     raise PalmInputError(f"outline is self-intersecting: edge {i} folds back onto its neighbour")
                 continue
-            if _segments_intersect(v[i], v[(i + 1) % n], v[j], v[(j + 1) % n], tol):
+            if _segments_intersect(v[i], v[(i + 1) % n], v[j], v[(j + 1) % n], tol, 1e-9 * size):
                 raise PalmInputError(f"outline is self-intersecting: edges {i} and {j} cross")
     if abs(signed_area(v)) <= 1e-9 * size * size:
         raise PalmInputError("outline is degenerate: it encloses no area")

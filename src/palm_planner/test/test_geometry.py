@@ -3,6 +3,7 @@ friction and symmetry, checked by hand on simple parts and by property tests on 
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -10,7 +11,7 @@ from hypothesis import assume, given
 from hypothesis import strategies as st
 
 from palm_planner.errors import PalmInputError
-from palm_planner.geometry import Part, make_part, signed_area
+from palm_planner.geometry import MAX_COORDINATE, Part, make_part, signed_area
 from part_strategies import property_settings  # this folder is on sys.path (conftest.py)
 
 PENTAGON = [[0, 30], [27, 0], [69, 16], [56, 61], [29, 77]]      # config/parts/pentagon.yaml
@@ -148,6 +149,17 @@ def test_bad_outlines_raise_one_line_palm_input_error(vertices, com, units, word
     assert "\n" not in str(err.value)
 
 
+def test_an_outline_is_judged_alike_in_every_unit():
+    """The pentagon with a second point 1.4e-6 mm past its vertex [27, 0]: the outline touching
+    itself was judged with a tolerance of an area taken as a length, so in mm it was refused
+    as self-intersecting (edges 0 and 2 cross) and in m it was a part. Now both are the same
+    part: the hull drops [27, 0], within 1e-9 of the part's size of its neighbours' line."""
+    mm = [[0, 30], [27, 0], [27.000001, -0.000001], [69, 16], [56, 61], [29, 77]]
+    parts = [make_part(np.array(mm) * scale, units=units) for scale, units in ((1.0, "mm"), (1e-3, "m"))]
+    assert [p.edge_count for p in parts] == [5, 5]
+    assert parts[0].hull_m.ravel().tolist() == pytest.approx(parts[1].hull_m.ravel().tolist(), rel=1e-12, abs=1e-15)
+
+
 # ---------------------------------------------------------------- random polygons
 
 def _polar(angles: np.ndarray, radii: np.ndarray, centre=(0.0, 0.0)) -> np.ndarray:
@@ -227,6 +239,24 @@ def _well_conditioned(part: Part) -> bool:
 
 def _cross(o, a, b) -> float:
     return float((a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0]))
+
+
+@PROPERTY
+@given(any_outline, st.integers(-20, 20))
+def test_scaling_by_a_power_of_two_changes_no_verdict(outline, k):
+    """Every tolerance scales with the part (a power of two scales every product exactly):
+    the outline scaled is refused with the same message, or is the same part scaled. (The
+    bounds on coordinates, which keep products finite, are absolute: the draws stay inside.)"""
+    assume(np.abs(outline).max() * 2.0 ** k < MAX_COORDINATE)
+    verdicts = []
+    for points in (outline, outline * 2.0 ** k):
+        try:
+            part = make_part(points, units="mm")
+        except PalmInputError as err:
+            verdicts.append(re.sub(r"-?\d[\d.e+-]*", "#", str(err)))     # its words, not its numbers
+        else:
+            verdicts.append((part.edge_count, part.symmetry_order, part.stable_edges))
+    assert verdicts[0] == verdicts[1]
 
 
 @PROPERTY
