@@ -62,8 +62,12 @@ def convex_hull(points: np.ndarray, tol: float) -> np.ndarray:
         out: list[np.ndarray] = []
         for p in seq:
             while len(out) >= 2 and _cross(out[-2], out[-1], p) <= tol * np.linalg.norm(p - out[-2]):
+                o, a = out[-2], out[-1]
+                if abs(_cross(o, a, p)) <= tol * np.linalg.norm(p - o) and 0.0 <= np.dot(p - o, a - o) < np.dot(a - o, a - o):
+                    break     # p, not a, is the point between the others: the one dropped (a is the corner)
                 out.pop()
-            out.append(p)
+            else:
+                out.append(p)
         return out
 
     lower, upper = chain(arr), chain(arr[::-1])

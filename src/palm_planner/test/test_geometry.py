@@ -7,7 +7,7 @@ import re
 
 import numpy as np
 import pytest
-from hypothesis import assume, given
+from hypothesis import assume, example, given
 from hypothesis import strategies as st
 
 from palm_planner.errors import PalmInputError
@@ -259,8 +259,17 @@ def test_scaling_by_a_power_of_two_changes_no_verdict(outline, k):
     assert verdicts[0] == verdicts[1]
 
 
+# two points 1.06e-8 apart on a nearly straight run of the hull, the corner one later in the
+# upper chain's order: the chain dropped the corner (5e-9 outside the hull left, more than the
+# tolerance) and kept the point between (explore profile, once outlines were judged alike in
+# every unit)
+CORNER_BEHIND = np.array([[2.0, 0.0], [2.0, 1.05946261e-08], [1.54030231, 0.841470985],
+                          [0.583853163, 0.909297427], [2.02018093, -0.296878967]])
+
+
 @PROPERTY
 @given(any_outline)
+@example(CORNER_BEHIND)
 def test_hull_is_ccw_convex_contains_outline_and_starts_at_min_x(outline):
     part = _part_or_reject(outline)
     h, m, s = part.hull, part.edge_count, _size(part)
