@@ -61,11 +61,15 @@ def convex_hull(points: np.ndarray, tol: float) -> np.ndarray:
     def chain(seq: list[np.ndarray]) -> list[np.ndarray]:
         out: list[np.ndarray] = []
         for p in seq:
-            while len(out) >= 2 and _cross(out[-2], out[-1], p) <= tol * np.linalg.norm(p - out[-2]):
+            while len(out) >= 2:
                 o, a = out[-2], out[-1]
-                if abs(_cross(o, a, p)) <= tol * np.linalg.norm(p - o) and 0.0 <= np.dot(p - o, a - o) < np.dot(a - o, a - o):
-                    break     # p, not a, is the point between the others: the one dropped (a is the corner)
-                out.pop()
+                turn, slack = _cross(o, a, p), tol * np.linalg.norm(p - o)
+                if turn > slack:                  # a left turn: a is a corner
+                    out.append(p)
+                    break
+                if turn >= -slack and 0.0 <= np.dot(p - o, a - o) < np.dot(a - o, a - o):
+                    break                         # all but collinear, p between o and a: p is dropped
+                out.pop()                         # a right turn, or a between o and p: a is dropped
             else:
                 out.append(p)
         return out
