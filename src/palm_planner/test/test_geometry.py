@@ -249,13 +249,13 @@ def test_scaling_by_a_power_of_two_changes_no_verdict(outline, k):
     bounds on coordinates, which keep products finite, are absolute: the draws stay inside.)"""
     assume(np.abs(outline).max() * 2.0 ** k < MAX_COORDINATE)
     verdicts = []
-    for points in (outline, outline * 2.0 ** k):
+    for factor in (1.0, 2.0 ** k):
         try:
-            part = make_part(points, units="mm")
+            part = make_part(outline * factor, units="mm")
         except PalmInputError as err:
             verdicts.append(re.sub(r"-?\d[\d.e+-]*", "#", str(err)))     # its words, not its numbers
         else:
-            verdicts.append((part.edge_count, part.symmetry_order, part.stable_edges))
+            verdicts.append(((part.hull / factor).tolist(), part.symmetry_order, part.stable_edges))
     assert verdicts[0] == verdicts[1]
 
 
