@@ -52,33 +52,58 @@ def polar_moment_about(poly: np.ndarray, point: np.ndarray) -> float:
 
 def convex_hull(points: np.ndarray, tol: float) -> np.ndarray:
     """Counter-clockwise hull with collinear points dropped, starting at the vertex with the
-    smallest x (ties: smallest y): the contract's edge numbering (edge i joins vertex i to i+1)."""
+    smallest x (ties: smallest y): the contract's edge numbering (edge i joins vertex i to i+1).
+    Collinear to `tol`: a vertex within tol of the chord of its neighbours is dropped, so long
+    as every point then lies within tol outside the hull (`_drop_flat_vertices`)."""
     pts = sorted({(float(p[0]), float(p[1])) for p in points})
     if len(pts) < 3:
         raise PalmInputError("outline has fewer than 3 distinct points")
     arr = [np.array(p) for p in pts]
 
     def chain(seq: list[np.ndarray]) -> list[np.ndarray]:
+        """Andrew's monotone chain, strict: every point not a left turn is dropped."""
         out: list[np.ndarray] = []
         for p in seq:
-            while len(out) >= 2:
-                o, a = out[-2], out[-1]
-                turn, slack = _cross(o, a, p), tol * np.linalg.norm(p - o)
-                if turn > slack:                  # a left turn: a is a corner
-                    out.append(p)
-                    break
-                if turn >= -slack and 0.0 <= np.dot(p - o, a - o) < np.dot(a - o, a - o):
-                    break                         # all but collinear, p between o and a: p is dropped
-                out.pop()                         # a right turn, or a between o and p: a is dropped
-            else:
-                out.append(p)
+            while len(out) >= 2 and _cross(out[-2], out[-1], p) <= 0.0:
+                out.pop()
+            out.append(p)
         return out
 
     lower, upper = chain(arr), chain(arr[::-1])
-    hull = np.array(lower[:-1] + upper[:-1])
+    hull = _drop_flat_vertices(np.array(lower[:-1] + upper[:-1]), np.array(pts), tol)
     if len(hull) < 3:
         raise PalmInputError("outline is degenerate: all points are collinear")
-    return hull  # monotone chain already starts at the smallest (x, y)
+    return hull  # the chain starts at the smallest (x, y), which stays
+
+
+def _drop_flat_vertices(hull: np.ndarray, points: np.ndarray, tol: float) -> np.ndarray:
+    """The hull less its vertices all but collinear with their neighbours, flattest first: a
+    vertex within tol of the chord between its neighbours goes where every point lies within tol
+    outside that chord. (Judged against the chord that replaces it, not against one of its two
+    edges alone, as a tolerant monotone chain does: at a corner of two points a few tolerances
+    apart that left the one dropped up to 2.5 tolerances outside the hull.) The first vertex,
+    the smallest (x, y), where the numbering starts, always stays, as in any monotone chain."""
+    hull = list(hull)
+
+    def depth(k: int) -> float:
+        """How far vertex k lies outside the chord of its neighbours."""
+        prev, nxt = hull[k - 1], hull[(k + 1) % len(hull)]
+        return -_cross(prev, nxt, hull[k]) / float(np.linalg.norm(nxt - prev))
+
+    def chord_holds_all(k: int) -> bool:
+        """Whether every point lies within tol outside the chord that would replace vertex k."""
+        prev, nxt = hull[k - 1], hull[(k + 1) % len(hull)]
+        chord = nxt - prev
+        outside = chord[0] * (points[:, 1] - prev[1]) - chord[1] * (points[:, 0] - prev[0])
+        return bool(np.all(outside >= -tol * np.linalg.norm(chord)))
+
+    while len(hull) > 2:
+        flat = sorted((depth(k), k) for k in range(1, len(hull)))
+        k = next((k for d, k in flat if d <= tol and chord_holds_all(k)), None)
+        if k is None:
+            break
+        del hull[k]
+    return np.array(hull)
 
 
 def _segments_intersect(p1, p2, q1, q2, tol: float, slack: float) -> bool:

@@ -265,11 +265,17 @@ def test_scaling_by_a_power_of_two_changes_no_verdict(outline, k):
 # every unit)
 CORNER_BEHIND = np.array([[2.0, 0.0], [2.0, 1.05946261e-08], [1.54030231, 0.841470985],
                           [0.583853163, 0.909297427], [2.02018093, -0.296878967]])
+# a corner of two points 3e-9 of the size apart: a tolerant chain judged the one it dropped
+# against one of the corner's edges, and left it 2.5e-9 of the size outside the other
+CORNER_PAIR = np.array([[0.002879376404075892, 0.004498935122194263], [-0.0069171635009991, 0.005778241035658637],
+                        [-0.0069171634051709745, 0.005778241007075943], [-0.008080951336612588, -0.002125573528013508],
+                        [-0.008080951332168271, -0.0021255735576824826]])
 
 
 @PROPERTY
 @given(any_outline)
 @example(CORNER_BEHIND)
+@example(CORNER_PAIR)
 def test_hull_is_ccw_convex_contains_outline_and_starts_at_min_x(outline):
     part = _part_or_reject(outline)
     h, m, s = part.hull, part.edge_count, _size(part)
