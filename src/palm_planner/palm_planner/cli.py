@@ -128,7 +128,7 @@ def run(argv: list[str] | None) -> int:
     if args.config and not Path(args.config).is_dir():
         raise PalmInputError(f"--config {args.config}: not a directory")
     settings = load_planner_settings(Path(args.config) if args.config else None, args.mu_min, args.mu_max)
-    planner = Planner(part, settings)
+    planner = Planner(part, settings, asked_again=False)     # (one call, then the process ends)
     initial = None
     if args.initial.strip() != "unknown":
         initial = [parse_state(s, part.edge_count) for s in args.initial.split(",")]

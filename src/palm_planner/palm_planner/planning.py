@@ -51,10 +51,14 @@ class Planner:
     first needed (`defer_blocked=False` builds them at once)."""
 
     def __init__(self, part: Part, settings: PlannerSettings, builds: BuildLimit | None = None,
-                 defer_blocked: bool = True, fallbacks: bool = True):
+                 defer_blocked: bool = True, fallbacks: bool = True, asked_again: bool = True):
         self.part = part
         self.settings = settings
         self._builds = builds
+        # whether the caller may ask this planner again: a build that outlasts a call then goes
+        # on for the next one (the node's cache); palm-plan asks once and exits, so its reasons
+        # name the time budget instead
+        self._asked_again = asked_again
         # for goals the search leaves without a plan: two friction cells (friction_cells), and
         # the library of every distinct map; off for the planners of the cells themselves
         self._fallbacks = fallbacks
@@ -164,6 +168,8 @@ class Planner:
                     complete = {p.goal: p for p in build.result().plan_goals(list(missing), initial, max(left(), 0.0))}
                 else:
                     every_map_pending = True
+        build_goes_on = self._when_late("ask again: the build goes on")
+        cells_kept = self._when_late("ask again: the cells' libraries are kept")
         plans = []
         for g in goals:
             steps = found[g]
@@ -176,14 +182,14 @@ class Planner:
                 plans.append(self._plan(belief, g, self._plan_steps(by_cells[g].steps), model={"friction_cells": cells}))
             elif steps is None:
                 why = ("no homing sequence under the smallest margin reaches this goal, and the time budget "
-                       "ran out while the library of every distinct map was built (ask again: the build goes on)"
+                       f"ran out while the library of every distinct map was built ({build_goes_on})"
                        if every_map_pending
                        else ("no homing sequence under the smallest margin reaches this goal, and the library "
                              f"of every distinct map was not started ({busy}; ask again when one is done)")
                        if busy
                        else (NO_PLAN + (", with every distinct map either" if g in complete else "")
-                             + (f", and trying two friction cells of the range stopped ({cells_stopped}; ask again: "
-                                "the cells' libraries are kept)" if cells_stopped
+                             + (f", and trying two friction cells of the range stopped ({cells_stopped}; "
+                                f"{cells_kept})" if cells_stopped
                                 else ", nor one for two friction cells of the range" if cells_tried else ""))
                        if result.exhausted
                        else f"search stopped: {result.note}" if result.note
@@ -232,6 +238,10 @@ class Planner:
             self._background = {k: b for k, b in self._background.items()
                                 if isinstance(k, str) or k in used or not b.done}
 
+    def _when_late(self, again: str) -> str:
+        """What a caller can do about a build that its time budget ran out for."""
+        return again if self._asked_again else "a larger search_time_budget_s in planner.yaml gives it the time"
+
     def _friction_text(self) -> str:
         return f"friction {self.settings.friction.mu_min:g}-{self.settings.friction.mu_max:g}"
 
@@ -246,7 +256,7 @@ class Planner:
     def _full_tilts_build(self) -> BackgroundBuild[Planner]:
         """The planner whose library has the full tilts this one's defers, being built."""
         return self._background_build("full", lambda: Planner(self.part, self.settings, self._builds,
-                                                              defer_blocked=False),
+                                                              defer_blocked=False, asked_again=self._asked_again),
                                       "full-tilts", build_description(self.part, self.settings) + ", full tilts")
 
     def _background_build(self, slot: str | tuple[float, float], make: Callable[[], Planner], name: str,
@@ -280,7 +290,8 @@ class Planner:
         else:
             if build.wait(budget):
                 return build.result().plan_goals(goals, initial, max(budget - (time.monotonic() - started), 0.0))
-            why = "the time budget ran out while they were built for this initial belief (ask again: the build goes on)"
+            why = ("the time budget ran out while they were built for this initial belief ("
+                   + self._when_late("ask again: the build goes on") + ")")
         reason = (f"not searched: no plan from the unknown initial state can start, so the motion library has no "
                   f"full tilts, and {why} ({self._friction_text()})")
         return [self._plan(belief, g, None, reason) for g in goals]

@@ -17,6 +17,8 @@ from palm_planner.geometry import make_part
 from palm_planner.part_io import load_part
 from palm_planner.plan_io import plan_document, plan_from_document, read_plan
 
+from part_strategies import WEDGED_AT_START  # this folder is on sys.path (conftest.py)
+
 ROOT = Path(__file__).resolve().parents[3]
 PARTS = ROOT / "config" / "parts"
 PENTAGON = PARTS / "pentagon.yaml"
@@ -211,6 +213,29 @@ def test_no_plan_exits_1_and_still_writes_the_file(tmp_path, capsys):
     for plan in gdoc["plans"]:
         check_plan_document(plan, PENTAGON)
     assert any(p["steps"] is None for p in gdoc["plans"])
+
+
+def test_a_build_late_for_the_budget_names_the_budget_not_asking_again(tmp_path, capsys):
+    """palm-plan asks its planner once and exits, so a build that the time budget runs out for
+    is lost with the process: the reason names the budget, not the node's "ask again"."""
+    part = tmp_path / "wedged.yaml"
+    part.write_text(yaml.safe_dump({"name": "wedged", "units": "mm", "vertices": WEDGED_AT_START}))
+    cfg = tmp_path / "late"
+    cfg.mkdir()
+    (cfg / "device.yaml").write_text((ROOT / "config" / "device.yaml").read_text())
+    planner_yaml = yaml.safe_load((ROOT / "config" / "planner.yaml").read_text())
+    planner_yaml["palm_planner"]["ros__parameters"]["search_time_budget_s"] = 1e-6
+    (cfg / "planner.yaml").write_text(yaml.safe_dump(planner_yaml))
+    out = tmp_path / "plan.json"
+    # no plan from the unknown initial state can start (test_planner_bounds): a known one that a
+    # half tilt is allowed from needs the full tilts, built for it within the budget
+    code, _, _ = _run([part, "--goal", "1:right", "--initial", "0:left", "--mu-max", "0.2", "--config", cfg,
+                       "--out", out], capsys)
+    reason = json.loads(out.read_text())["reason"]
+    assert code == 1
+    assert "the time budget ran out while they were built for this initial belief (a larger " \
+           "search_time_budget_s in planner.yaml gives it the time)" in reason, reason
+    assert "ask again" not in reason
 
 
 def test_console_script_runs_as_a_subprocess(tmp_path):
