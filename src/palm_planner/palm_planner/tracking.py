@@ -36,6 +36,9 @@ TWO_PI = 2.0 * math.pi
 # leaves such a palm up to 2e-8 rad above horizontal: read back, its changes are the planner's
 HORIZONTAL_TOL = 1e-7
 JAM_FRACTIONS = np.array([0.1, 0.3, 0.5, 0.7, 0.9])   # where two-vertex rests are checked in a stretch
+# a two-vertex rest less than this rotation (rad) from the rest of the state just left lies flush
+# in that state (1 deg: as the simulator's observer, sim.yaml flush_tol_deg, sees it)
+NEAR_FLUSH = math.radians(1.0)
 
 
 class OutOfTime(Exception):
@@ -637,7 +640,14 @@ class Tracker:
                 for offset, lo, hi in result.jams:
                     u_release = seg.release(lo, hi, u1)
                     if u_release > 1.0:
-                        return Outcome(frozenset(), f"may end wedged on two vertices after leaving state {t}")
+                        if not (seg.rests_jammed and offset < NEAR_FLUSH):
+                            return Outcome(frozenset(), f"may end wedged on two vertices after leaving state {t}")
+                        # jammed to the end of the tilt this close to t's rest: the part lies
+                        # flush in t to that tolerance, so it ends there (the next motion, started
+                        # in t, meets the same jam again where its friction lets t go)
+                        ends.add(t)
+                        ending.add(key)
+                        continue
                     if (round(offset, 12), round(u_release, 12)) not in jammed:
                         jammed.add((round(offset, 12), round(u_release, 12)))
                         falls.append((u_release, u_release, mu, d, offset))
@@ -653,6 +663,7 @@ class _FixedOpening:
     """A pure tilt: regions are fixed beta intervals, so every event is in closed form."""
 
     closed_end = True     # `exit` is the last tilt its region holds the state at
+    rests_jammed = True   # a jam that holds to the end leaves the part resting there
 
     def __init__(self, tracker: Tracker, a: Pose, b: Pose):
         self.tracker = tracker
@@ -818,6 +829,7 @@ class _VaryingOpening:
     """A segment along which the opening changes: events by sign change and bisection."""
 
     closed_end = False    # `exit` is where the state is first not held (bisected)
+    rests_jammed = False  # a jam while the cone closes is pressed on, which the model does not follow
 
     def __init__(self, tracker: Tracker, a: Pose, b: Pose):
         self.tracker = tracker

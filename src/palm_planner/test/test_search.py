@@ -496,31 +496,33 @@ def test_a_frictionless_motions_map_holds_at_both_ends_of_its_margin(name):
 
 def test_a_friction_library_with_a_margin_has_every_map_its_margin_admits():
     """The grid a friction library samples at is fine enough for every map wide enough to be
-    kept: the pentagon's ccw map of 84.28-84.97 deg at [0, 0.2] (the 1 degree grid of openings
-    83-87 passed it by) is in the library of 83-87 deg, and so is every map a reference
-    sampled at the resolution sees at samples 2 min_margin + 2 resolution apart (the library
-    measures it at least 2 min_margin + resolution wide, each end within half the resolution,
-    so its margin, half of that less the ends' error, is at least min_margin)."""
+    kept: the trapezoid's cw map of 95.2-95.9 deg at [0, 0.2] (state 1 may end wedged there;
+    a 1 degree grid passes it by) is in the library of 94-98 deg, and so is every map a
+    reference sampled at the resolution sees at samples 2 min_margin + 2 resolution apart (the
+    library measures it at least 2 min_margin + resolution wide, each end within half the
+    resolution, so its margin, half of that less the ends' error, is at least min_margin).
+    (The pentagon's ccw map of 84.28-84.97 deg was the example until 2026-12-24: state 9 ended
+    wedged 0.55-0.7 deg from flush on either side of it, which is now its rest in 9.)"""
     settings = load_planner_settings(CONFIG, mu_max=0.2)
     assert math.degrees(settings.min_margin) == pytest.approx(0.25)
-    part = load_part(PARTS / "pentagon.yaml")
-    limits = dataclasses.replace(settings.limits, phi_min=math.radians(83.0), phi_max=math.radians(87.0),
-                                 start=(math.radians(85.0), 0.0))
+    part = load_part(PARTS / "trapezoid.yaml")
+    limits = dataclasses.replace(settings.limits, phi_min=math.radians(94.0), phi_max=math.radians(98.0),
+                                 start=(math.radians(96.0), 0.0))
     tracker = Tracker(ConeMechanics(part, limits.palm_length), settings.friction, settings.fall_lag)
     lib = MotionLibrary(tracker, limits, settings.resolution, min_margin=settings.min_margin)
     assert lib.full_grid_step <= 2.0 * settings.min_margin - settings.resolution
-    kept = [motion.transitions for motion in lib.full[CCW]]
-    reference = [lib.tilt_map(CCW, math.radians(83.0 + 0.05 * k)) for k in range(81)]
+    kept = [motion.transitions for motion in lib.full[CW]]
+    reference = [lib.tilt_map(CW, math.radians(94.0 + 0.05 * k)) for k in range(81)]
     runs = [(k, j) for k in range(81) for j in range(k, 81)
             if all(reference[i] == reference[k] for i in range(k, j + 1))
             and (k == 0 or reference[k - 1] != reference[k]) and (j == 80 or reference[j + 1] != reference[k])]
     span = 2.0 * math.degrees(settings.min_margin + settings.resolution)
     wide = [k for k, j in runs if 0.05 * (j - k) >= span - 1e-9]
-    assert any(math.isclose(83.0 + 0.05 * k, 84.3, abs_tol=0.06) for k in wide)   # the map of 84.28-84.97
+    assert any(math.isclose(94.0 + 0.05 * k, 95.25, abs_tol=0.06) for k in wide)   # the map of 95.2-95.9
     for k in wide:
-        assert reference[k] in kept, 83.0 + 0.05 * k
+        assert reference[k] in kept, 94.0 + 0.05 * k
     # a 1 degree grid samples none of it
-    assert all(lib.tilt_map(CCW, math.radians(p)) != reference[32] for p in (83.0, 84.0, 85.0, 86.0, 87.0))
+    assert all(lib.tilt_map(CW, math.radians(p)) != reference[30] for p in (94.0, 95.0, 96.0, 97.0, 98.0))
 
 
 @pytest.mark.parametrize("name", ["pentagon", "trapezoid"])

@@ -631,6 +631,40 @@ def test_a_jam_that_holds_at_one_tilt_alone_lets_the_fall_go_on(monkeypatch):
     assert falls and all(not math.isnan(b) for betas in falls for b in betas)
 
 
+def test_a_jam_to_the_end_of_a_tilt_within_a_degree_of_flush_is_the_rest_it_left(monkeypatch):
+    """The pentagon in 9 at [0, 0.2], tilted ccw at 84 deg, is let go near the tilt's end by the
+    smaller frictions and jams on two vertices 0.7 deg from its flush rest, a jam that holds to
+    the end: the part lies flush in 9 to a degree (as the simulator's observer sees it), so the
+    tilt ends in 9 or 3. Taken as a wedge, such jams came and went with the opening as the
+    friction level that lets 9 go changed (a map of 84.3-84.95 deg between two wedged ones).
+    In 8 at 34.3 deg the jam lies 1.7 deg from flush: a wedge, and that tilt is not used from 8."""
+    jams = []
+    fall = Tracker.fall
+
+    def spy(self, *args):
+        out = fall(self, *args)
+        jams.extend(offset for offset, _, _ in out.jams)
+        return out
+
+    monkeypatch.setattr(Tracker, "fall", spy)
+
+    def tilt(q: int, phi_deg: float) -> Outcome:
+        tracker = Tracker(ConeMechanics(make_part(PENTAGON, units="mm"), 0.3), FrictionRange(0.0, 0.2),
+                          math.radians(12.0))
+        phi = math.radians(phi_deg)
+        return tracker.track(q, [(phi, -half_span(phi)), (phi, half_span(phi))])
+
+    assert tilt(9, 84.0) == Outcome(frozenset({3, 9}))
+    assert jams and max(jams) < tracking.NEAR_FLUSH
+    monkeypatch.setattr(tracking, "NEAR_FLUSH", 0.0)
+    assert tilt(9, 84.0).failure == "may end wedged on two vertices after leaving state 9"
+    monkeypatch.undo()
+    jams.clear()
+    monkeypatch.setattr(Tracker, "fall", spy)
+    assert tilt(8, 34.3).failure == "may end wedged on two vertices after leaving state 8"
+    assert math.degrees(max(jams)) == pytest.approx(1.72, abs=0.01)
+
+
 def test_states_that_fall_into_each_other_at_a_pose_are_processed_once_there(monkeypatch):
     """Where 1 may fall into 2 or 8 on that leg, 8 may fall into 2 as well: the states the part
     may be in at that pose are the closure {1, 2, 8}, and each is followed on once. (Falls
