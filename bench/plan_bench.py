@@ -1,7 +1,7 @@
 """Planner speed: all-goals planning (motion library + one search) for the pentagon and for
 random convex parts of 6, 12, 24 and 48 vertices, frictionless and with friction.
 
-Run: .venv/bin/python bench/plan_bench.py [--quick] [--repeats N] [--budget-s S] [--no-full] [--no-write]
+Run: .venv/bin/python bench/plan_bench.py [--quick] [--repeats N] [--budget-s S] [--no-write]
 (or `make bench`). Each case runs in its own subprocess; the time measured is in-process
 (`Planner(part, settings)` then `plan_goals(every goal)`), best of N repeats with a fresh
 Planner each time (the Tracker's and ConeMechanics' caches are per instance, so each repeat is
@@ -9,10 +9,8 @@ cold). Process start and imports are not timed. A case that exceeds `--budget-s`
 and reported as over budget. The library's sources are copied to a temporary directory at the
 start and every case imports that copy, so edits made to the working tree during the run do
 not mix versions. Once every part of a size is over budget for a friction value,
-larger sizes are skipped for it. A part no plan can start from with friction (its library has
-the half tilts only) gets one more run, of the library with its full tilts, so the friction
-library's cost over n is measured too. One cProfile run of the pentagon and of a 48-gon says
-where the time goes. Writes the section "## Planner (bench/plan_bench.py)" of docs/benchmarks.md
+larger sizes are skipped for it. One cProfile run of the pentagon and of a 48-gon says where
+the time goes. Writes the section "## Planner (bench/plan_bench.py)" of docs/benchmarks.md
 and prints it; progress goes to stderr.
 
 Targets (2-core machine): pentagon, all goals, <= 50 ms frictionless and <= 250 ms with
@@ -311,22 +309,6 @@ def sections_summary(timer: SectionTimer, total: float) -> dict:
             "openings": timer.openings, "region_openings": timer.region_openings}
 
 
-def full_library_run(part, settings) -> dict:
-    """One cold build of the library with its full tilts though no plan from the unknown initial
-    state can start (`defer_blocked=False`: what a planner asked for a known initial belief
-    that a half tilt is allowed from builds), and the intervals of openings it found between
-    map changes."""
-    from palm_planner.planning import Planner
-    t0 = time.perf_counter()
-    planner = Planner(part, settings, defer_blocked=False)
-    t1 = time.perf_counter()
-    lib = planner.library
-    kept = {d: len(lib.full[d]) for d in ("cw", "ccw")}
-    return {"library_s": t1 - t0, "motions_cw": kept["cw"], "motions_ccw": kept["ccw"],
-            "intervals": sum(kept[d] + len(lib.narrow[d]) + len(lib.unresolved[d]) for d in kept),
-            "narrow": sum(len(lib.narrow[d]) for d in kept), "restable": len(lib.initial_states)}
-
-
 def run_case(spec: dict) -> dict:
     """Timing (best of repeats) or one profiled run, stopped at the budget."""
     from palm_planner.config import load_planner_settings
@@ -348,15 +330,6 @@ def run_case(spec: dict) -> dict:
     budget = spec["budget_s"]
     start = time.perf_counter()
     stage = ["setup"]
-    if spec.get("full"):
-        gc.collect()
-        _arm(budget)
-        try:
-            return {**info, **full_library_run(part, settings)}
-        except BudgetExceeded:
-            return {**info, "over_budget": {"stage": "library", "elapsed_s": time.perf_counter() - start}}
-        finally:
-            _disarm()
     if spec.get("profile"):
         gc.collect()
         prof = cProfile.Profile()
@@ -489,55 +462,6 @@ def power_fit(points: list[tuple[int, float]]) -> tuple[float, float] | None:
     return k, math.exp(my - k * mx)
 
 
-def full_library_md(full: list, results: list, sizes: list[int], budget: float) -> list[str]:
-    """The libraries with their full tilts of the parts no plan can start from, beside the
-    built libraries of the sizes that have them, and how their cost grows with n."""
-    if not full:
-        return []
-    out = ["### With friction where no plan can start: the library with its full tilts", "",
-           "The parts above whose rows say *no plan can start* get only their half tilts, since every plan "
-           "begins with one. A known initial belief that a half tilt is allowed from is planned with the full "
-           "tilts, built then; this is that build (`Planner(part, settings, defer_blocked=False)`), one cold "
-           "run each, so the friction library's cost can be followed over n. *Intervals*: the intervals of "
-           "openings between two changes of the tilt's transition map, both directions together; *kept*: "
-           "the motions, one per interval wide enough for the margin (min_phi_margin_deg); the others are "
-           "left out as narrower than twice the margin, or are not resolved (changes closer together than "
-           "the resolution).", "",
-           "| part | vertices | mu_max | library | intervals | motions kept (cw+ccw) | left out as narrow |",
-           "|---|---:|---:|---:|---:|---:|---:|"]
-    for spec, res in full:
-        if "library_s" in res:
-            out.append(f"| {spec['name']} | {res['vertices']} | {spec['mu']:g} | {fmt_t(res['library_s'])} | "
-                       f"{res['intervals']} | {res['motions_cw']}+{res['motions_ccw']} | {res['narrow']} |")
-        else:
-            why = f"over budget (> {budget:g} s)" if "over_budget" in res else res.get("error", "no result")
-            out.append(f"| {spec['name']} | {spec['n']} | {spec['mu']:g} | {why} | | | |")
-    out.append("")
-    for mu in sorted({spec["mu"] for spec, _ in full}):
-        med = {}
-        for n in sizes:
-            built = [r for sp, r in results if sp["kind"] == "random" and sp["n"] == n and sp["mu"] == mu
-                     and not r.get("deferred")]
-            whole = [r for sp, r in full if sp["n"] == n and sp["mu"] == mu]
-            times = [r.get("library_s", r.get("over_budget", {}).get("library_s")) for r in built + whole]
-            med[n] = median_or_none(times) if times else None
-        f = power_fit([(n, t) for n, t in med.items() if t is not None])
-        known = [n for n in sizes if med[n] is not None]
-        fit = (f"least-squares fit over n = {', '.join(map(str, known))}: t = c n^k with k = {f[0]:.2f}"
-               if f else "too few sizes for a fit")
-        kept = [r for sp, r in full if sp["mu"] == mu and "library_s" in r]
-        none_kept = sorted({r["vertices"] for r in kept if r["motions_cw"] + r["motions_ccw"] == 0})
-        out.append(f"With mu_max {mu:g}, the median library with its full tilts (the built ones where a plan "
-                   "can start, these where none can): " + ", ".join(f"n = {n} {fmt_t(med[n])}" for n in known)
-                   + f"; {fit}."
-                   + (f" At n = {', '.join(map(str, none_kept))} no full tilt is kept: every interval of one map "
-                      "is narrower than twice the margin, so a plan from a known state there has only the half "
-                      "tilts, or the library of every distinct map (margin 0) that the planner falls back to."
-                      if none_kept else ""))
-        out.append("")
-    return out
-
-
 def breakdown_md(title: str, sec: dict, prof: dict) -> tuple[list[str], str]:
     """Markdown for one breakdown case and a one-line summary of it."""
     out, summary = [f"**{title}**", ""], f"{title}: no breakdown"
@@ -626,8 +550,6 @@ def main() -> int:
                          "mu_max not measured are carried over from the markdown file, marked as the "
                          "previous run's" % ", ".join(f"{m:g}" for m in MUS))
     ap.add_argument("--no-profile", action="store_true", help="skip the cProfile breakdown runs")
-    ap.add_argument("--no-full", action="store_true",
-                    help="skip building the full library (one cold run) of the parts no plan can start from")
     ap.add_argument("--no-write", action="store_true", help="print the section, do not write docs/benchmarks.md")
     ap.add_argument("--out", type=Path, default=DOC, help="markdown file to update (default docs/benchmarks.md)")
     ap.add_argument("--results-json", type=Path, help="also write the raw results (JSON) here")
@@ -689,16 +611,6 @@ def bench(args, version: str) -> int:
                 if len(same) == PARTS_PER_SIZE and all("over_budget" in r for r in same):
                     over_sizes[mu] = n
 
-    full = []
-    if not args.no_full:
-        for spec, res in results:
-            if res.get("deferred"):
-                log(f"{spec['name']} mu_max={spec['mu']:g}: the library with its full tilts ...")
-                got = spawn({**spec, "full": True, "repeats": 1}, budget)
-                full.append((spec, got))
-                log(f"  {fmt_t(got['library_s'])}, {got['motions_cw']}+{got['motions_ccw']} motions kept of "
-                    f"{got['intervals']} intervals" if "library_s" in got else f"  {got}")
-
     profiles = []
     if not args.no_profile:
         big = [p for p in parts if p["n"] == max(sizes)][0] if not args.quick else None
@@ -716,7 +628,7 @@ def bench(args, version: str) -> int:
                     "speed_probe_ms": [probe_start, speed_probe()],
                     "repeats": repeats, "budget_s": budget, "quick": args.quick, "sizes": list(sizes),
                     "mus": list(mus)},
-           "results": results, "full": full, "profiles": profiles}
+           "results": results, "profiles": profiles}
     if args.results_json:
         args.results_json.write_text(json.dumps(run, indent=1))
         log(f"raw results in {args.results_json}")
@@ -981,7 +893,6 @@ def report(run: dict) -> str:
                     + (" " + "; ".join(notes).capitalize()[0] + "; ".join(notes)[1:] + "." if notes else "")
                     + (" Goals planned by the parts that finished: " + ", ".join(planned) + "." if planned else ""))
     out += ["How cost grows with the number of vertices: " + " ".join(para), ""]
-    out += full_library_md(run.get("full", []), results, sizes, budget)
 
     # where the time goes
     if profiles:
