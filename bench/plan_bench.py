@@ -142,6 +142,9 @@ def one_run(part, settings, stage: list) -> dict:
     shortest = getattr(results[0], "shortest", None) if results else None
     return {**stage[1], "search_s": t2 - t1, "total_s": t2 - t0,
             "planned": sum(p.steps is not None for p in plans),
+            # goals left without a plan that no search proved unreachable (the time budget or
+            # the build limit stopped the search or a fallback first)
+            "unanswered": sum(p.steps is None and not p.unreachable for p in plans),
             "nodes": results[0].nodes if results else None,
             "exhausted": results[0].exhausted if results else None,
             "fallback": bool(getattr(results[0], "fallback", False)) if results else False,
@@ -429,6 +432,8 @@ def row_md(spec: dict, res: dict, budget: float) -> str:
                 f"stopped in the {ob['stage']}) | - | - | | |")
     nodes = f"{res['nodes']}" + ("" if res["exhausted"] else " (BFS stopped; pair merging)" if res.get("fallback")
                                  else " (stopped)")
+    if res.get("unanswered"):
+        nodes += f" ({res['unanswered']} goals unanswered: stopped by the time budget)"
     lengths = res.get("lengths")
     steps = (f"{lengths[0]}/{lengths[len(lengths) // 2]}/{lengths[-1]}" if lengths else "-") if lengths is not None else ""
     shortest = f"{res['shortest']}/{res['planned']}" if res.get("shortest") is not None else ""
@@ -866,10 +871,10 @@ def report(run: dict) -> str:
         # sizes where every part finished and every search answered (ran to its end, or pair
         # merging answered what a partial breadth-first search left: then the time is an answer's)
         answered = [n for n in sizes if built(n, mu) and all("total_s" in r and (r.get("exhausted") or r.get("fallback"))
-                                                             for r in built(n, mu))]
+                                                             and not r.get("unanswered") for r in built(n, mu))]
         complete = answered
-        stopped = [n for n in sizes if any("total_s" in r and r.get("exhausted") is False and not r.get("fallback")
-                                           for r in cases(n, mu))]
+        stopped = [n for n in sizes if any("total_s" in r and (r.get("exhausted") is False and not r.get("fallback")
+                                                               or r.get("unanswered")) for r in cases(n, mu))]
         notes = []
         deferred = {n: [r for r in cases(n, mu) if r.get("deferred")] for n in sizes}
         for n, rs in deferred.items():
@@ -879,7 +884,9 @@ def report(run: dict) -> str:
                              f"tilts were built ({fmt_t(min(r['total_s'] for r in rs))}-"
                              f"{fmt_t(max(r['total_s'] for r in rs))}): left out of the medians and fits")
         if stopped:
-            notes.append(f"at n = {', '.join(map(str, stopped))} some searches stopped at their limit, so the "
+            notes.append(f"at n = {', '.join(map(str, stopped))} some searches (or, where a search found no plan, "
+                         "the fallbacks after it: friction cells, the library of every distinct map) stopped at "
+                         "their limit, so the "
                          "search and total medians there are capped by that limit (an answer would cost more) "
                          "and a fit through them is not the growth of the cost of an answer")
         if len(complete) >= 2:

@@ -191,7 +191,7 @@ class MotionLibrary:
         # with defer_blocked, no full tilts when no plan from the unknown initial state can
         # start (every plan begins with a half tilt): the planner builds them only for an
         # initial belief a half tilt is allowed from (random 12- to 48-gons at [0, 0.2] spent
-        # 5-116 s on a library no plan could use)
+        # 5-116 s on a library no plan could use before jams near flush counted as rests)
         self.full_deferred = defer_blocked and all(refused_from(m, self.initial_states) for m in self.half)
         if self.full_deferred:
             self.full: dict[str, list[Motion]] = {CW: [], CCW: []}
