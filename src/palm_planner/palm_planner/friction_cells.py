@@ -109,10 +109,13 @@ class CellsStopped(Exception):
 @dataclass(frozen=True)
 class CellPlans:
     """The plans found with two friction cells, per goal; `stopped` says why not every split
-    was tried for the goals left (None: each was, or none could help)."""
+    was tried for the goals left (None: each was, or none could help), and `retry` whether a
+    later try may get further (time ran out, or a cell's library could not be had yet), not
+    where a search stopped at its limit of beliefs with time left."""
 
     plans: dict[int, CellPlan]
     stopped: str | None = None
+    retry: bool = True
 
 
 def plan_by_cells(levels: tuple[float, ...], initial: list[int], goal_classes: dict[int, list[int]],
@@ -134,13 +137,13 @@ def plan_by_cells(levels: tuple[float, ...], initial: list[int], goal_classes: d
             plannable, stopped = _plannable(upper, initial, todo, deadline)
             todo = {g: todo[g] for g in plannable}
             if stopped:
-                return CellPlans(found, stopped)
+                return _search_stopped(found, stopped, deadline)
             if not todo:
                 break
             lower = cell_planner(mu_min, s, deadline)
             plannable, stopped = _plannable(lower, initial, todo, deadline)
             if stopped:
-                return CellPlans(found, stopped)
+                return _search_stopped(found, stopped, deadline)
             both = {g: todo[g] for g in plannable}
             if not both:
                 continue
@@ -163,7 +166,15 @@ def plan_by_cells(levels: tuple[float, ...], initial: list[int], goal_classes: d
                 unfinished = f"the joint search of cells [{mu_min:g}, {s:g}] and [{s:g}, {mu_max:g}] stopped"
     except CellsStopped as e:
         return CellPlans(found, str(e))
-    return CellPlans(found, unfinished if todo else None)
+    return _search_stopped(found, unfinished, deadline) if todo and unfinished else CellPlans(found)
+
+
+def _search_stopped(found: dict[int, CellPlan], why: str, deadline: float) -> CellPlans:
+    """The tries ended by a search that stopped: by the deadline, or with time left at its limit
+    of beliefs (then asking again would stop there again)."""
+    if time.monotonic() > deadline:
+        return CellPlans(found, why)
+    return CellPlans(found, f"{why} at its limit of beliefs", retry=False)
 
 
 def _plannable(planner, initial: list[int], goal_classes: dict[int, list[int]],

@@ -152,9 +152,10 @@ class Planner:
         cells_tried = bool(missing and result.exhausted and blocked is None and self._fallbacks
                            and len(self.tracker.levels) >= 3 and left() > 0)
         cells_stopped = None
+        cells_retry = True
         if cells_tried:
             cells = plan_by_cells(self.tracker.levels, belief, missing, self._cell_planner, time.monotonic() + left())
-            by_cells, cells_stopped = cells.plans, cells.stopped
+            by_cells, cells_stopped, cells_retry = cells.plans, cells.stopped, cells.retry
             missing = {g: cls for g, cls in missing.items() if g not in by_cells}
             if cells_stopped is None:     # (else kept for the next request, which goes on with them)
                 self._drop_cell_planners({cell for plan in by_cells.values() for cell in plan.cells})
@@ -169,7 +170,8 @@ class Planner:
                 else:
                     every_map_pending = True
         build_goes_on = self._when_late("ask again: the build goes on")
-        cells_kept = self._when_late("ask again: the cells' libraries are kept")
+        # (no advice where a cell's search stopped at its limit of beliefs: asked again, it would too)
+        cells_kept = "; " + self._when_late("ask again: the cells' libraries are kept") if cells_retry else ""
         plans = []
         for g in goals:
             steps = found[g]
@@ -188,13 +190,14 @@ class Planner:
                              f"of every distinct map was not started ({busy}; ask again when one is done)")
                        if busy
                        else (NO_PLAN + (", with every distinct map either" if g in complete else "")
-                             + (f", and trying two friction cells of the range stopped ({cells_stopped}; "
+                             + (f", and trying two friction cells of the range stopped ({cells_stopped}"
                                 f"{cells_kept})" if cells_stopped
                                 else ", nor one for two friction cells of the range" if cells_tried else ""))
                        if result.exhausted
                        else f"search stopped: {result.note}" if result.note
-                       else f"search stopped at its limit ({budget:g} s or "
-                            f"{MAX_NODES} beliefs) before reaching this goal")
+                       else f"search stopped at its limit of {MAX_NODES} beliefs before reaching this goal"
+                       if result.nodes >= MAX_NODES
+                       else f"search stopped at its time limit ({budget:g} s) before reaching this goal")
                 friction = self._friction_text()
                 reason = (f"{NO_PLAN}: every plan starts with a half tilt from the "
                           f"start pose, and neither is allowed from every initial state ({blocked}; {friction})"

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import math
 import threading
+import time
 from pathlib import Path
+from types import SimpleNamespace
 
 from palm_planner.background import BuildLimit
 from palm_planner.config import load_planner_settings
@@ -84,3 +86,26 @@ def test_cells_that_cannot_be_had_in_time_stop_the_tries_and_say_why():
 
     result = plan_by_cells((0.0, 0.1, 0.2), [0, 1], {0: [0]}, unavailable, math.inf)
     assert result.plans == {} and result.stopped == "cell [0.1, 0.2] not ready"
+    assert result.retry            # (asked again later, the cell may be ready)
+
+
+def test_a_cell_search_stopped_with_time_left_is_no_reason_to_ask_again():
+    """A cell's search that stops with time left stopped at its limit of beliefs and would
+    again (a random 12-gon's cell [0.175, 0.2] at 665680 beliefs): `retry` is False, so the
+    reason gives no advice to ask again or to allow more time. One the deadline stopped may
+    get further with more."""
+    class StoppedSearch:
+        def __init__(self, lo: float, hi: float):
+            self.library = SimpleNamespace(initial_states=[0, 1])
+            self.settings = SimpleNamespace(friction=FrictionRange(lo, hi))
+
+        def plan_goals(self, goals, initial, budget):
+            return [SimpleNamespace(goal=g, steps=None, unreachable=False) for g in goals]
+
+    def cells(deadline: float):
+        return plan_by_cells((0.0, 0.1, 0.2), [0, 1], {0: [0]}, lambda lo, hi, _: StoppedSearch(lo, hi), deadline)
+
+    with_time = cells(math.inf)
+    assert with_time.stopped == "the search of cell [0.1, 0.2] stopped at its limit of beliefs" and not with_time.retry
+    late = cells(time.monotonic() - 1.0)
+    assert late.stopped == "the time budget ran out" and late.retry
