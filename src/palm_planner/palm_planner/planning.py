@@ -157,7 +157,9 @@ class Planner:
             cells = plan_by_cells(self.tracker.levels, belief, missing, self._cell_planner, time.monotonic() + left())
             by_cells, cells_stopped, cells_retry = cells.plans, cells.stopped, cells.retry
             missing = {g: cls for g, cls in missing.items() if g not in by_cells}
-            if cells_stopped is None:     # (else kept for the next request, which goes on with them)
+            # kept for the next request where it may get further with them; not where a cell's
+            # search stopped at its limit of beliefs (it would stop there again)
+            if cells_stopped is None or not cells_retry:
                 self._drop_cell_planners({cell for plan in by_cells.values() for cell in plan.cells})
         if missing and result.exhausted and self.settings.min_margin > 0 and blocked is None and self._fallbacks:
             try:

@@ -11,7 +11,7 @@ from types import SimpleNamespace
 from palm_planner.background import BuildLimit
 from palm_planner.config import load_planner_settings
 from palm_planner.friction import FrictionRange
-from palm_planner.friction_cells import CellsStopped, _joint, plan_by_cells
+from palm_planner.friction_cells import CellPlans, CellsStopped, _joint, plan_by_cells
 from palm_planner.motions import CW, Motion
 from palm_planner.part_io import load_part
 from palm_planner.planning import Planner
@@ -109,3 +109,27 @@ def test_a_cell_search_stopped_with_time_left_is_no_reason_to_ask_again():
     assert with_time.stopped == "the search of cell [0.1, 0.2] stopped at its limit of beliefs" and not with_time.retry
     late = cells(time.monotonic() - 1.0)
     assert late.stopped == "the time budget ran out" and late.retry
+
+
+def test_cell_planners_are_kept_for_a_next_request_only_where_it_may_get_further(monkeypatch):
+    """After the tries stop, the cells' planners (a library each: rand12-s12000's held
+    1.05 GB) are kept where time ran out, for the next request to go on with, and dropped
+    where a cell's search stopped at its limit of beliefs: the next would stop there again."""
+    import palm_planner.planning as planning
+
+    part = load_part(CONFIG / "parts" / "trapezoid.yaml")
+    planner = Planner(part, load_planner_settings(CONFIG, mu_min=0.0, mu_max=0.2))
+
+    def busy():
+        raise planning.BuildsBusy("not wanted here")
+
+    monkeypatch.setattr(planner, "_complete_build", busy)
+    for retry, kept in ((True, True), (False, False)):
+        def tries(levels, initial, goals, cell_planner, deadline):
+            planner._background[(0.175, 0.2)] = SimpleNamespace(done=True)    # a cell's planner, built
+            return CellPlans({}, "the search of cell [0.175, 0.2] stopped", retry=retry)
+
+        monkeypatch.setattr(planning, "plan_by_cells", tries)
+        plan = planner.plan(3)
+        assert plan.steps is None
+        assert ((0.175, 0.2) in planner._background) == kept, retry
