@@ -151,8 +151,9 @@ class Regions:
 
     def friction_to_hold(self, q: int, beta: float) -> float:
         """The smallest friction level that holds q at beta (mu_max when none does)."""
+        lo, hi = self.rows.lo, self.rows.hi           # (`held`, level by level)
         for k, mu in enumerate(self.levels):
-            if self.held(k, q, beta):
+            if lo[k][q] <= beta <= hi[k][q]:
                 return mu
         return self.levels[-1]
 
@@ -904,8 +905,8 @@ class _VaryingOpening:
         u_out = self._first_false(
             lambda v: self.tracker.regions(self.pose(v)[0]).cfg.reach[q] <= limit, u,
             lambda us: self.tracker.reach_at(q, self.a[0] + us * (self.b[0] - self.a[0])) <= limit)
-        stay = self.exit(-1, q, u)
-        if u_out <= min(stay, 1.0):
+        # (where no contact ever leaves the palm, no need to find where q is left)
+        if u_out <= 1.0 and u_out <= self.exit(-1, q, u):
             return "a contact would leave the palm"
         return None
 
