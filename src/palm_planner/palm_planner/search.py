@@ -13,8 +13,8 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
-import networkx as nx
 import numpy as np
 
 from palm_planner import frictionless_search as fs
@@ -23,6 +23,9 @@ from palm_planner.mechanics import LEFT, PALM_NAMES
 from palm_planner.motions import CCW, CW, Motion, MotionLibrary, landing_palm
 from palm_planner.tiltmaps import fast_configurations
 from palm_planner.tracking import SAMPLE_STEP, OutOfTime
+
+if TYPE_CHECKING:
+    import networkx as nx
 
 MAX_NODES = 500_000
 
@@ -395,6 +398,8 @@ def transition_graph(library: MotionLibrary) -> nx.DiGraph:
     """The single-state transition graph: an arc q -> r for every full tilt that may take a
     part from q to r, with the opening intervals (degrees) per direction as arc attributes
     `cw` and `ccw`."""
+    import networkx as nx     # here: only graphs need it, and importing it costs every command 0.4 s
+
     mech = library.tracker.mech
     g = nx.DiGraph()
     for q in range(mech.n_states):

@@ -252,6 +252,19 @@ def test_console_script_runs_as_a_subprocess(tmp_path):
     assert not (tmp_path / "x.json").exists()
 
 
+def test_planning_imports_only_what_it_uses(tmp_path):
+    """palm-plan's process start is part of every answer a person waits for: a plan with
+    friction (no pictures) imports neither networkx (the transition graph's, 0.4 s), scipy
+    (the LP reference's, about 1 s) nor matplotlib (drawing's)."""
+    argv = [str(PENTAGON), "--goal", "4:left", "--mu-max", "0.1", "--out", str(tmp_path / "plan.json")]
+    code = ("import sys; from palm_planner.cli import main; status = main(%r); "
+            "print(status, sorted(m for m in ('networkx', 'scipy', 'matplotlib') if m in sys.modules))" % argv)
+    done = subprocess.run([str(ROOT / ".venv" / "bin" / "python"), "-c", code],
+                          capture_output=True, text=True, timeout=120, cwd=ROOT)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.splitlines()[-1] == "0 []"
+
+
 def test_a_reader_that_closes_the_output_early_ends_it_quietly():
     """`palm-plan ... | head`: no traceback, and the shell's status of a tool SIGPIPE stopped.
     The reader is gone before the command has even started, so every write meets a closed
