@@ -26,6 +26,7 @@ from palm_planner.mechanics import (COINCIDENT_TOL, LEFT, RIGHT, ConeMechanics, 
 Pose = tuple[float, float]   # (phi, beta), radians
 SAMPLE_STEP = math.radians(0.25)   # sign-change search step along segments whose opening varies
 MAX_EVENTS = 20000
+TOO_MANY_EVENTS = "tracking did not settle (too many events)"
 MAX_KEPT_FALLS = 200000
 MAX_KEPT_REGIONS = 65536
 PREPARE_PROBLEMS = 20000   # (opening, level, state) triples per vectorised step of Tracker.prepare
@@ -550,11 +551,11 @@ class Tracker:
         return pivot_senses_of(*rows, beta)
 
     def _events(self, q: int, a: Pose, b: Pose, deadline: float = math.inf) -> Outcome:
-        """The general event loop of `_track_segment`: exits, falls, rolls, jams."""
+        """The general event loop of `_track_segment`: exits, falls, rolls, jams. What one work
+        item leads to depends on the segment and the item alone (`_item_step`), so the segment
+        keeps it: the states of a tilt map meet the same items again where their falls join
+        (a random 24-gon at [0, 0.2]: 85 % of the items its tilt maps process)."""
         seg = self._segment(a, b, varying=a[0] != b[0])
-        # the sense beta moves in, for the fall's twin rule (where the opening changes, the
-        # fall is taken just past the exit, so the state left no longer holds: either sense)
-        ahead = float(np.sign(b[1] - a[1])) if a[0] == b[0] else 0.0
         ends: set[int] = set()
         seen: set[tuple[int, float, float, float]] = set()
         # per work item: the entries it leads to, and those that end the tracking (for _settled)
@@ -567,8 +568,8 @@ class Tracker:
         # entry from which it may roll as it lands (-1: none; it may still roll from ua on)
         work = [(q, 0.0, 0.0, -1.0)]
         while work:
-            t, ua, ub, ur = work.pop()
-            key = _item_key(t, ua, ub, ur)
+            item = work.pop()
+            key = _item_key(*item)
             if key in seen:
                 met_again = True
                 continue
@@ -576,88 +577,117 @@ class Tracker:
             if time.monotonic() > deadline:
                 raise OutOfTime
             if len(seen) > MAX_EVENTS:
-                return Outcome(frozenset(), "tracking did not settle (too many events)")
-            failure = seg.off_palm(t, ua)
-            if failure:
-                return Outcome(frozenset(), failure)
-            held_high = seg.held_over(-1, t, ub, ub)
-            x_hi = seg.exit(-1, t, ub) if held_high else ub
-            # a pure tilt's regions are closed: one that ends right at the tilt's end holds the
-            # part there (as frictionless_tilt has it), so its end is no exit
-            held_to_end = held_high and x_hi == 1.0 and seg.closed_end
-            x_lo = seg.exit_from(t, ua, ub, x_hi)
-            spans: list[tuple[float, float, float, int]] = []   # u range, friction, sense
-            kind = self.roll_kind[t]
-            u_roll = seg.roll(t, ua) if kind != "none" else math.inf
-            if u_roll <= min(x_hi, 1.0):
-                # entered by a fall whose friction may roll it, after the palm got steep
-                # enough, the part rolls as it lands
-                spans.append((u_roll, min(max(ur, u_roll), x_hi, 1.0), self.friction.mu_max, self.rolls[t].direction))
-                if kind == "certain":
-                    x_hi = u_roll
-            tipped = math.inf    # where a closing palm's push surely tips it: no exit from there
-            for u, sense, certain in seg.push_tips(t, ua, min(x_hi, 1.0)):
-                # the closing palm pushes the part along its horizontal palm and tips it
-                # (in every sense some friction level gives, where it surely tips too)
-                if u > x_hi:
-                    break
-                spans.append((u, u, self.friction.mu_max, sense))
-                if certain:
-                    x_hi = tipped = u
-            held_to_end &= x_hi == 1.0          # (not where a certain roll or push ends it first)
-            if x_hi > 1.0 or held_to_end:
-                ends.add(t)
+                return Outcome(frozenset(), TOO_MANY_EVENTS)
+            step = seg.steps.get(item)
+            # (kept steps are those the event limit did not cut short; one that could meet the
+            # limit here is taken again)
+            if step is None or len(seen) + step.pending > MAX_EVENTS:
+                step = self._item_step(seg, *item, len(seen), deadline)
+                if step.failure != TOO_MANY_EVENTS:
+                    seg.steps[item] = step
+            if step.failure:
+                return Outcome(frozenset(), step.failure)
+            if step.ends:
+                ends.add(item[0])
                 ending.add(key)
-            if x_lo <= 1.0 and not (kind == "certain" and x_lo >= u_roll):
-                spans += [(u0, u1, mu, 0) for u0, u1, mu in seg.exit_spans(t, ua, x_lo, x_hi)
-                          if u0 < tipped and not (held_to_end and u0 >= 1.0)]
-            falls = [(u0, u1, mu, sense, 0.0) for u0, u1, mu, sense in spans]
-            entries: dict[int, tuple[float, float, float]] = {}
-            jammed: set[tuple[float, float]] = set()
-            while falls:
-                if time.monotonic() > deadline:
-                    raise OutOfTime
-                if len(seen) + len(falls) > MAX_EVENTS:
-                    return Outcome(frozenset(), "tracking did not settle (too many events)")
-                u0, u1, mu, sense, start = falls.pop()
-                phi, b0 = seg.pose(u0)
-                b1 = seg.pose(u1)[1]
-                if not sense:      # an exit: its pivot's sense, and near a pivot tie the other one too
-                    sense, *others = self.pivots(t, phi, 0.5 * (b0 + b1))
-                    falls.extend((u0, u1, mu, other, start) for other in others)
-                d = sense
-                u_late = seg.late(u1)          # the landing may come up to fall_lag later
-                b_late = seg.pose(u_late)[1]
-                result = self.fall(t, phi, (min(b0, b1, b_late), max(b0, b1, b_late)), d, mu, start, ahead)
-                if result.failure:
-                    return Outcome(frozenset(), result.failure)
-                for s, (lo, hi) in result.landings.items():
-                    # one entry per landing state, spanning every exit that leads there:
-                    # following it from the whole span covers each of them
-                    e0, e1 = seg.u_range(lo, hi, u0, u_late)
-                    e_roll = e1 if self.roll_kind[s] != "none" and mu > self.rolls[s].mu_crit else -1.0
-                    old = entries.get(s, (e0, e1, e_roll))
-                    entries[s] = (min(old[0], e0), max(old[1], e1), max(old[2], e_roll))
-                for offset, lo, hi in result.jams:
-                    u_release = seg.release(lo, hi, u1)
-                    if u_release > 1.0:
-                        if not (seg.rests_jammed and offset < NEAR_FLUSH):
-                            return Outcome(frozenset(), f"may end wedged on two vertices after leaving state {t}")
-                        # jammed to the end of the tilt this close to t's rest: the part lies
-                        # flush in t to that tolerance, so it ends there (the next motion, started
-                        # in t, meets the same jam again where its friction lets t go)
-                        ends.add(t)
-                        ending.add(key)
-                        continue
-                    if (round(offset, 12), round(u_release, 12)) not in jammed:
-                        jammed.add((round(offset, 12), round(u_release, 12)))
-                        falls.append((u_release, u_release, mu, d, offset))
-            work.extend((s, *entry) for s, entry in entries.items())
-            leads[key] = entries
-            met_again |= not entries and key not in ending
+            work.extend((s, *entry) for s, entry in step.entries.items())
+            leads[key] = step.entries
+            met_again |= not step.entries and not step.ends
         if met_again and not _settled(leads, ending):
             return Outcome(frozenset(), "tracking did not settle (falls lead back and forth at one pose)")
         return Outcome(frozenset(ends))
+
+    def _item_step(self, seg: "_FixedOpening | _VaryingOpening", t: int, ua: float, ub: float, ur: float,
+                   seen: int, deadline: float) -> "_ItemStep":
+        """One work item of `_events` (`seen` items met so far, for the event limit): whether
+        the part may end in t, the entries its falls lead to, or why the motion is not used."""
+        failure = seg.off_palm(t, ua)
+        if failure:
+            return _ItemStep(failure)
+        held_high = seg.held_over(-1, t, ub, ub)
+        x_hi = seg.exit(-1, t, ub) if held_high else ub
+        # a pure tilt's regions are closed: one that ends right at the tilt's end holds the
+        # part there (as frictionless_tilt has it), so its end is no exit
+        held_to_end = held_high and x_hi == 1.0 and seg.closed_end
+        x_lo = seg.exit_from(t, ua, ub, x_hi)
+        spans: list[tuple[float, float, float, int]] = []   # u range, friction, sense
+        kind = self.roll_kind[t]
+        u_roll = seg.roll(t, ua) if kind != "none" else math.inf
+        if u_roll <= min(x_hi, 1.0):
+            # entered by a fall whose friction may roll it, after the palm got steep
+            # enough, the part rolls as it lands
+            spans.append((u_roll, min(max(ur, u_roll), x_hi, 1.0), self.friction.mu_max, self.rolls[t].direction))
+            if kind == "certain":
+                x_hi = u_roll
+        tipped = math.inf    # where a closing palm's push surely tips it: no exit from there
+        for u, sense, certain in seg.push_tips(t, ua, min(x_hi, 1.0)):
+            # the closing palm pushes the part along its horizontal palm and tips it
+            # (in every sense some friction level gives, where it surely tips too)
+            if u > x_hi:
+                break
+            spans.append((u, u, self.friction.mu_max, sense))
+            if certain:
+                x_hi = tipped = u
+        held_to_end &= x_hi == 1.0          # (not where a certain roll or push ends it first)
+        ends = x_hi > 1.0 or held_to_end
+        if x_lo <= 1.0 and not (kind == "certain" and x_lo >= u_roll):
+            spans += [(u0, u1, mu, 0) for u0, u1, mu in seg.exit_spans(t, ua, x_lo, x_hi)
+                      if u0 < tipped and not (held_to_end and u0 >= 1.0)]
+        falls = [(u0, u1, mu, sense, 0.0) for u0, u1, mu, sense in spans]
+        pending = 0
+        entries: dict[int, tuple[float, float, float]] = {}
+        jammed: set[tuple[float, float]] = set()
+        while falls:
+            if time.monotonic() > deadline:
+                raise OutOfTime
+            pending = max(pending, len(falls))
+            if seen + len(falls) > MAX_EVENTS:
+                return _ItemStep(TOO_MANY_EVENTS)
+            u0, u1, mu, sense, start = falls.pop()
+            phi, b0 = seg.pose(u0)
+            b1 = seg.pose(u1)[1]
+            if not sense:      # an exit: its pivot's sense, and near a pivot tie the other one too
+                sense, *others = self.pivots(t, phi, 0.5 * (b0 + b1))
+                falls.extend((u0, u1, mu, other, start) for other in others)
+            d = sense
+            u_late = seg.late(u1)          # the landing may come up to fall_lag later
+            b_late = seg.pose(u_late)[1]
+            result = self.fall(t, phi, (min(b0, b1, b_late), max(b0, b1, b_late)), d, mu, start, seg.ahead)
+            if result.failure:
+                return _ItemStep(result.failure)
+            for s, (lo, hi) in result.landings.items():
+                # one entry per landing state, spanning every exit that leads there:
+                # following it from the whole span covers each of them
+                e0, e1 = seg.u_range(lo, hi, u0, u_late)
+                e_roll = e1 if self.roll_kind[s] != "none" and mu > self.rolls[s].mu_crit else -1.0
+                old = entries.get(s, (e0, e1, e_roll))
+                entries[s] = (min(old[0], e0), max(old[1], e1), max(old[2], e_roll))
+            for offset, lo, hi in result.jams:
+                u_release = seg.release(lo, hi, u1)
+                if u_release > 1.0:
+                    if not (seg.rests_jammed and offset < NEAR_FLUSH):
+                        return _ItemStep(f"may end wedged on two vertices after leaving state {t}")
+                    # jammed to the end of the tilt this close to t's rest: the part lies
+                    # flush in t to that tolerance, so it ends there (the next motion, started
+                    # in t, meets the same jam again where its friction lets t go)
+                    ends = True
+                    continue
+                if (round(offset, 12), round(u_release, 12)) not in jammed:
+                    jammed.add((round(offset, 12), round(u_release, 12)))
+                    falls.append((u_release, u_release, mu, d, offset))
+        return _ItemStep(None, ends, entries, pending)
+
+
+@dataclass(frozen=True)
+class _ItemStep:
+    """What one work item of the event loop leads to (Tracker._item_step): the motion's
+    failure, or whether the part may end in the item's state and the entries its falls lead
+    to; `pending`, the most falls it had waiting at once (the event limit counts them)."""
+
+    failure: str | None
+    ends: bool = False
+    entries: dict[int, tuple[float, float, float]] = field(default_factory=dict)
+    pending: int = 0
 
 
 class _FixedOpening:
@@ -671,6 +701,8 @@ class _FixedOpening:
         self.phi = a[0]
         self.beta_a, self.beta_b = a[1], b[1]
         self.span = b[1] - a[1]
+        self.ahead = float(np.sign(self.span))    # the sense beta moves in, for the fall's twin rule
+        self.steps: dict[tuple[int, float, float, float], _ItemStep] = {}   # work item -> what it leads to
         self.reg = tracker.regions(self.phi)
         self._intervals: dict[tuple[int, int], tuple[float, float]] = {}
         self._spans: dict[tuple[int, float, float], list[tuple[float, float, float]]] = {}
@@ -835,6 +867,10 @@ class _VaryingOpening:
     def __init__(self, tracker: Tracker, a: Pose, b: Pose):
         self.tracker = tracker
         self.a, self.b = a, b
+        # the fall is taken just past the exit, so the state left no longer holds: the twin
+        # rule takes either sense
+        self.ahead = 0.0
+        self.steps: dict[tuple[int, float, float, float], _ItemStep] = {}   # work item -> what it leads to
         # sample on a global grid of openings so the per-opening cache is shared
         lo, hi = sorted((a[0], b[0]))
         us = [(k * SAMPLE_STEP - a[0]) / (b[0] - a[0])
