@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import bisect
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -115,6 +116,38 @@ FINE_DIVISIONS = 4   # frictionless: changes are bisected down to the sample ste
 # random 48-gon: 5436 points in one batch took 756 ms, 1812 + 2474 in two 673 ms)
 ALL_LEVELS_BRACKETS = 256
 MAX_ROUNDS = 4       # times the cuts are redone after a middle's map differed from its samples
+
+
+def _may_bound_motion(done: list[tuple[float, float]], open_: list[tuple[float, float]], lo: float, hi: float,
+                      kept: Callable[[float], bool]) -> list[bool]:
+    """For each bracket of `open_`: whether its cut (somewhere inside it) may end an interval
+    between cuts that is `kept` (wide enough for a motion), the cuts being one in each
+    bracket of `done` and `open_`, and lo and hi. Brackets that overlap form a cluster; the
+    cuts inside a cluster narrower than a kept interval bound only narrower ones, and an
+    interval between two clusters is narrower than the first bracket end of the one on its
+    right less the last bracket start of the one on its left. So a bracket matters when its
+    cluster is that wide, or when it may hold the cluster's first cut (it starts before
+    every bracket of the cluster ends) and the interval on the left may be kept, or its last
+    cut and the interval on the right may. (Halving brackets only narrows these bounds, so
+    a bracket that does not matter never comes to.)"""
+    brackets = sorted([(a, b, -1) for a, b in done] + [(a, b, i) for i, (a, b) in enumerate(open_)])
+    clusters: list[list[tuple[float, float, int]]] = []
+    for a, b, i in brackets:
+        if clusters and a < max(y for _, y, _ in clusters[-1]):
+            clusters[-1].append((a, b, i))
+        else:
+            clusters.append([(a, b, i)])
+    needed = [False] * len(open_)
+    first_end = [min(b for _, b, _ in c) for c in clusters]
+    last_start = [max(a for a, _, _ in c) for c in clusters]
+    for k, cluster in enumerate(clusters):
+        left = kept(first_end[k] - (last_start[k - 1] if k else lo) + 1e-9)
+        right = kept((first_end[k + 1] if k + 1 < len(clusters) else hi) - last_start[k] + 1e-9)
+        inner = kept(max(b for _, b, _ in cluster) - cluster[0][0] + 1e-9)
+        for a, b, i in cluster:
+            if i >= 0 and (inner or (left and a < first_end[k]) or (right and b > last_start[k])):
+                needed[i] = True
+    return needed
 
 
 def _neighbours(seen: dict[float, object]) -> list[tuple[float, float]]:
@@ -268,11 +301,10 @@ class MotionLibrary:
         for _ in range(MAX_ROUNDS):
             changing = [(q, p0, p1) for q, seen in enumerate(known) for p0, p1 in _neighbours(seen)
                         if seen[p0] != seen[p1]]
-            cuts = {lo, hi} | {0.5 * (a + b) for a, b in self._state_changes(direction, changing, known)}
+            cuts = {lo, hi} | {0.5 * (a + b) for a, b in self._state_changes(direction, changing, known, error)}
             ends = sorted(cuts)
             intervals = list(zip(ends[:-1], ends[1:]))
-            kept = [(a, b) for a, b in intervals
-                    if b - a >= self.resolution and 0.5 * (b - a) - error >= self.min_margin]
+            kept = [(a, b) for a, b in intervals if self._kept(b - a, error)]
             self.tracker.prepare([0.5 * (a + b) for a, b in kept])
             consistent = True
             # each state's known openings in order, to find those inside an interval by bisection
@@ -287,17 +319,28 @@ class MotionLibrary:
         # changes closer together than the resolution (each cut is only known to half of it):
         # the map between is not resolved and may not exist, e.g. at an opening where the part
         # balances on a vertex (a square at 45 degrees), and a device cannot aim at it; the
-        # simulator disagreed with half of such motions
+        # simulator disagreed with half of such motions. (Cuts that bound no motion are not
+        # located to the resolution, `_state_changes`: around them the intervals count as
+        # unresolved or narrow by where those cuts lie.)
         self.unresolved[direction] = [(a, b) for a, b in intervals if b - a < self.resolution]
         self.narrow[direction] = [(a, b) for a, b in intervals if (a, b) not in kept and b - a >= self.resolution]
         return [Motion("full", direction, 0.5 * (a + b), a, b, maps[0.5 * (a + b)], error) for a, b in kept]
 
+    def _kept(self, width: float, error: float) -> bool:
+        """Whether an interval of openings this wide, its ends each known to `error`, gives a
+        motion: resolved, and a margin of at least min_margin."""
+        return width >= self.resolution and 0.5 * width - error >= self.min_margin
+
     def _state_changes(self, direction: str, changing: list[tuple[int, float, float]],
-                       known: list[dict[float, Outcome | None]]) -> list[tuple[float, float]]:
-        """The last brackets (no wider than the resolution) of the openings in (p0, p1) where
-        state q's outcome changes, for every (q, p0, p1) of `changing`, found by bisection;
-        every outcome found goes in `known[q]`. All brackets are halved together, so each
-        round's new openings get their regions in one step (Tracker.prepare)."""
+                       known: list[dict[float, Outcome | None]], error: float) -> list[tuple[float, float]]:
+        """The last brackets of the openings in (p0, p1) where state q's outcome changes, for
+        every (q, p0, p1) of `changing`, found by bisection; every outcome found goes in
+        `known[q]`. All brackets are halved together, so each round's new openings get their
+        regions in one step (Tracker.prepare). A bracket is halved down to the resolution
+        where its cut may end an interval that could give a motion (`_may_bound_motion`);
+        elsewhere it stops as it is (a random 24-gon at [0, 0.2] has 12 states changing
+        between neighbouring grid openings on average, and of its 2536 intervals 13 give
+        motions), and its cut bounds intervals that give none either way."""
         last: list[tuple[float, float]] = []
         while changing:
             wide = []
@@ -306,8 +349,15 @@ class MotionLibrary:
                     last.append((p0, p1))
                 else:
                     wide.append((q, p0, p1))
+            needed = _may_bound_motion(last, [(p0, p1) for q, p0, p1 in wide], self.limits.phi_min,
+                                       self.limits.phi_max, lambda width: self._kept(width, error))
+            last += [(p0, p1) for (q, p0, p1), need in zip(wide, needed) if not need]
+            wide = [change for change, need in zip(wide, needed) if need]
             self.tracker.prepare([0.5 * (p0 + p1) for q, p0, p1 in wide if 0.5 * (p0 + p1) not in known[q]])
             changing = []
+            # bracket by bracket: the states of one bracket are tracked along one tilt (its
+            # middle), whose segment keeps the work items their falls share (Tracker._events)
+            wide.sort(key=lambda change: (change[1], change[2], change[0]))
             for q, p0, p1 in wide:
                 seen, mid = known[q], 0.5 * (p0 + p1)
                 if mid not in seen:

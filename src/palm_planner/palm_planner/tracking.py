@@ -569,7 +569,8 @@ class Tracker:
         work = [(q, 0.0, 0.0, -1.0)]
         while work:
             item = work.pop()
-            key = _item_key(*item)
+            step = seg.steps.get(item)
+            key = step.key if step is not None else _item_key(*item)
             if key in seen:
                 met_again = True
                 continue
@@ -578,11 +579,10 @@ class Tracker:
                 raise OutOfTime
             if len(seen) > MAX_EVENTS:
                 return Outcome(frozenset(), TOO_MANY_EVENTS)
-            step = seg.steps.get(item)
             # (kept steps are those the event limit did not cut short; one that could meet the
             # limit here is taken again)
             if step is None or len(seen) + step.pending > MAX_EVENTS:
-                step = self._item_step(seg, *item, len(seen), deadline)
+                step = self._item_step(seg, *item, key, len(seen), deadline)
                 if step.failure != TOO_MANY_EVENTS:
                     seg.steps[item] = step
             if step.failure:
@@ -590,7 +590,7 @@ class Tracker:
             if step.ends:
                 ends.add(item[0])
                 ending.add(key)
-            work.extend((s, *entry) for s, entry in step.entries.items())
+            work.extend(step.next_items)
             leads[key] = step.entries
             met_again |= not step.entries and not step.ends
         if met_again and not _settled(leads, ending):
@@ -598,12 +598,12 @@ class Tracker:
         return Outcome(frozenset(ends))
 
     def _item_step(self, seg: "_FixedOpening | _VaryingOpening", t: int, ua: float, ub: float, ur: float,
-                   seen: int, deadline: float) -> "_ItemStep":
+                   key: tuple[int, float, float, float], seen: int, deadline: float) -> "_ItemStep":
         """One work item of `_events` (`seen` items met so far, for the event limit): whether
         the part may end in t, the entries its falls lead to, or why the motion is not used."""
         failure = seg.off_palm(t, ua)
         if failure:
-            return _ItemStep(failure)
+            return _ItemStep(key, failure)
         held_high = seg.held_over(-1, t, ub, ub)
         x_hi = seg.exit(-1, t, ub) if held_high else ub
         # a pure tilt's regions are closed: one that ends right at the tilt's end holds the
@@ -642,7 +642,7 @@ class Tracker:
                 raise OutOfTime
             pending = max(pending, len(falls))
             if seen + len(falls) > MAX_EVENTS:
-                return _ItemStep(TOO_MANY_EVENTS)
+                return _ItemStep(key, TOO_MANY_EVENTS)
             u0, u1, mu, sense, start = falls.pop()
             phi, b0 = seg.pose(u0)
             b1 = seg.pose(u1)[1]
@@ -654,7 +654,7 @@ class Tracker:
             b_late = seg.pose(u_late)[1]
             result = self.fall(t, phi, (min(b0, b1, b_late), max(b0, b1, b_late)), d, mu, start, seg.ahead)
             if result.failure:
-                return _ItemStep(result.failure)
+                return _ItemStep(key, result.failure)
             for s, (lo, hi) in result.landings.items():
                 # one entry per landing state, spanning every exit that leads there:
                 # following it from the whole span covers each of them
@@ -666,7 +666,7 @@ class Tracker:
                 u_release = seg.release(lo, hi, u1)
                 if u_release > 1.0:
                     if not (seg.rests_jammed and offset < NEAR_FLUSH):
-                        return _ItemStep(f"may end wedged on two vertices after leaving state {t}")
+                        return _ItemStep(key, f"may end wedged on two vertices after leaving state {t}")
                     # jammed to the end of the tilt this close to t's rest: the part lies
                     # flush in t to that tolerance, so it ends there (the next motion, started
                     # in t, meets the same jam again where its friction lets t go)
@@ -675,19 +675,22 @@ class Tracker:
                 if (round(offset, 12), round(u_release, 12)) not in jammed:
                     jammed.add((round(offset, 12), round(u_release, 12)))
                     falls.append((u_release, u_release, mu, d, offset))
-        return _ItemStep(None, ends, entries, pending)
+        return _ItemStep(key, None, ends, entries, pending, [(s, *entry) for s, entry in entries.items()])
 
 
 @dataclass(frozen=True)
 class _ItemStep:
     """What one work item of the event loop leads to (Tracker._item_step): the motion's
     failure, or whether the part may end in the item's state and the entries its falls lead
-    to; `pending`, the most falls it had waiting at once (the event limit counts them)."""
+    to (and as the work items they are); `pending`, the most falls it had waiting at once
+    (the event limit counts them); `key`, the item's `_item_key`."""
 
+    key: tuple[int, float, float, float]
     failure: str | None
     ends: bool = False
     entries: dict[int, tuple[float, float, float]] = field(default_factory=dict)
     pending: int = 0
+    next_items: list[tuple[int, float, float, float]] = field(default_factory=list)
 
 
 class _FixedOpening:

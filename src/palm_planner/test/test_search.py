@@ -20,10 +20,12 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+from palm_planner import motions
 from palm_planner.bitsets import bits, mask_of
 from palm_planner.config import PlannerSettings, load_planner_settings
 from palm_planner.errors import PalmInputError
 from palm_planner.friction import FrictionRange
+from palm_planner.geometry import make_part
 from palm_planner.mechanics import LEFT, RIGHT, ConeMechanics
 from palm_planner.motions import (CCW, CW, FINE_DIVISIONS, MotionLibrary, _halvings, landing_palm, tilt_end,
                                   tilt_start)
@@ -525,6 +527,64 @@ def test_a_friction_library_with_a_margin_has_every_map_its_margin_admits():
     assert all(lib.tilt_map(CW, math.radians(p)) != reference[30] for p in (94.0, 95.0, 96.0, 97.0, 98.0))
 
 
+def test_brackets_whose_cut_ends_no_interval_wide_enough_for_a_motion_are_not_halved():
+    """motions._may_bound_motion, on brackets of changes (degrees; a motion needs 1 deg here).
+    Of a cluster of overlapping brackets only those that may hold its first or last cut
+    matter, and only on a side where the interval beyond may be 1 deg wide; a cluster itself
+    that wide matters whole."""
+    kept = lambda width: width >= 1.0
+    # two clusters 2.7 deg apart: 5.3-5.35 starts after 5.0-5.2 ends and ends before 5.45-5.7
+    # starts, so it holds neither end cut of its cluster; the others face intervals that may
+    # be kept
+    brackets = [(5.0, 5.2), (5.1, 5.6), (5.3, 5.35), (5.45, 5.7), (8.3, 8.4), (8.35, 8.45)]
+    assert motions._may_bound_motion([], brackets, 0.0, 20.0, kept) == [True, True, False, True, True, True]
+    # close together (the interval between is under 0.4 deg), only the outer sides matter
+    near = [(5.0, 5.2), (5.4, 5.6)]
+    assert motions._may_bound_motion([], near, 0.0, 20.0, kept) == [True, True]
+    assert motions._may_bound_motion([], near, 4.9, 5.9, kept) == [False, False]
+    # a bracket already located counts as a cut: the interval to the open one's left is under
+    # 0.9 deg (and to its right, up to 5.9)
+    assert motions._may_bound_motion([(4.3, 4.35)], [(5.0, 5.2)], 0.0, 5.9, kept) == [False]
+    assert motions._may_bound_motion([(3.2, 3.25)], [(5.0, 5.2)], 0.0, 5.9, kept) == [True]
+    # a cluster 1 deg wide may hold a kept interval between its own cuts
+    assert motions._may_bound_motion([], [(5.0, 5.7), (5.6, 6.1), (5.65, 5.66)], 5.0, 6.1, kept) == [True, True, True]
+
+
+def test_a_friction_library_locates_only_the_changes_that_bound_its_motions():
+    """A near-round 10-gon at [0, 0.2], openings 40-80 deg: its maps change every few tenths
+    of a degree, and most changes bound only intervals too narrow for a motion. Those are not
+    bisected down to the resolution, and the motions are those of the library that locates
+    every change (a third fewer single-state trackings)."""
+    pts = [[40 * math.cos(2 * math.pi * k / 10 + 0.07 * math.sin(3 * k)) * (1 + 0.04 * math.cos(5 * k)),
+            40 * math.sin(2 * math.pi * k / 10 + 0.07 * math.sin(3 * k)) * (1 + 0.04 * math.cos(5 * k))]
+           for k in range(10)]
+    part = make_part(pts, name="near-round", units="mm")
+    settings = load_planner_settings(CONFIG, mu_max=0.2)
+    limits = dataclasses.replace(settings.limits, phi_min=math.radians(40.0), phi_max=math.radians(80.0),
+                                 start=(math.radians(60.0), 0.0))
+
+    def library(locate_all: bool) -> tuple[MotionLibrary, int]:
+        decide, answers = motions._may_bound_motion, []
+
+        def recorded(done, open_, *rest):
+            needed = [True] * len(open_) if locate_all else decide(done, open_, *rest)
+            answers.extend(needed)
+            return needed
+
+        with pytest.MonkeyPatch.context() as mp:
+            mp.setattr(motions, "_may_bound_motion", recorded)
+            tracker = Tracker(ConeMechanics(part, limits.palm_length), settings.friction, settings.fall_lag)
+            lib = MotionLibrary(tracker, limits, settings.resolution, min_margin=settings.min_margin)
+        return lib, answers.count(False)
+
+    (pruned, skipped), (every, _) = library(False), library(True)
+    assert skipped > 100
+    for direction in (CW, CCW):
+        assert pruned.full[direction]
+        assert [(m.phi, m.phi_lo, m.phi_hi, m.transitions) for m in pruned.full[direction]] == \
+               [(m.phi, m.phi_lo, m.phi_hi, m.transitions) for m in every.full[direction]]
+
+
 @pytest.mark.parametrize("name", ["pentagon", "trapezoid"])
 def test_transition_graph(name):
     mu_max = 0.0
@@ -736,7 +796,6 @@ def test_a_start_that_no_half_tilt_leaves_has_no_plan_and_no_every_map_fallback(
     of building that library (a 12-gon spent 17-26 s on it), and that library has no plan either."""
     from dataclasses import replace
 
-    from palm_planner.geometry import make_part
 
     part = make_part(WEDGED_AT_START, units="mm")
     settings = load_planner_settings(CONFIG, 0.0, 0.2)
@@ -760,7 +819,6 @@ def test_no_full_tilts_are_built_until_an_initial_belief_a_half_tilt_is_allowed_
     only; its plans are those of a library with every full tilt, for that belief and for known
     initial states alike (those a half tilt is allowed from are planned by a planner with the
     full tilts, built then)."""
-    from palm_planner.geometry import make_part
 
     part = make_part(WEDGED_AT_START, units="mm")
     # no smallest margin (goals it leaves without a plan would be planned again with every map),
@@ -794,7 +852,6 @@ def test_full_tilts_refused_by_the_build_limit_or_late_for_the_budget_say_so():
     import time
 
     from palm_planner.background import BuildLimit
-    from palm_planner.geometry import make_part
 
     release = threading.Event()
     builds = BuildLimit(1)
