@@ -23,6 +23,7 @@ from palm_planner.tracking import Tracker
 
 
 NO_PLAN = "no homing sequence reaches this goal"    # the reason's start where the search proved it
+NO_PLAN_UNDER_MARGIN = "no homing sequence under the smallest margin reaches this goal"
 
 
 def build_description(part: Part, settings: PlannerSettings) -> str:
@@ -174,32 +175,35 @@ class Planner:
         build_goes_on = self._when_late("ask again: the build goes on")
         # (no advice where a cell's search stopped at its limit of beliefs: asked again, it would too)
         cells_kept = "; " + self._when_late("ask again: the cells' libraries are kept") if cells_retry else ""
+        cells_text = (f", and trying two friction cells of the range stopped ({cells_stopped}{cells_kept})" if cells_stopped
+                      else ", nor one for two friction cells of the range" if cells_tried else "")
         plans = []
         for g in goals:
             steps = found[g]
+            if g in complete and complete[g].steps is None and not complete[g].unreachable:
+                # the search with every distinct map stopped: its reason, after what was tried before
+                plans.append(replace(complete[g], reason=f"{NO_PLAN_UNDER_MARGIN}{cells_text}, and with every "
+                                                         f"distinct map the {complete[g].reason}"))
             # (a goal the library of every distinct map surely has no plan for either: that
             # reason, with the friction cells tried before it)
-            if g in complete and (complete[g].steps is not None or not cells_tried or not complete[g].unreachable):
+            elif g in complete and (complete[g].steps is not None or not cells_tried):
                 plans.append(complete[g])
             elif g in by_cells:
                 cells = [[round(lo, 12), round(hi, 12)] for lo, hi in by_cells[g].cells]
                 plans.append(self._plan(belief, g, self._plan_steps(by_cells[g].steps), model={"friction_cells": cells}))
             elif steps is None:
-                why = ("no homing sequence under the smallest margin reaches this goal, and the time budget "
-                       f"ran out while the library of every distinct map was built ({build_goes_on})"
+                why = (f"{NO_PLAN_UNDER_MARGIN}, and the time budget ran out while the library of every "
+                       f"distinct map was built ({build_goes_on})"
                        if every_map_pending
-                       else ("no homing sequence under the smallest margin reaches this goal, and the library "
-                             f"of every distinct map was not started ({busy}; ask again when one is done)")
+                       else (f"{NO_PLAN_UNDER_MARGIN}, and the library of every distinct map was not started "
+                             f"({busy}; ask again when one is done)")
                        if busy
-                       else (NO_PLAN + (", with every distinct map either" if g in complete else "")
-                             + (f", and trying two friction cells of the range stopped ({cells_stopped}"
-                                f"{cells_kept})" if cells_stopped
-                                else ", nor one for two friction cells of the range" if cells_tried else ""))
+                       else NO_PLAN + (", with every distinct map either" if g in complete else "") + cells_text
                        if result.exhausted
                        else f"search stopped: {result.note}" if result.note
                        else f"search stopped at its limit of {MAX_NODES} beliefs before reaching this goal"
                        if result.nodes >= MAX_NODES
-                       else f"search stopped at its time limit ({budget:g} s) before reaching this goal")
+                       else f"search stopped at its time limit ({round(budget, 2):g} s) before reaching this goal")
                 friction = self._friction_text()
                 reason = (f"{NO_PLAN}: every plan starts with a half tilt from the "
                           f"start pose, and neither is allowed from every initial state ({blocked}; {friction})"

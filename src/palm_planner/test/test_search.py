@@ -788,6 +788,27 @@ def test_a_goal_without_a_plan_under_the_margin_is_planned_with_every_map():
         wide.initial_belief(None), {g: [g] for g in wide.goal_states}, 60.0).plans).values())
 
 
+def test_a_search_with_every_map_that_stops_says_what_was_tried_before_it(monkeypatch):
+    """Where the search with every distinct map stops before a plan (as rand12-s12000's all-goals
+    search at [0, 0.2] did at the time budget's end), the reason says so after what the
+    planner tried first, and no plan is taken as impossible."""
+    from dataclasses import replace
+
+    from palm_planner.search import MAX_NODES, SearchResult
+
+    part = load_part(PARTS / "pentagon.yaml")
+    wide = Planner(part, replace(load_planner_settings(CONFIG, 0.0, 0.0), min_margin=math.radians(20.0)))
+    build = wide._complete_build()
+    assert build.wait(120.0)
+    complete = build.result()
+    monkeypatch.setattr(complete.search, "search", lambda initial, classes, budget=math.inf:
+                        SearchResult({g: None for g in classes}, MAX_NODES, False))
+    monkeypatch.setattr(complete.search, "greedy", lambda initial, classes, budget, **_: {g: None for g in classes})
+    plan = wide.plan(4)
+    assert plan.steps is None and not plan.unreachable
+    assert plan.reason.startswith("no homing sequence under the smallest margin reaches this goal, and with every "
+                                  f"distinct map the search stopped at its limit of {MAX_NODES} beliefs before "
+                                  "reaching this goal from the initial belief"), plan.reason
 
 
 def test_a_start_that_no_half_tilt_leaves_has_no_plan_and_no_every_map_fallback():
