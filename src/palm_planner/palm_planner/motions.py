@@ -132,18 +132,22 @@ def _may_bound_motion(done: list[tuple[float, float]], open_: list[tuple[float, 
     a bracket that does not matter never comes to.)"""
     brackets = sorted([(a, b, -1) for a, b in done] + [(a, b, i) for i, (a, b) in enumerate(open_)])
     clusters: list[list[tuple[float, float, int]]] = []
+    ends: list[float] = []                   # per cluster, the end of its last bracket
     for a, b, i in brackets:
-        if clusters and a < max(y for _, y, _ in clusters[-1]):
+        if clusters and a < ends[-1]:
             clusters[-1].append((a, b, i))
+            ends[-1] = max(ends[-1], b)
         else:
             clusters.append([(a, b, i)])
+            ends.append(b)
     needed = [False] * len(open_)
     first_end = [min(b for _, b, _ in c) for c in clusters]
     last_start = [max(a for a, _, _ in c) for c in clusters]
+    slack = 1e-9       # (so that rounding never takes an interval for narrower than it may be)
     for k, cluster in enumerate(clusters):
-        left = kept(first_end[k] - (last_start[k - 1] if k else lo) + 1e-9)
-        right = kept((first_end[k + 1] if k + 1 < len(clusters) else hi) - last_start[k] + 1e-9)
-        inner = kept(max(b for _, b, _ in cluster) - cluster[0][0] + 1e-9)
+        left = kept(first_end[k] - (last_start[k - 1] if k else lo) + slack)
+        right = kept((first_end[k + 1] if k + 1 < len(clusters) else hi) - last_start[k] + slack)
+        inner = kept(ends[k] - cluster[0][0] + slack)
         for a, b, i in cluster:
             if i >= 0 and (inner or (left and a < first_end[k]) or (right and b > last_start[k])):
                 needed[i] = True
