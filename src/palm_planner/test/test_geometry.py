@@ -246,8 +246,13 @@ def _cross(o, a, b) -> float:
 def test_scaling_by_a_power_of_two_changes_no_verdict(outline, k):
     """Every tolerance scales with the part (a power of two scales every product exactly):
     the outline scaled is refused with the same message, or is the same part scaled. (The
-    bounds on coordinates, which keep products finite, are absolute: the draws stay inside.)"""
+    bounds on coordinates, which keep products finite, are absolute: the draws stay inside.
+    Exactly only while no product of up to three coordinates leaves the normal numbers: the
+    explore profile drew a coordinate of 4.9e-324, which halving makes 0, and so a distinct
+    point a repeated one.)"""
     assume(np.abs(outline).max() * 2.0 ** k < MAX_COORDINATE)
+    tiny = np.abs(outline[outline != 0.0])
+    assume(tiny.size == 0 or tiny.min() * min(1.0, 2.0 ** k) > 1e-100)
     verdicts = []
     for factor in (1.0, 2.0 ** k):
         try:
