@@ -6,9 +6,10 @@ A full tilt at opening phi starts with one palm horizontal (cw: the left palm, b
 ccw: the right, beta = -h, h = (pi - phi)/2) and turns the cone until the other palm is
 horizontal. Before it the device changes its opening with the horizontal palm kept
 horizontal. Transition maps are piecewise constant in phi; the library samples them on a grid
-and bisects every change down to `resolution` (with friction, each changing state on its
-own), then keeps the middle of each interval and, as its margin, its half-width less the
-error of its ends (each cut in the middle of a last bracket: half of that bracket).
+and bisects the changes down to `resolution` (with friction, each changing state on its own,
+and only the changes that may bound an interval wide enough for a motion), then keeps the
+middle of each interval and, as its margin, its half-width less the error of its ends (each
+cut in the middle of a last bracket: half of that bracket).
 
 Frictionless, the maps of every opening are array operations (tiltmaps), so the library
 samples them far more densely instead: at every `resolution` (or `grid_step` if finer) over
@@ -276,9 +277,9 @@ class MotionLibrary:
         """Motions for the intervals of openings between map changes (the general tracker).
 
         Full maps are sampled on the grid. Where a state's outcome differs at two neighbouring
-        openings it is known at, it is bisected on its own down to the resolution (the other
-        states need not be tracked at the midpoints) and the change is cut in the middle of
-        its last bracket. Each interval's map is the full map at its middle; where a state's
+        openings it is known at, it is bisected on its own (the other states need not be
+        tracked at the midpoints), down to the resolution where the change may bound a motion
+        (`_state_changes`), and the change is cut in the middle of its last bracket. Each interval's map is the full map at its middle; where a state's
         outcome there differs from its outcome at an opening it is known at inside the
         interval, the middle is a sample like the others and the cuts are redone."""
         lo, hi = self.limits.phi_min, self.limits.phi_max
