@@ -33,7 +33,8 @@ import numpy as np
 from palm_planner.friction import FrictionRange, push_tips
 from palm_planner.mechanics import LEFT, PALM_NAMES, ConeMechanics, State, half_span
 from palm_planner.part_io import load_part
-from palm_planner.tracking import Tracker, _VaryingOpening
+from palm_planner.segments import VaryingOpening
+from palm_planner.tracking import Tracker
 from palm_sim.config import load_params
 from palm_sim.executor import execute
 from palm_sim.placement import place
@@ -73,7 +74,7 @@ def cases(names: list[str]) -> list[dict]:
                     for target in TARGETS_DEG:
                         path = [start, _pose(side, target)]
                         new = _prediction(tracker, q, path)
-                        with mock.patch.object(_VaryingOpening, "push_tips", lambda *a: []):
+                        with mock.patch.object(VaryingOpening, "push_tips", lambda *a: []):
                             old = _prediction(static, q, path)
                         out.append({"part": name, "mu": mu, "side": side, "q": q, "m": mech.m, "target": target,
                                     "new": new, "old": old})
@@ -116,7 +117,7 @@ def model_thresholds(names: list[str]) -> list[dict]:
         tracker = Tracker(mech, FrictionRange(0.0, 0.0))    # states at rest with any friction
         for side in (LEFT, 1 - LEFT):
             path = [_pose(side, START_DEG), _pose(side, THRESHOLD_TARGET_DEG)]
-            seg = _VaryingOpening(tracker, *path)
+            seg = VaryingOpening(tracker, *path)
             cfg = mech.configure_many([seg.pose(u)[0] for u in seg.samples])
             tips = push_tips(cfg.contacts, cfg.contact_normals, cfg.phi, mech.palms == LEFT, mus).any(axis=1)
             for q in range(side * mech.m, (side + 1) * mech.m):

@@ -33,7 +33,8 @@ from palm_planner import tiltmaps
 from palm_planner.errors import PalmInputError
 from palm_planner.mechanics import LEFT, RIGHT, half_span
 from palm_planner.opening_changes import OpeningChanges
-from palm_planner.tracking import Outcome, Pose, Tracker
+from palm_planner.segments import Pose
+from palm_planner.tracking import Outcome, Tracker
 
 CW, CCW = "cw", "ccw"
 

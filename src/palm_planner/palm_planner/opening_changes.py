@@ -26,7 +26,8 @@ import numpy as np
 
 from palm_planner.bitsets import bits, mask_of
 from palm_planner.mechanics import LEFT, half_span
-from palm_planner.tracking import SAMPLE_STEP, OutOfTime, Outcome, Pose, Tracker
+from palm_planner.segments import SAMPLE_STEP, Pose
+from palm_planner.tracking import OutOfTime, Outcome, Tracker
 
 
 class OpeningChanges:

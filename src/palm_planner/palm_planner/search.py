@@ -22,7 +22,8 @@ from palm_planner.bitsets import bits, mask_of
 from palm_planner.mechanics import LEFT, PALM_NAMES
 from palm_planner.motions import CCW, CW, Motion, MotionLibrary, landing_palm
 from palm_planner.tiltmaps import fast_configurations
-from palm_planner.tracking import SAMPLE_STEP, OutOfTime
+from palm_planner.segments import SAMPLE_STEP
+from palm_planner.tracking import OutOfTime
 
 if TYPE_CHECKING:
     import networkx as nx

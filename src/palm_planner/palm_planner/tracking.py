@@ -14,29 +14,22 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
-from functools import cached_property
 
 import numpy as np
 
 from palm_planner.friction import (FrictionRange, feasible_reactions, held_regions, held_regions_many, push_tips,
                                    roll_of, roll_possibility)
-from palm_planner.mechanics import (COINCIDENT_TOL, LEFT, RIGHT, ConeMechanics, Configuration,
-                                    _clip_to_half_span, clip_interval, half_span, pivot_senses_of)
+from palm_planner.mechanics import COINCIDENT_TOL, LEFT, ConeMechanics, Configuration, pivot_senses_of
+from palm_planner.regions import (JAM_FRACTIONS, TWO_PI, Regions, at_least_frictionless, jam_problems,
+                                  level_regions)
+from palm_planner.segments import FixedOpening, Pose, VaryingOpening
 
-Pose = tuple[float, float]   # (phi, beta), radians
-SAMPLE_STEP = math.radians(0.25)   # sign-change search step along segments whose opening varies
 MAX_EVENTS = 20000
 TOO_MANY_EVENTS = "tracking did not settle (too many events)"
 MAX_KEPT_FALLS = 200000
 MAX_KEPT_REGIONS = 65536
 PREPARE_PROBLEMS = 20000   # (opening, level, state) triples per vectorised step of Tracker.prepare
 MAX_KEPT_SEGMENTS = 256   # a tilt map's states share one, a belief's states a leg; bisection's are one state each
-TWO_PI = 2.0 * math.pi
-# rad: a palm this close to horizontal is kept horizontal by a change of opening (the push of
-# a closing palm). A plan file's poses are rounded to 1e-6 deg, the tilt towards zero, which
-# leaves such a palm up to 2e-8 rad above horizontal: read back, its changes are the planner's
-HORIZONTAL_TOL = 1e-7
-JAM_FRACTIONS = np.array([0.1, 0.3, 0.5, 0.7, 0.9])   # where two-vertex rests are checked in a stretch
 # a two-vertex rest less than this rotation (rad) from the rest of the state just left lies flush
 # in that state (1 deg: as the simulator's observer, sim.yaml flush_tol_deg, sees it)
 NEAR_FLUSH = math.radians(1.0)
@@ -56,160 +49,6 @@ class Outcome:
 
 
 FRICTION_LEVEL_STEP = 0.025   # friction levels between mu_min and mu_max are this far apart at most
-
-
-@dataclass(frozen=True)
-class Regions:
-    """Held regions (beta intervals) of every state at one opening: frictionless (`zero`) and
-    at friction levels spanning the range (`levels[0]` = mu_min ... `levels[-1]` = mu_max).
-    Friction at which a state is left is rounded up to the next level: conservative."""
-
-    cfg: Configuration
-    zero: tuple[np.ndarray, np.ndarray]
-    levels: tuple[float, ...]
-    lo: np.ndarray     # (levels, 2m)
-    hi: np.ndarray
-    ring: np.ndarray         # states in order of orientation (the kinks of U, ccw)
-    ring_pos: np.ndarray     # position of each state in the ring
-    ring_psi: np.ndarray     # their orientations, increasing, in [0, 2 pi)
-    jam_psi: np.ndarray      # (2m, J) orientations sampled between ring[g] and ring[g+1]
-    # "rests" -> the jam rests (Regions.jams): with those of many openings by Tracker.prepare,
-    # or when a fall first needs them; (p, direction, gap, level) -> what falls read of them
-    # (jams_met)
-    jam_tables: dict = field(default_factory=dict, compare=False, repr=False)
-    twins: tuple[tuple[int, ...], ...] = ()   # per state: the others with its orientation (flush on both palms)
-    pushes: list = field(default_factory=list, compare=False, repr=False)   # `push`, once computed
-
-    @cached_property
-    def rows(self) -> "_RegionRows":
-        """The same numbers as Python lists, for the event loop (a numpy scalar costs ~10x a float)."""
-        return _RegionRows(self.lo.tolist(), self.hi.tolist(), self.zero[0].tolist(), self.zero[1].tolist(),
-                           self.ring.tolist(), self.ring_pos.tolist(), self.ring_psi.tolist(),
-                           self.jam_psi.tolist(), self.cfg.reach.tolist())
-
-    def held(self, level: int, q: int, beta: float) -> bool:
-        return self.rows.lo[level][q] <= beta <= self.rows.hi[level][q]   # nan: an empty region
-
-    def held_frictionless(self, q: int, beta: float) -> bool:
-        return bool(self.zero[0][q] <= beta <= self.zero[1][q])
-
-    def jams(self, direction: int, gap: int, mech: ConeMechanics) -> tuple[np.ndarray, np.ndarray]:
-        """Beta intervals (levels, samples) over which a part falling on two vertices (turning
-        in `direction`, +1: psi increasing) comes to rest at the orientations sampled in one
-        gap of the ring (`jam_psi[gap]`), with friction of each level; computed by
-        Tracker.prepare with other openings' or when a fall first needs one, for every gap
-        and both directions at once (a fall crosses about a
-        third of the gaps, but one batch of all costs less than three small ones: the cost
-        is numpy's per-call overhead). Both contacts slide during such a fall, so each
-        friction force lies on the half of its cone that opposes the slip: the part stops
-        where those half-cones can balance gravity (a squeeze that needs friction along the
-        slip at one contact cannot build up from a slow fall)."""
-        tables = self.jam_tables.get("rests")
-        if tables is None:
-            tables = self.jam_tables["rests"] = self._jam_rests(mech)
-        k = 0 if direction > 0 else 1
-        return tables[0][k, :, gap], tables[1][k, :, gap]
-
-    def jams_met(self, p: int, direction: int, gap: int, level: int,
-                 mech: ConeMechanics) -> list[tuple[float, float, float]]:
-        """The jam rests of one gap at one friction level in the order a part falling from the
-        ring's p-th orientation in `direction` meets them: (how far past that orientation, in
-        `direction`, lo, hi), as floats (a fall reads them number by number, and the same few
-        come up again and again), kept."""
-        key = (p, direction, gap, level)
-        out = self.jam_tables.get(key)
-        if out is None:
-            lo, hi = self.jams(direction, gap, mech)
-            psi = self.rows.ring_psi[p]
-            out = [(((x - psi) * direction) % TWO_PI, a, b)
-                   for x, a, b in zip(self.rows.jam_psi[gap], lo[level].tolist(), hi[level].tolist())]
-            out = self.jam_tables[key] = out if direction > 0 else out[::-1]
-        return out
-
-    def _jam_rests(self, mech: ConeMechanics) -> tuple[np.ndarray, np.ndarray]:
-        """lo, hi (direction +1 / -1, level, gap, sample) of every jam rest at this opening."""
-        contacts, normals, mus, sense = jam_problems([self], mech)
-        lo, hi = feasible_reactions(contacts, normals, mus, sense)
-        return self.jam_rests_of(lo[0], hi[0])
-
-    def jam_rests_of(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """`_jam_rests` from the answers (level with friction, direction, sample) to its problems."""
-        shape = (2, len(self.levels)) + self.jam_psi.shape
-        none = np.full((2, len(self.levels) - lo.shape[0], lo.shape[-1]), math.nan)
-        return (np.concatenate([none, lo.transpose(1, 0, 2)], 1).reshape(shape),
-                np.concatenate([none, hi.transpose(1, 0, 2)], 1).reshape(shape))
-
-    @property
-    def push(self) -> list[list[int]]:
-        """[state][level]: the sense in which the state tips (0: none) while a change of
-        opening closes the cone onto it with its palm kept horizontal (`push_tips`; computed
-        by Tracker.prepare with other openings', or when first needed)."""
-        if not self.pushes:
-            on_left = np.arange(len(self.cfg.psi)) < len(self.cfg.psi) // 2     # states 0..m-1: the left palm
-            self.pushes.extend(push_tips(self.cfg.contacts, self.cfg.contact_normals, self.cfg.phi, on_left,
-                                         self.levels).T.tolist())
-        return self.pushes
-
-    def friction_to_hold(self, q: int, beta: float) -> float:
-        """The smallest friction level that holds q at beta (mu_max when none does)."""
-        lo, hi = self.rows.lo, self.rows.hi           # (`held`, level by level)
-        for k, mu in enumerate(self.levels):
-            if lo[k][q] <= beta <= hi[k][q]:
-                return mu
-        return self.levels[-1]
-
-
-def jam_problems(regions: list[Regions], mech: ConeMechanics) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """The friction problems of every jam rest at the openings of `regions` (one tracker's,
-    so the same friction levels), for feasible_reactions, in arrays that broadcast to
-    (opening, level with friction, direction +1 / -1, sample): contacts and normals (...,
-    contact, xy), friction (level, 1, 1, 1, 1) and the slip senses (..., contact); the
-    geometry is the same at every level and the contacts in both directions, so it is not
-    repeated. The geometry of every opening in one vectorised step
-    (ConeMechanics.two_contacts_many), so an opening's problems are the same numbers in a
-    batch of many as alone."""
-    psi = np.stack([reg.jam_psi.ravel() for reg in regions])
-    contacts, normals, rate = mech.two_contacts_many(psi, np.array([reg.cfg.phi for reg in regions]))
-    mus = [mu for mu in regions[0].levels if mu > 0.0]     # a fall without friction is never jammed
-    r = rate[:, None] * np.array([1.0, -1.0])[None, :, None, None]     # directions +1, -1
-    sense = np.where(np.abs(r) > 1e-12, -np.sign(r), 0.0)[:, None]
-    return contacts[:, None, None], normals[:, None, None, None], np.array(mus)[:, None, None, None, None], sense
-
-
-def _at_least_frictionless(lo: np.ndarray, hi: np.ndarray, zero_lo: np.ndarray,
-                           zero_hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Held regions with friction that hold at least the frictionless region (nan: empty): an
-    equilibrium without friction is one with any, but the two are computed apart, and where a
-    region's end lies exactly on a pose (a square in a right-angled cone: every state flush on
-    both palms, regions ending at beta = 0) the friction one rounded a hair short of it."""
-    return np.fmin(lo, zero_lo), np.fmax(hi, zero_hi)
-
-
-def _level_regions(contacts: np.ndarray, normals: np.ndarray, mu: float, h: np.ndarray, zero_lo: np.ndarray,
-                   zero_hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Held regions at one friction level at many openings, the numbers of `Tracker.regions`:
-    without friction the frictionless regions themselves, else the LP's intervals clipped to
-    valid poses (half span h) and holding at least the frictionless region."""
-    if mu == 0.0:
-        return zero_lo, zero_hi
-    lo, hi = feasible_reactions(contacts, normals, mu)
-    return _at_least_frictionless(*_clip_to_half_span(lo, hi, h), zero_lo, zero_hi)
-
-
-@dataclass(frozen=True)
-class _RegionRows:
-    """A Regions' arrays as lists: lo/hi [level][state], zero_lo/zero_hi [state], the ring,
-    jam orientations [gap][sample] and reach [state]."""
-
-    lo: list
-    hi: list
-    zero_lo: list
-    zero_hi: list
-    ring: list
-    ring_pos: list
-    ring_psi: list
-    jam_psi: list
-    reach: list
 
 
 @dataclass
@@ -245,7 +84,7 @@ class Tracker:
         # about 40 % of the library's and 70 % of the search's are repeats
         self._falls: dict[tuple, Fall] = {}
         self._level_index: dict[float, int] = {}
-        self._segments: dict[tuple[Pose, Pose, bool], _FixedOpening | _VaryingOpening] = {}
+        self._segments: dict[tuple[Pose, Pose, bool], FixedOpening | VaryingOpening] = {}
         self._pivots: dict[tuple[int, float], tuple[list[float], bool]] = {}
 
         lo, hi = self.friction.mu_min, self.friction.mu_max
@@ -307,7 +146,7 @@ class Tracker:
         lo, hi = np.empty((len(self.levels),) + cfg_lo.shape), np.empty((len(self.levels),) + cfg_lo.shape)
         lo[frictionless], hi[frictionless] = cfg_lo, cfg_hi
         if held is not None:
-            lo[~frictionless], hi[~frictionless] = _at_least_frictionless(*held, cfg_lo, cfg_hi)
+            lo[~frictionless], hi[~frictionless] = at_least_frictionless(*held, cfg_lo, cfg_hi)
         orientations = np.stack([cfg.psi for cfg in cfgs])
         psi = np.mod(orientations, 2.0 * math.pi)
         ring = np.argsort(psi, axis=1, kind="stable")
@@ -332,7 +171,7 @@ class Tracker:
         as `regions(phi)`'s levels 0 and -1 and reach, bit for bit."""
         cfg = self.mech.configure_many(phis)
         h = 0.5 * (math.pi - cfg.phi)[:, None]
-        bounds = [_level_regions(cfg.contacts, cfg.contact_normals, mu, h, cfg.lo, cfg.hi)
+        bounds = [level_regions(cfg.contacts, cfg.contact_normals, mu, h, cfg.lo, cfg.hi)
                   for mu in (self.levels[0], self.levels[-1])]
         return (np.stack([b[0] for b in bounds], 1), np.stack([b[1] for b in bounds], 1), cfg.reach)
 
@@ -347,7 +186,7 @@ class Tracker:
         """`regions(phi).held(level, q, beta)` at many poses in one vectorised step, on the
         same numbers bit for bit (configure_many, and q's row of held_regions at that level)."""
         cfg = self.mech.configure_many(phis, states=[q])
-        lo, hi = _level_regions(cfg.contacts[:, 0], cfg.contact_normals[:, 0], self.levels[level],
+        lo, hi = level_regions(cfg.contacts[:, 0], cfg.contact_normals[:, 0], self.levels[level],
                                 0.5 * (math.pi - cfg.phi), cfg.lo[:, 0], cfg.hi[:, 0])
         return (lo <= betas) & (betas <= hi)
 
@@ -525,7 +364,7 @@ class Tracker:
             return Outcome(frozenset([q]))
         return self._events(q, a, b, deadline)
 
-    def _segment(self, a: Pose, b: Pose, varying: bool) -> "_FixedOpening | _VaryingOpening":
+    def _segment(self, a: Pose, b: Pose, varying: bool) -> "FixedOpening | VaryingOpening":
         """The segment from a to b (`varying`: as one whose opening changes, sampled), kept: a
         tilt map tracks every state along the same one, a change of opening every state of a
         belief along the same legs (after `stays` asked for each), and the segment keeps
@@ -535,7 +374,7 @@ class Tracker:
         if seg is None:
             if len(self._segments) >= MAX_KEPT_SEGMENTS:
                 self._segments.clear()
-            seg = self._segments[key] = (_VaryingOpening if varying else _FixedOpening)(self, a, b)
+            seg = self._segments[key] = (VaryingOpening if varying else FixedOpening)(self, a, b)
         return seg
 
     def pivots(self, q: int, phi: float, beta: float) -> tuple[int, ...]:
@@ -597,7 +436,7 @@ class Tracker:
             return Outcome(frozenset(), "tracking did not settle (falls lead back and forth at one pose)")
         return Outcome(frozenset(ends))
 
-    def _item_step(self, seg: "_FixedOpening | _VaryingOpening", t: int, ua: float, ub: float, ur: float,
+    def _item_step(self, seg: "FixedOpening | VaryingOpening", t: int, ua: float, ub: float, ur: float,
                    key: tuple[int, float, float, float], seen: int, deadline: float) -> "_ItemStep":
         """One work item of `_events` (`seen` items met so far, for the event limit): whether
         the part may end in t, the entries its falls lead to, or why the motion is not used."""
@@ -693,336 +532,6 @@ class _ItemStep:
     next_items: list[tuple[int, float, float, float]] = field(default_factory=list)
 
 
-class _FixedOpening:
-    """A pure tilt: regions are fixed beta intervals, so every event is in closed form."""
-
-    closed_end = True     # `exit` is the last tilt its region holds the state at
-    rests_jammed = True   # a jam that holds to the end leaves the part resting there
-
-    def __init__(self, tracker: Tracker, a: Pose, b: Pose):
-        self.tracker = tracker
-        self.phi = a[0]
-        self.beta_a, self.beta_b = a[1], b[1]
-        self.span = b[1] - a[1]
-        self.ahead = float(np.sign(self.span))    # the sense beta moves in, for the fall's twin rule
-        self.steps: dict[tuple[int, float, float, float], _ItemStep] = {}   # work item -> what it leads to
-        self.reg = tracker.regions(self.phi)
-        self._intervals: dict[tuple[int, int], tuple[float, float]] = {}
-        self._spans: dict[tuple[int, float, float], list[tuple[float, float, float]]] = {}
-        self._cuts: dict[int, list[float]] = {}
-
-    def pose(self, u: float) -> Pose:
-        return self.phi, self.beta_a + u * self.span
-
-    def _u(self, beta: float) -> float:
-        if self.span == 0.0:
-            return math.inf if beta >= self.beta_a else -math.inf
-        return (beta - self.beta_a) / self.span
-
-    def interval(self, level: int, q: int) -> tuple[float, float]:
-        out = self._intervals.get((level, q))
-        if out is None:
-            lo, hi = self.reg.rows.lo[level][q], self.reg.rows.hi[level][q]
-            if math.isnan(lo):
-                out = math.nan, math.nan
-            elif self.span == 0.0:
-                # a segment of no length: the closed region holds the part there or not at all
-                # (by `_u` alone a region starting right at the pose would not hold it)
-                out = (-math.inf, math.inf) if lo <= self.beta_a <= hi else (math.inf, math.inf)
-            else:
-                ua, ub = self._end_u(lo), self._end_u(hi)
-                out = (ua, ub) if ua <= ub else (ub, ua)
-            self._intervals[(level, q)] = out
-        return out
-
-    def _end_u(self, beta: float) -> float:
-        """`_u` of a region end, on the side of the tilt's ends that beta is on: a tilt a hair
-        past a region's end (a square at 90 deg tilted from -45 deg to 5.9e-59 past the end at
-        0) would otherwise round it onto u = 1, and the part be held at the end pose where its
-        region (and is_stable) does not hold it."""
-        u = self._u(beta)
-        into = (beta - self.beta_a) * self.span           # > 0: past the start, into the tilt
-        left = (self.beta_b - beta) * self.span           # > 0: before the end
-        if into > 0.0 and u <= 0.0:
-            u = math.nextafter(0.0, 1.0)
-        elif into < 0.0 and u >= 0.0:
-            u = -math.nextafter(0.0, 1.0)
-        if left > 0.0 and u >= 1.0:
-            u = math.nextafter(1.0, 0.0)
-        elif left < 0.0 and u <= 1.0:
-            u = math.nextafter(1.0, 2.0)
-        return u
-
-    def held_over(self, level: int, q: int, ua: float, ub: float) -> bool:
-        lo, hi = self.interval(level, q)
-        return lo <= ua + 1e-12 and ub <= hi + 1e-12
-
-    def exit(self, level: int, q: int, u: float) -> float:
-        return self.interval(level, q)[1]
-
-    def exit_from(self, q: int, ua: float, ub: float, x_hi: float) -> float:
-        """Where q, entered over [ua, ub], may first be left as the tilt goes on (x_hi: where
-        the largest friction lets it go). The part is in q only where the friction at hand
-        holds it (it rests there, or it landed there, which only a friction that holds it there
-        lets it do), and that friction keeps it to the end of its region, which lies between
-        the ends of the levels' regions around it (regions grow with friction). So q is left
-        past the end of the region of the level below the lowest one that holds it somewhere
-        in the entry. Where that region lies beyond the entry (it holds q again further on, as
-        on a palm turning towards horizontal), the tilt between is no exit: falls from there
-        would add states that no friction of the range gives. (Level 0 holding q: its own
-        region's end, as where it holds q over the whole entry.)"""
-        first = next((k for k in range(len(self.reg.levels)) if self._meets(k, q, ua, ub)), 0)
-        below = self.interval(max(first - 1, 0), q)[1]
-        return min(ua if math.isnan(below) else max(ua, below), x_hi)    # (nan: an empty region)
-
-    def _meets(self, level: int, q: int, ua: float, ub: float) -> bool:
-        """Whether the level's held region holds q somewhere in [ua, ub] (as held_over, to 1e-12)."""
-        lo, hi = self.interval(level, q)
-        return lo <= ub + 1e-12 and ua <= hi + 1e-12
-
-    def friction_to_hold(self, q: int, u: float) -> float:
-        return self.reg.friction_to_hold(q, self.pose(u)[1])
-
-    def release(self, lo: float, hi: float, u: float) -> float:
-        """Where a jam that holds over beta in [lo, hi] lets go as the tilt goes on (the
-        jammed part is rigid in the cone frame); beyond 1 if it holds to the end. A jam
-        that holds at one tilt alone (lo = hi, which clip_interval calls empty) lets go just
-        past it: taken as empty, nan would drop the part's fall there and every state after."""
-        clipped = clip_interval(lo, hi, self.phi)
-        if clipped[0] == clipped[0]:
-            lo, hi = clipped
-        return max(self._u(lo), self._u(hi)) + 1e-9
-
-    def off_palm(self, q: int, u: float) -> str | None:
-        if self.reg.cfg.reach[q] > self.tracker.mech.palm_length:
-            return "a contact would leave the palm"
-        return None
-
-    def roll(self, q: int, u_from: float) -> float:
-        return _roll_u(self.tracker, q, (self.phi, self.beta_a), (self.phi, self.beta_b), u_from)
-
-    def push_tips(self, q: int, u_from: float, u_to: float) -> list[tuple[float, int, bool]]:
-        """The opening does not change: no palm pushes the part."""
-        return []
-
-    def exit_spans(self, q: int, entry: float, x_lo: float, x_hi: float) -> list[tuple[float, float, float]]:
-        """Stretches of the tilt over which q may be left, each with the friction up to which
-        q may be left by its far end (`_leaving_friction`): cut where q's held region ends at
-        each friction level and where its pivot changes (exact events: nothing is stepped
-        past, so `entry` plays no part)."""
-        key = (q, x_lo, x_hi)
-        if key not in self._spans:
-            self._spans[key] = self._exit_spans(q, x_lo, x_hi)
-        return self._spans[key]
-
-    def _exit_spans(self, q: int, x_lo: float, x_hi: float) -> list[tuple[float, float, float]]:
-        top = min(x_hi, 1.0)
-        cuts = {x_lo, top}
-        for u in self._cut_candidates(q):
-            if x_lo < u < top:
-                cuts.add(u)
-        pts = sorted(cuts)
-        if len(pts) == 1:
-            return [(pts[0], pts[0], self._leaving_friction(q, pts[0]))]
-        return [(u0, u1, self._leaving_friction(q, u1)) for u0, u1 in zip(pts[:-1], pts[1:])]
-
-    def _leaving_friction(self, q: int, u: float) -> float:
-        """The friction up to which q may be left by the time the tilt reaches u: the largest
-        level whose held region ends right there, where some do (the regions of several levels
-        end together where what ends them does not depend on friction, and every one of those
-        levels leaves q there), else the smallest level that still holds q at u (the frictions
-        below it have let q go before)."""
-        mu = self.friction_to_hold(q, u)
-        for level_mu, end in zip(self.reg.levels, self._cut_candidates(q)):
-            if end == u and level_mu > mu:
-                mu = level_mu
-        return mu
-
-    def _cut_candidates(self, q: int) -> list[float]:
-        """Where along the tilt q's held region ends at each friction level, and where its
-        pivot changes (the two zeros of m0 - m1 = R cos(beta - c), at c +- pi/2), kept."""
-        out = self._cuts.get(q)
-        if out is None:
-            out = [self.interval(level, q)[1] for level in range(len(self.reg.levels))]
-            diff = self.reg.cfg.margin_coef[q][0] - self.reg.cfg.margin_coef[q][1]
-            c = math.atan2(diff[0], diff[1])
-            out += [self._u(beta) for beta in (c - 0.5 * math.pi, c + 0.5 * math.pi)]
-            self._cuts[q] = out
-        return out
-
-    def u_range(self, lo: float, hi: float, u0: float, u1: float) -> tuple[float, float]:
-        a, b = self._u(lo), self._u(hi)
-        if b < a:
-            a, b = b, a
-        return max(a, u0), min(b, u1)
-
-    def late(self, u: float) -> float:
-        """Where the tilt is fall_lag after u (at most its end)."""
-        return u if self.span == 0.0 else min(1.0, u + self.tracker.fall_lag / abs(self.span))
-
-
-class _VaryingOpening:
-    """A segment along which the opening changes: events by sign change and bisection."""
-
-    closed_end = False    # `exit` is where the state is first not held (bisected)
-    rests_jammed = False  # a jam while the cone closes is pressed on, which the model does not follow
-
-    def __init__(self, tracker: Tracker, a: Pose, b: Pose):
-        self.tracker = tracker
-        self.a, self.b = a, b
-        # the fall is taken just past the exit, so the state left no longer holds: the twin
-        # rule takes either sense
-        self.ahead = 0.0
-        self.steps: dict[tuple[int, float, float, float], _ItemStep] = {}   # work item -> what it leads to
-        # sample on a global grid of openings so the per-opening cache is shared
-        lo, hi = sorted((a[0], b[0]))
-        us = [(k * SAMPLE_STEP - a[0]) / (b[0] - a[0])
-              for k in range(math.ceil(lo / SAMPLE_STEP), math.floor(hi / SAMPLE_STEP) + 1)]
-        self.samples = sorted({0.0, 1.0, *[u for u in us if 0.0 < u < 1.0]})
-        self._exits: dict[tuple[int, int, float], float] = {}
-        # the palm kept horizontal while the cone closes, whose states the other palm pushes
-        self.pushed = next((p for p in (LEFT, RIGHT) if b[0] < a[0]
-                            and all(abs(_elevation(x, p)) <= HORIZONTAL_TOL for x in (a, b))), None)
-
-    def pose(self, u: float) -> Pose:
-        return (self.a[0] + u * (self.b[0] - self.a[0]), self.a[1] + u * (self.b[1] - self.a[1]))
-
-    def _held(self, level: int, q: int, u: float) -> bool:
-        phi, beta = self.pose(u)
-        return self.tracker.regions(phi).held(level, q, beta)
-
-    def _held_many(self, level: int, q: int, us: np.ndarray) -> np.ndarray:
-        return self.tracker.held_at(level, q, self.a[0] + us * (self.b[0] - self.a[0]),
-                                    self.a[1] + us * (self.b[1] - self.a[1]))
-
-    def held_over(self, level: int, q: int, ua: float, ub: float) -> bool:
-        return self._held(level, q, ua) and self._held(level, q, ub)
-
-    def exit_from(self, q: int, ua: float, ub: float, x_hi: float) -> float:
-        """Where q, entered over [ua, ub], may first be left along the segment: at the smallest
-        friction's exit if it holds q over the whole entry, else from the entry on (exits are
-        sampled, and a sample where the smallest friction holds q is none: `exit_spans`)."""
-        if self.held_over(0, q, ua, ub):
-            return min(max(ua, self.exit(0, q, ua)), x_hi)
-        return min(ua, x_hi)
-
-    def exit(self, level: int, q: int, u: float) -> float:
-        key = (level, q, u)
-        if key not in self._exits:
-            self._exits[key] = self._first_false(lambda v: self._held(level, q, v), u,
-                                                 lambda us: self._held_many(level, q, us))
-        return self._exits[key]
-
-    def friction_to_hold(self, q: int, u: float) -> float:
-        phi, beta = self.pose(u)
-        return self.tracker.regions(phi).friction_to_hold(q, beta)
-
-    def _first_false(self, pred, u: float, pred_many) -> float:
-        """The first u' > u where `pred` fails: the first failing sample, then 42 halvings of
-        the bracket before it. The halvings go BISECTION_DEPTH at a time: `pred_many` is asked
-        at every midpoint those halvings could visit (the same floats), then the path is
-        followed, so the answer is the one-by-one bisection's, from a few vectorised steps."""
-        prev = u
-        for s in self.samples:
-            if s <= u:
-                continue
-            if not pred(s):
-                lo, hi = prev, s
-                for depth in _bisection_rounds(42):
-                    points: list[float] = []
-                    _midpoints(lo, hi, depth, points)
-                    value = dict(zip(points, pred_many(np.array(points)).tolist()))
-                    for _ in range(depth):
-                        mid = 0.5 * (lo + hi)
-                        lo, hi = (mid, hi) if value[mid] else (lo, mid)
-                return hi
-            prev = s
-        return math.inf
-
-    def off_palm(self, q: int, u: float) -> str | None:
-        limit = self.tracker.mech.palm_length
-        u_out = self._first_false(
-            lambda v: self.tracker.regions(self.pose(v)[0]).cfg.reach[q] <= limit, u,
-            lambda us: self.tracker.reach_at(q, self.a[0] + us * (self.b[0] - self.a[0])) <= limit)
-        # (where no contact ever leaves the palm, no need to find where q is left)
-        if u_out <= 1.0 and u_out <= self.exit(-1, q, u):
-            return "a contact would leave the palm"
-        return None
-
-    def roll(self, q: int, u_from: float) -> float:
-        return _roll_u(self.tracker, q, self.a, self.b, u_from)
-
-    def push_tips(self, q: int, u_from: float, u_to: float) -> list[tuple[float, int, bool]]:
-        """Where closing the cone onto q, its palm kept horizontal, may tip it (`Regions.push`),
-        at the segment's sample points in [u_from, u_to], in order: (u, sense, whether every
-        friction level of the range tips it there)."""
-        if self.pushed is None or q // self.tracker.mech.m != self.pushed:
-            return []
-        out = []
-        for u in self.samples:
-            if u_from <= u <= u_to:
-                levels = self.tracker.regions(self.pose(u)[0]).push[q]
-                out += [(u, sense, all(levels)) for sense in sorted(set(levels) - {0})]
-        return out
-
-    def exit_spans(self, q: int, entry: float, x_lo: float, x_hi: float) -> list[tuple[float, float, float]]:
-        """Exits sampled at the segment's sample points (and the ends of the exit range). The
-        fall is taken a hair (1e-10 rad of opening) past each exit: an exit is often where the
-        contact on the other palm switches vertex, i.e. where another state's orientation
-        crosses q's, and there that state's region jumps; just past it is what the part meets.
-        Where q was entered (`entry`, already past the exit that led into it) it is left at
-        that very pose: falls that lead back to a state at one pose (friction makes both
-        directions possible) then meet it at the pose it was visited at, once, instead of a
-        hair further each time, creeping along the segment. A sample where the smallest friction
-        of the range holds q again (its region can come back as the opening changes) is no exit:
-        every friction holds it there."""
-        top = min(x_hi, 1.0)
-        pts = sorted({x_lo, top, *[u for u in self.samples if x_lo < u < top]})
-        nudge = COINCIDENT_TOL / 10.0 / max(abs(self.b[0] - self.a[0]), 1e-300)
-        spans = []
-        for u in pts:
-            # (the exit at x_hi is one at every friction: the regions of all levels may end
-            # there together, and the smallest's a rounding later)
-            if u >= x_hi or not self._held(0, q, u):
-                v = u if u == entry else min(u + nudge, 1.0)
-                spans.append((v, v, self.friction_to_hold(q, u)))
-        return spans
-
-    def u_range(self, lo: float, hi: float, u0: float, u1: float) -> tuple[float, float]:
-        return u0, u1
-
-    def late(self, u: float) -> float:
-        """Falls while the opening changes are taken at their exit (no fall lag)."""
-        return u
-
-    def release(self, lo: float, hi: float, u: float) -> float:
-        """Where a jam found at u lets go. While the cone opens, the turning palm moves away
-        from the part, so the jam lets go at once and the fall goes on from that very pose
-        (at u itself: at a pose a hair further every jam sample lies a hair elsewhere, so the
-        fall there may meet the jam it left again, and again, creeping along the segment);
-        while it closes, the palm presses on the jammed part, which this model does not
-        follow: taken as holding to the end (the motion is then not used from this state)."""
-        if self.b[0] > self.a[0]:
-            return u
-        return math.inf
-
-
-BISECTION_DEPTH = 6   # halvings per vectorised step of _VaryingOpening._first_false (63 poses)
-
-
-def _bisection_rounds(steps: int) -> list[int]:
-    return [BISECTION_DEPTH] * (steps // BISECTION_DEPTH) + ([steps % BISECTION_DEPTH] if steps % BISECTION_DEPTH else [])
-
-
-def _midpoints(lo: float, hi: float, depth: int, out: list[float]) -> None:
-    """Every midpoint `depth` halvings of [lo, hi] may visit, computed as bisection does."""
-    if depth:
-        mid = 0.5 * (lo + hi)
-        out.append(mid)
-        _midpoints(lo, mid, depth - 1, out)
-        _midpoints(mid, hi, depth - 1, out)
-
-
 def _item_key(t: int, ua: float, ub: float, ur: float) -> tuple[int, float, float, float]:
     """A work item of the event loop as it is told apart (the seen set, and `_settled`'s
     graph): state, entry range and last rolling entry rounded to 1e-12, so items that differ
@@ -1046,26 +555,6 @@ def _settled(leads: dict, ending: set) -> bool:
                 reach.add(prev)
                 stack.append(prev)
     return len(reach) == len(leads)
-
-
-def _elevation(pose: Pose, palm: int) -> float:
-    h = half_span(pose[0])
-    return h - pose[1] if palm == 0 else h + pose[1]
-
-
-def _roll_u(tracker: Tracker, q: int, a: Pose, b: Pose, u_from: float) -> float:
-    """First u >= u_from where q's palm, rising under the part, is steep enough for q to roll
-    (elevations are linear along a segment); a palm that is not rising rolls nothing."""
-    palm = q // tracker.mech.m
-    target = tracker.rolls[q].elevation
-    ea, eb = _elevation(a, palm), _elevation(b, palm)
-    if eb <= ea:
-        return math.inf
-    e_from = ea + u_from * (eb - ea)
-    if e_from >= target:
-        return u_from
-    u = (target - ea) / (eb - ea)
-    return u if u <= 1.0 else math.inf
 
 
 def _twin_takeovers(falling: list[tuple[float, float]], twins, cap, sure,

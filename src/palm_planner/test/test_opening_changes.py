@@ -13,7 +13,8 @@ from palm_planner.friction import FrictionRange
 from palm_planner.geometry import make_part
 from palm_planner.mechanics import LEFT, RIGHT, ConeMechanics, half_span
 from palm_planner.opening_changes import OpeningChanges
-from palm_planner.tracking import SAMPLE_STEP, Outcome, Tracker
+from palm_planner.segments import SAMPLE_STEP
+from palm_planner.tracking import Outcome, Tracker
 from part_strategies import any_part, property_settings  # this folder is on sys.path (conftest.py)
 
 PALM = 10.0

@@ -33,7 +33,8 @@ from palm_planner.part_io import load_part
 from palm_planner.plan_io import Plan, plan_document, plan_from_document
 from palm_planner.planning import Planner
 from palm_planner.search import HomingSearch, transition_graph
-from palm_planner.tracking import SAMPLE_STEP, OutOfTime, Outcome, Tracker
+from palm_planner.segments import SAMPLE_STEP
+from palm_planner.tracking import OutOfTime, Outcome, Tracker
 from part_strategies import WEDGED_AT_START  # this folder is on sys.path (conftest.py)
 
 ROOT = Path(__file__).resolve().parents[3]

@@ -18,7 +18,8 @@ from palm_planner.geometry import Part, make_part
 from palm_planner.mechanics import (LEFT, PIVOT_TIE_ROUNDING, RIGHT, ConeMechanics, half_span, palm_normals,
                                    pivot_gap)
 from palm_planner.tiltmaps import fast_configurations, tilt_codes
-from palm_planner.tracking import SAMPLE_STEP, Outcome, Tracker
+from palm_planner.segments import SAMPLE_STEP, VaryingOpening
+from palm_planner.tracking import Outcome, Tracker
 from part_strategies import any_part, property_settings  # this folder is on sys.path (conftest.py)
 
 PALM = 10.0
@@ -590,13 +591,13 @@ def _processed(monkeypatch) -> list[tuple[int, float]]:
     """Every (state, u) the tracker processes on segments whose opening changes, in order
     (each work item is checked against the palm's length first, once)."""
     processed: list[tuple[int, float]] = []
-    off_palm = tracking._VaryingOpening.off_palm
+    off_palm = VaryingOpening.off_palm
 
     def spy(self, q: int, u: float) -> str | None:
         processed.append((q, u))
         return off_palm(self, q, u)
 
-    monkeypatch.setattr(tracking._VaryingOpening, "off_palm", spy)
+    monkeypatch.setattr(VaryingOpening, "off_palm", spy)
     return processed
 
 
@@ -720,7 +721,7 @@ def test_bisection_in_vectorised_rounds_is_one_by_one_bisection():
     """_first_false halves its bracket BISECTION_DEPTH times per vectorised step; the answer
     is the float the one-by-one bisection of the same bracket ends on."""
     tracker = Tracker(ConeMechanics(make_part(PENTAGON), PALM), FrictionRange(0.0, 0.2))
-    seg = tracking._VaryingOpening(tracker, (math.radians(40.0), 0.3), (math.radians(41.0), 0.1))
+    seg = VaryingOpening(tracker, (math.radians(40.0), 0.3), (math.radians(41.0), 0.1))
     rng = np.random.default_rng(7)
     for edge in rng.uniform(0.0, 1.0, 50):
         def pred(v, edge=edge):
@@ -783,5 +784,5 @@ def test_a_plan_files_rounded_poses_keep_their_palm_horizontal_for_the_push_rule
         a, b = kept(math.radians(phi_deg)), kept(math.radians(to_deg))
         read_back = [tuple(math.radians(x) for x in _rounded_pose(*map(math.degrees, pose))) for pose in (a, b)]
         assert read_back != [a, b] or phi_deg == 90.0
-        assert tracking._VaryingOpening(tracker, *read_back).pushed == palm
-        assert tracking._VaryingOpening(tracker, b, a).pushed is None      # opening: no push
+        assert VaryingOpening(tracker, *read_back).pushed == palm
+        assert VaryingOpening(tracker, b, a).pushed is None      # opening: no push
