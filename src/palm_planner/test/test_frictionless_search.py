@@ -57,15 +57,15 @@ def _replay(planner: Planner, initial: list[int], goal: int, steps) -> None:
     cls = set(planner.goal_class(goal))
     for q in initial:
         pose, cur = planner.settings.limits.start, {q}
-        for st in steps:
-            path = st.motion.path_from(pose)
+        for step in steps:
+            path = step.motion.path_from(pose)
             pose = path[-1]
             nxt = set()
             for r in cur:
                 out = tracker.track(r, path)
                 assert out.failure is None, (goal, q, out.failure)
                 nxt |= out.states
-            assert nxt <= set(st.belief), (goal, q)
+            assert nxt <= set(step.belief), (goal, q)
             cur = nxt
         assert cur <= cls, (goal, q, cur)
 
