@@ -47,9 +47,6 @@ class Regions:
     def held(self, level: int, q: int, beta: float) -> bool:
         return self.rows.lo[level][q] <= beta <= self.rows.hi[level][q]   # nan: an empty region
 
-    def held_frictionless(self, q: int, beta: float) -> bool:
-        return bool(self.zero[0][q] <= beta <= self.zero[1][q])
-
     def jams(self, direction: int, gap: int, mech: ConeMechanics) -> tuple[np.ndarray, np.ndarray]:
         """Beta intervals (levels, samples) over which a part falling on two vertices (turning
         in `direction`, +1: psi increasing) comes to rest at the orientations sampled in one

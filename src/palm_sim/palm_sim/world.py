@@ -171,10 +171,6 @@ class PalmWorld:
         w = self._body.local_to_world(self._body.center_of_gravity)
         return np.array([w.x, w.y]) * self.unit
 
-    def part_speed(self) -> tuple[float, float]:
-        """Speed of the centre of mass (m/s) and angular speed (rad/s) of the part."""
-        return abs(self._body.velocity) * self.unit, abs(self._body.angular_velocity)
-
     def at_rest(self) -> bool:
         """Part speeds below the rest thresholds of SimParams (instantaneous)."""
         return (abs(self._body.velocity) < self.sim.rest_speed
