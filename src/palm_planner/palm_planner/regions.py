@@ -15,6 +15,7 @@ from palm_planner.mechanics import ConeMechanics, Configuration, _clip_to_half_s
 TWO_PI = 2.0 * math.pi
 JAM_FRACTIONS = np.array([0.1, 0.3, 0.5, 0.7, 0.9])   # where two-vertex rests are checked in a stretch
 
+
 @dataclass(frozen=True)
 class Regions:
     """Held regions (beta intervals) of every state at one opening: frictionless (`zero`) and
@@ -41,8 +42,8 @@ class Regions:
     def rows(self) -> "RegionRows":
         """The same numbers as Python lists, for the event loop (a numpy scalar costs ~10x a float)."""
         return RegionRows(self.lo.tolist(), self.hi.tolist(), self.zero[0].tolist(), self.zero[1].tolist(),
-                           self.ring.tolist(), self.ring_pos.tolist(), self.ring_psi.tolist(),
-                           self.jam_psi.tolist(), self.cfg.reach.tolist())
+                          self.ring.tolist(), self.ring_pos.tolist(), self.ring_psi.tolist(),
+                          self.jam_psi.tolist(), self.cfg.reach.tolist())
 
     def held(self, level: int, q: int, beta: float) -> bool:
         return self.rows.lo[level][q] <= beta <= self.rows.hi[level][q]   # nan: an empty region
@@ -131,7 +132,7 @@ def jam_problems(regions: list[Regions], mech: ConeMechanics) -> tuple[np.ndarra
 
 
 def at_least_frictionless(lo: np.ndarray, hi: np.ndarray, zero_lo: np.ndarray,
-                           zero_hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                          zero_hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Held regions with friction that hold at least the frictionless region (nan: empty): an
     equilibrium without friction is one with any, but the two are computed apart, and where a
     region's end lies exactly on a pose (a square in a right-angled cone: every state flush on
@@ -140,7 +141,7 @@ def at_least_frictionless(lo: np.ndarray, hi: np.ndarray, zero_lo: np.ndarray,
 
 
 def level_regions(contacts: np.ndarray, normals: np.ndarray, mu: float, h: np.ndarray, zero_lo: np.ndarray,
-                   zero_hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                  zero_hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Held regions at one friction level at many openings, the numbers of `Tracker.regions`:
     without friction the frictionless regions themselves, else the LP's intervals clipped to
     valid poses (half span h) and holding at least the frictionless region."""

@@ -22,6 +22,7 @@ SAMPLE_STEP = math.radians(0.25)   # sign-change search step along segments whos
 # leaves such a palm up to 2e-8 rad above horizontal: read back, its changes are the planner's
 HORIZONTAL_TOL = 1e-7
 
+
 class FixedOpening:
     """A pure tilt: regions are fixed beta intervals, so every event is in closed form."""
 

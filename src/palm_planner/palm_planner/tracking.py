@@ -187,7 +187,7 @@ class Tracker:
         same numbers bit for bit (configure_many, and q's row of held_regions at that level)."""
         cfg = self.mech.configure_many(phis, states=[q])
         lo, hi = level_regions(cfg.contacts[:, 0], cfg.contact_normals[:, 0], self.levels[level],
-                                0.5 * (math.pi - cfg.phi), cfg.lo[:, 0], cfg.hi[:, 0])
+                               0.5 * (math.pi - cfg.phi), cfg.lo[:, 0], cfg.hi[:, 0])
         return (lo <= betas) & (betas <= hi)
 
     def reach_at(self, q: int, phis: np.ndarray) -> np.ndarray:
