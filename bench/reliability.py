@@ -352,5 +352,6 @@ def write_report(records: list[dict], plans: dict, args: argparse.Namespace, tim
     keep = old[min(kept):] if kept else ""
     path.write_text("\n".join(lines) + "\n" + keep)
 
+
 if __name__ == "__main__":
     main()

@@ -110,7 +110,6 @@ def homing_request(part: Part, goal: int, initial: list[int] | None, friction: t
         part_name=part.name)
 
 
-
 JOINT_NAMES = ("hinge", "tilt")   # CONTRACT section 1: hinge = phi, tilt = beta, radians (REP 103)
 
 

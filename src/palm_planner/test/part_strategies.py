@@ -13,7 +13,6 @@ from palm_planner.errors import PalmInputError
 from palm_planner.geometry import Part, convex_hull, make_part
 
 
-
 def _property_scale() -> int:
     value = os.environ.get("PROPERTY_SCALE", "1")
     if not value.isdigit() or int(value) < 1:

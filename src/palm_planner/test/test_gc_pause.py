@@ -70,4 +70,3 @@ def test_what_a_pause_allocated_goes_to_the_oldest_generation_and_cycles_are_sti
     del a, b
     gc.collect()
     assert gone() is None
-

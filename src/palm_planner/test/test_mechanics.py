@@ -31,7 +31,6 @@ RECTANGLE = [[0, 0], [80, 0], [80, 30], [0, 30]]
 # ---------------------------------------------------------------- random parts and poses
 
 
-
 @st.composite
 def poses(draw) -> tuple[float, float]:
     """A valid pose (radians): phi 20-160 deg, |beta| <= (180 - phi)/2, ends included."""

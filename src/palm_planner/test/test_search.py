@@ -79,6 +79,7 @@ def _goals_document(mu: float) -> dict:
     assert proc.returncode in (0, 1), err
     return json.loads(out.read_text())
 
+
 _planners: dict = {}
 
 
@@ -817,7 +818,6 @@ def test_a_start_that_no_half_tilt_leaves_has_no_plan_and_no_every_map_fallback(
     shares: when neither is allowed from the initial belief the planner says so at once instead
     of building that library (a 12-gon spent 17-26 s on it), and that library has no plan either."""
     from dataclasses import replace
-
 
     part = make_part(WEDGED_AT_START, units="mm")
     settings = load_planner_settings(CONFIG, 0.0, 0.2)

@@ -227,6 +227,7 @@ def test_library_has_every_map_of_a_fine_scan(name, lag):
         codes = lib._codes(d, scan, exact=True)
         maps = {tuple(m_.transitions.items()): m_ for m_ in lib.full[d]}
         motion_codes = [lib._codes(d, np.array([m_.phi]), exact=True)[0] for m_ in lib.full[d]]
+
         def unresolved(phi: float) -> bool:
             return any(a - tol <= phi <= b + tol for a, b in lib.unresolved[d])
 

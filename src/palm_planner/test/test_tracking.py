@@ -38,8 +38,6 @@ class _GeneralZeroFriction(FrictionRange):
         return False
 
 
-
-
 @st.composite
 def tilts(draw) -> tuple[float, float, float]:
     """(phi, beta_a, beta_b): a pure tilt, often a full one (palm horizontal to palm horizontal)."""

@@ -125,6 +125,7 @@ def test_frictionless_tilts_reproduce_the_planners_transitions(path):
     for motion in lib.half + [max(lib.full[d], key=lambda mo: mo.margin) for d in (CW, CCW)]:
         start = settings.limits.start if motion.kind == "half" else tilt_start(motion.direction, motion.phi)
         waypoints = [[math.degrees(p), math.degrees(b)] for p, b in motion.path_from(start)]
+
         def labels(states, phi: float) -> set[str]:
             twins = mech.twins(phi)
             return {f"{s % m}:{PALM_NAMES[s // m]}" for t in states for s in (t, *twins[t])}
