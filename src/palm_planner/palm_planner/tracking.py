@@ -8,6 +8,9 @@ in closed form when the opening is fixed (regions are beta intervals, palm eleva
 linear along a segment), by bisection on sign changes otherwise. With friction the exit pose
 ranges over an interval; it is cut where any state's region boundary lies, so every distinct
 outcome is visited. With mu_max = 0 every step is deterministic: the frictionless model.
+
+The held regions of an opening are `regions.Regions`; what one state meets along either kind of
+segment, `segments`; the event loop over work items and the falls are here.
 """
 from __future__ import annotations
 
