@@ -49,10 +49,15 @@ def half_span(phi: float) -> float:
     return 0.5 * (math.pi - phi)
 
 
-def palm_elevations(phi: float, beta: float) -> tuple[float, float]:
-    """Elevations above horizontal of the left and right palm (CONTRACT section 1)."""
+def palm_elevation(phi: float, beta: float, palm: int) -> float:
+    """Elevation above horizontal of one palm (CONTRACT section 1)."""
     h = half_span(phi)
-    return h - beta, h + beta
+    return h - beta if palm == LEFT else h + beta
+
+
+def palm_elevations(phi: float, beta: float) -> tuple[float, float]:
+    """Elevations above horizontal of the left and right palm."""
+    return palm_elevation(phi, beta, LEFT), palm_elevation(phi, beta, RIGHT)
 
 
 def is_valid_pose(phi: float, beta: float, tol: float = 1e-9) -> bool:

@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from palm_planner.mechanics import COINCIDENT_TOL, LEFT, RIGHT, clip_interval, palm_elevations
+from palm_planner.mechanics import COINCIDENT_TOL, LEFT, RIGHT, clip_interval, palm_elevation
 
 if TYPE_CHECKING:
     from palm_planner.tracking import Tracker, _ItemStep
@@ -212,7 +212,7 @@ class VaryingOpening:
         self._exits: dict[tuple[int, int, float], float] = {}
         # the palm kept horizontal while the cone closes, whose states the other palm pushes
         self.pushed = next((p for p in (LEFT, RIGHT) if b[0] < a[0]
-                            and all(abs(palm_elevations(*x)[p]) <= HORIZONTAL_TOL for x in (a, b))), None)
+                            and all(abs(palm_elevation(*x, p)) <= HORIZONTAL_TOL for x in (a, b))), None)
 
     def pose(self, u: float) -> Pose:
         return (self.a[0] + u * (self.b[0] - self.a[0]), self.a[1] + u * (self.b[1] - self.a[1]))
@@ -358,7 +358,7 @@ def _roll_u(tracker: Tracker, q: int, a: Pose, b: Pose, u_from: float) -> float:
     (elevations are linear along a segment); a palm that is not rising rolls nothing."""
     palm = q // tracker.mech.m
     target = tracker.rolls[q].elevation
-    ea, eb = palm_elevations(*a)[palm], palm_elevations(*b)[palm]
+    ea, eb = palm_elevation(*a, palm), palm_elevation(*b, palm)
     if eb <= ea:
         return math.inf
     e_from = ea + u_from * (eb - ea)
