@@ -6,7 +6,7 @@ cannot be stopped either, `BuildLimit` bounds how many are started at once."""
 from __future__ import annotations
 
 import threading
-from typing import Callable, Generic, TypeVar
+from typing import Callable, Generic, TypeVar, cast
 
 T = TypeVar("T")
 
@@ -19,12 +19,12 @@ class BackgroundBuild(Generic[T]):
         self._done = threading.Event()
         self._value: T | None = None
         self._error: BaseException | None = None
-        self._make = make
+        self._make: Callable[[], T] | None = make
         threading.Thread(target=self._run, name=name, daemon=True).start()
 
     def _run(self) -> None:
         try:
-            self._value = self._make()
+            self._value = cast(Callable[[], T], self._make)()
         except BaseException as e:    # handed to every caller of result()
             self._error = e
         finally:
@@ -48,7 +48,7 @@ class BackgroundBuild(Generic[T]):
             raise RuntimeError("the build has not ended yet")
         if self._error is not None:
             raise self._error
-        return self._value
+        return cast(T, self._value)
 
 
 class BuildsBusy(Exception):

@@ -13,6 +13,7 @@ import math
 import os
 import sys
 from pathlib import Path
+from typing import NoReturn
 
 from palm_planner.config import load_planner_settings
 from palm_planner.errors import PalmInputError
@@ -26,7 +27,7 @@ EXIT_READER_GONE = 128 + 13   # the shell's status of a tool stopped by SIGPIPE
 
 
 class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:  # one line, exit 2
+    def error(self, message: str) -> NoReturn:  # one line, exit 2
         raise PalmInputError(f"usage: {message}")
 
 

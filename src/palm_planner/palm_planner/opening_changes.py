@@ -142,8 +142,9 @@ class OpeningChanges:
             first = above if up else below
             # the stops of the sweep: (the last grid opening it passes before it, target, index):
             # each target, and the farthest grid opening of a band (so the sweep passes them all)
-            todo = [(math.ceil(t / SAMPLE_STEP) - 1 if up else math.floor(t / SAMPLE_STEP) + 1, t, i)
-                    for i, t in enumerate(targets) if t != phi_from and (t > phi_from) == up]
+            todo: list[tuple[int, float | None, int]] = [
+                (math.ceil(t / SAMPLE_STEP) - 1 if up else math.floor(t / SAMPLE_STEP) + 1, t, i)
+                for i, t in enumerate(targets) if t != phi_from and (t > phi_from) == up]
             ends = [b if up else a for a, b in ranges if (b >= first if up else a <= first) and a <= b]
             if ends:
                 todo.append((max(ends) if up else min(ends), None, -1))

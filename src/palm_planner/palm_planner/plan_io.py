@@ -11,6 +11,7 @@ import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -79,7 +80,7 @@ def state_from_json(part: Part, obj: object, where: str) -> int:
 
 def plan_document(plan: Plan) -> dict:
     part = plan.part
-    doc = {
+    doc: dict[str, Any] = {
         "format": PLAN_FORMAT,
         "part": part_to_mapping(part),
         "hull": [[float(x), float(y)] for x, y in part.hull],

@@ -189,8 +189,8 @@ class Planner:
             elif g in complete and (complete[g].steps is not None or not cells_tried):
                 plans.append(complete[g])
             elif g in by_cells:
-                cells = [[round(lo, 12), round(hi, 12)] for lo, hi in by_cells[g].cells]
-                plans.append(self._plan(belief, g, self._plan_steps(by_cells[g].steps), model={"friction_cells": cells}))
+                ranges = [[round(lo, 12), round(hi, 12)] for lo, hi in by_cells[g].cells]
+                plans.append(self._plan(belief, g, self._plan_steps(by_cells[g].steps), model={"friction_cells": ranges}))
             elif steps is None:
                 why = (f"{NO_PLAN_UNDER_MARGIN}, and the time budget ran out while the library of every "
                        f"distinct map was built ({build_goes_on})"
