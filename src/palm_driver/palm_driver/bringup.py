@@ -18,6 +18,7 @@ import subprocess
 import sys
 import threading
 from pathlib import Path
+from typing import NoReturn
 
 from palm_planner.config import find_config_dir
 from palm_planner.errors import PalmInputError
@@ -27,7 +28,7 @@ STOP_TIMEOUT_S = 10.0
 
 
 class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:
+    def error(self, message: str) -> NoReturn:
         raise PalmInputError(f"usage: {message}")
 
 
