@@ -280,9 +280,10 @@ class MotionLibrary:
         Full maps are sampled on the grid. Where a state's outcome differs at two neighbouring
         openings it is known at, it is bisected on its own (the other states need not be
         tracked at the midpoints), down to the resolution where the change may bound a motion
-        (`_state_changes`), and the change is cut in the middle of its last bracket. Each interval's map is the full map at its middle; where a state's
-        outcome there differs from its outcome at an opening it is known at inside the
-        interval, the middle is a sample like the others and the cuts are redone."""
+        (`_state_changes`), and the change is cut in the middle of its last bracket. Each
+        interval's map is the full map at its middle; where a state's outcome there differs
+        from its outcome at an opening it is known at inside the interval, the middle is a
+        sample like the others and the cuts are redone."""
         lo, hi = self.limits.phi_min, self.limits.phi_max
         if hi - lo <= self.resolution:
             mid = 0.5 * (lo + hi)
