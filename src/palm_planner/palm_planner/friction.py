@@ -16,8 +16,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from palm_planner.errors import PalmInputError
-from palm_planner.mechanics import (LEFT, Configuration, Configurations, ConeMechanics, _clip_to_half_span, _cross,
-                                    clip_to_limits)
+from palm_planner.mechanics import (LEFT, ConeMechanics, Configuration, Configurations, clip_to_half_span,
+                                    clip_to_limits, cross_z)
 
 
 @dataclass(frozen=True)
@@ -184,7 +184,7 @@ def held_regions_many(cfgs: Configurations, mu) -> tuple[np.ndarray, np.ndarray]
     each [:, k] the same numbers as held_regions at opening k."""
     mu = np.asarray(mu, dtype=float).reshape(-1)
     lo, hi = feasible_reactions(cfgs.contacts, cfgs.contact_normals, mu.reshape(mu.shape + (1, 1, 1, 1)))
-    return _clip_to_half_span(lo, hi, 0.5 * (math.pi - cfgs.phi)[None, :, None])
+    return clip_to_half_span(lo, hi, 0.5 * (math.pi - cfgs.phi)[None, :, None])
 
 
 def push_tips(contacts: np.ndarray, normals: np.ndarray, phi, on_left: np.ndarray, mu) -> np.ndarray:
@@ -212,17 +212,17 @@ def push_tips(contacts: np.ndarray, normals: np.ndarray, phi, on_left: np.ndarra
     slip_q = np.where(np.asarray(phi, dtype=float) <= 0.5 * math.pi, 1.0, -1.0)[..., None, None]
     f_p = n_p - mu[..., None] * out_p                         # (L, ..., S, 2)
     f_q = n_q - mu[..., None] * slip_q * out_q
-    den = _cross(f_p, f_q)
-    total = _cross(n_p, f_q) / den                            # N0 + N1 (gravity's reaction is n_p)
-    push = _cross(f_p, n_p) / den                             # NQ
+    den = cross_z(f_p, f_q)
+    total = cross_z(n_p, f_q) / den                            # N0 + N1 (gravity's reaction is n_p)
+    push = cross_z(f_p, n_p) / den                             # NQ
     r0, r1, rq = contacts[..., 0, :], contacts[..., 1, :], contacts[..., 2, :]
-    k0, k1 = _cross(r0, f_p), _cross(r1, f_p)
-    n1 = (-push * _cross(rq, f_q) - total * k0) / (k1 - k0)
+    k0, k1 = cross_z(r0, f_p), cross_z(r1, f_p)
+    n1 = (-push * cross_z(rq, f_q) - total * k0) / (k1 - k0)
     n0 = total - n1
     # the support vertex's height above P: at the hinge (height 0) the push moves nothing
     height = (rq - r0)[..., 0] * n_p[..., 0] + (rq - r0)[..., 1] * n_p[..., 1]
     size = np.abs(r0[..., 0]) + np.abs(r0[..., 1]) + np.abs(r1[..., 0]) + np.abs(r1[..., 1])
-    pushing = ((den * _cross(n_p, n_q) > 0.0) & (push >= 0.0) & (total > 0.0) & (mu > 0.0)
+    pushing = ((den * cross_z(n_p, n_q) > 0.0) & (push >= 0.0) & (total > 0.0) & (mu > 0.0)
                & (height > 1e-9 * size))
     tol = 1e-12 * total
     return np.where(pushing & (n1 < -tol), 1, np.where(pushing & (n0 < -tol), -1, 0))

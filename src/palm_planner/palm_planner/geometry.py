@@ -17,7 +17,8 @@ METRES_PER_UNIT = {"mm": 1e-3, "cm": 1e-2, "m": 1.0, "in": 0.0254}
 MAX_COORDINATE = 1e12   # in part units; keeps every product the geometry forms finite
 
 
-def _cross(o: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+def cross(o: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+    """z of (a - o) x (b - o): positive where o, a, b turn left (counter-clockwise)."""
     return float((a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0]))
 
 
@@ -64,7 +65,7 @@ def convex_hull(points: np.ndarray, tol: float) -> np.ndarray:
         """Andrew's monotone chain, strict: every point not a left turn is dropped."""
         out: list[np.ndarray] = []
         for p in seq:
-            while len(out) >= 2 and _cross(out[-2], out[-1], p) <= 0.0:
+            while len(out) >= 2 and cross(out[-2], out[-1], p) <= 0.0:
                 out.pop()
             out.append(p)
         return out
@@ -88,7 +89,7 @@ def _drop_flat_vertices(hull: np.ndarray, points: np.ndarray, tol: float) -> np.
     def depth(k: int) -> float:
         """How far vertex k lies outside the chord of its neighbours."""
         prev, nxt = hull[k - 1], hull[(k + 1) % len(hull)]
-        return -_cross(prev, nxt, hull[k]) / float(np.linalg.norm(nxt - prev))
+        return -cross(prev, nxt, hull[k]) / float(np.linalg.norm(nxt - prev))
 
     def chord_holds_all(k: int) -> bool:
         """Whether every point lies within tol outside the chord that would replace vertex k."""
@@ -109,15 +110,15 @@ def _drop_flat_vertices(hull: np.ndarray, points: np.ndarray, tol: float) -> np.
 def _segments_intersect(p1, p2, q1, q2, tol: float, slack: float) -> bool:
     """Whether two segments cross or touch, to `tol` on cross products (an area) and `slack`
     on coordinates (a length), so the answer does not depend on the units of the outline."""
-    d1, d2 = _cross(q1, q2, p1), _cross(q1, q2, p2)
-    d3, d4 = _cross(p1, p2, q1), _cross(p1, p2, q2)
+    d1, d2 = cross(q1, q2, p1), cross(q1, q2, p2)
+    d3, d4 = cross(p1, p2, q1), cross(p1, p2, q2)
     if ((d1 > tol and d2 < -tol) or (d1 < -tol and d2 > tol)) and (
         (d3 > tol and d4 < -tol) or (d3 < -tol and d4 > tol)
     ):
         return True
 
     def on_segment(a, b, p) -> bool:
-        return (abs(_cross(a, b, p)) <= tol
+        return (abs(cross(a, b, p)) <= tol
                 and min(a[0], b[0]) - slack <= p[0] <= max(a[0], b[0]) + slack
                 and min(a[1], b[1]) - slack <= p[1] <= max(a[1], b[1]) + slack)
 
@@ -158,7 +159,7 @@ def validate_outline(vertices: np.ndarray) -> np.ndarray:
             if j == i + 1 or (i == 0 and j == n - 1):
                 # adjacent edges share a vertex; they must not fold back onto each other
                 a, b, c = (v[i], v[j], v[(j + 1) % n]) if j == i + 1 else (v[j], v[0], v[1])
-                if abs(_cross(a, b, c)) <= tol and np.dot(b - a, c - b) < 0:
+                if abs(cross(a, b, c)) <= tol and np.dot(b - a, c - b) < 0:
                     raise PalmInputError(f"outline is self-intersecting: edge {i} folds back onto its neighbour")
                 continue
             if _segments_intersect(v[i], v[(i + 1) % n], v[j], v[(j + 1) % n], tol, 1e-9 * size):
@@ -170,7 +171,7 @@ def validate_outline(vertices: np.ndarray) -> np.ndarray:
 
 def _point_strictly_inside_convex(hull: np.ndarray, p: np.ndarray, tol: float) -> bool:
     n = len(hull)
-    return all(_cross(hull[i], hull[(i + 1) % n], p) > tol * np.linalg.norm(hull[(i + 1) % n] - hull[i])
+    return all(cross(hull[i], hull[(i + 1) % n], p) > tol * np.linalg.norm(hull[(i + 1) % n] - hull[i])
                for i in range(n))
 
 

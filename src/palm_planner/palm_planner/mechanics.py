@@ -69,7 +69,8 @@ def _rot(angle: np.ndarray) -> np.ndarray:
     return np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+def cross_z(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """z of a x b for arrays of 2-vectors (last axis x, y)."""
     return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
 
 
@@ -118,7 +119,7 @@ def clip_interval(lo: float, hi: float, phi: float) -> tuple[float, float]:
     return lo, hi
 
 
-def _clip_to_half_span(lo: np.ndarray, hi: np.ndarray, h) -> tuple[np.ndarray, np.ndarray]:
+def clip_to_half_span(lo: np.ndarray, hi: np.ndarray, h) -> tuple[np.ndarray, np.ndarray]:
     """clip_to_limits with the half span given (an array of them, one per opening)."""
     lo = np.where(lo <= -h + BOUNDARY_TOL, -np.inf, lo)
     hi = np.where(hi >= h - BOUNDARY_TOL, np.inf, hi)
@@ -126,7 +127,7 @@ def _clip_to_half_span(lo: np.ndarray, hi: np.ndarray, h) -> tuple[np.ndarray, n
     return np.where(empty, np.nan, lo), np.where(empty, np.nan, hi)
 
 
-def _keep_other_palm_end_inside(lo: np.ndarray, hi: np.ndarray, h, on_left) -> tuple[np.ndarray, np.ndarray]:
+def keep_other_palm_end_inside(lo: np.ndarray, hi: np.ndarray, h, on_left) -> tuple[np.ndarray, np.ndarray]:
     """A state's region end where the other palm is horizontal (beta = -h on the left palm,
     +h on the right) is no rest (see `ConeMechanics._region_from_margins`): keep it just inside
     the valid range, so the limit clip does not make it an end no motion can pass. h may be
@@ -261,8 +262,8 @@ class ConeMechanics:
         contacts = np.stack([r0, r1, rj], 1)
         normals = np.stack([n_p, n_p, n_q], 1)
         reach = np.linalg.norm(contacts + com[:, None, :], axis=2).max(axis=1)
-        k0, k1, kj = _cross(r0, n_p), _cross(r1, n_p), _cross(rj, n_q)
-        d = _cross(n_p, n_q)
+        k0, k1, kj = cross_z(r0, n_p), cross_z(r1, n_p), cross_z(rj, n_q)
+        d = cross_z(n_p, n_q)
         # f_P = (nQy sin b - nQx cos b)/d ; f_Q = (-nPy sin b + nPx cos b)/d
         fp = np.stack([n_q[:, 1], -n_q[:, 0]], -1) / d[:, None]
         fq = np.stack([-n_p[:, 1], n_p[:, 0]], -1) / d[:, None]
@@ -340,8 +341,8 @@ class ConeMechanics:
         contacts = np.stack([r0, r1, rj], 2)                         # (K, S, 3, 2)
         normals = np.stack([n_p, n_p, n_q], 2)
         reach = np.linalg.norm(contacts + com[:, :, None, :], axis=3).max(axis=2)
-        k0, k1, kj = _cross(r0, n_p), _cross(r1, n_p), _cross(rj, n_q)
-        d = _cross(n_p, n_q)
+        k0, k1, kj = cross_z(r0, n_p), cross_z(r1, n_p), cross_z(rj, n_q)
+        d = cross_z(n_p, n_q)
         fp = np.stack([n_q[..., 1], -n_q[..., 0]], -1) / d[..., None]
         fq = np.stack([-n_p[..., 1], n_p[..., 0]], -1) / d[..., None]
         m0 = -(fp * k0[..., None] + fq * kj[..., None])
@@ -350,8 +351,8 @@ class ConeMechanics:
         c = np.arctan2(coef[..., 0], coef[..., 1])
         lo = np.max(c - 0.5 * math.pi, axis=2)
         hi = np.min(c + 0.5 * math.pi, axis=2)
-        lo, hi = _keep_other_palm_end_inside(lo, hi, h[:, None], left[None, :])
-        lo, hi = _clip_to_half_span(lo, hi, h[:, None])
+        lo, hi = keep_other_palm_end_inside(lo, hi, h[:, None], left[None, :])
+        lo, hi = clip_to_half_span(lo, hi, h[:, None])
         lo, hi = self.close_twin_gaps(phis, psi, lo, hi, states)
         return Configurations(phis, psi, contacts, reach, coef, lo, hi, normals)
 
@@ -369,7 +370,7 @@ class ConeMechanics:
         c = np.arctan2(coef[..., 0], coef[..., 1])          # (2m, 2)
         lo = np.max(c - 0.5 * math.pi, axis=1)
         hi = np.min(c + 0.5 * math.pi, axis=1)
-        lo, hi = _keep_other_palm_end_inside(lo, hi, half_span(phi), on_left)
+        lo, hi = keep_other_palm_end_inside(lo, hi, half_span(phi), on_left)
         return clip_to_limits(lo, hi, phi)
 
     def close_twin_gaps(self, phis: np.ndarray, psi: np.ndarray, lo: np.ndarray, hi: np.ndarray,

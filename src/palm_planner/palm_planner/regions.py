@@ -10,7 +10,7 @@ from functools import cached_property
 import numpy as np
 
 from palm_planner.friction import feasible_reactions, push_tips
-from palm_planner.mechanics import ConeMechanics, Configuration, _clip_to_half_span
+from palm_planner.mechanics import ConeMechanics, Configuration, clip_to_half_span
 
 TWO_PI = 2.0 * math.pi
 JAM_FRACTIONS = np.array([0.1, 0.3, 0.5, 0.7, 0.9])   # where two-vertex rests are checked in a stretch
@@ -148,7 +148,7 @@ def level_regions(contacts: np.ndarray, normals: np.ndarray, mu: float, h: np.nd
     if mu == 0.0:
         return zero_lo, zero_hi
     lo, hi = feasible_reactions(contacts, normals, mu)
-    return at_least_frictionless(*_clip_to_half_span(lo, hi, h), zero_lo, zero_hi)
+    return at_least_frictionless(*clip_to_half_span(lo, hi, h), zero_lo, zero_hi)
 
 
 @dataclass(frozen=True)

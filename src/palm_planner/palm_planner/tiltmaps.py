@@ -28,7 +28,7 @@ import numpy as np
 import numpy.ma  # noqa: F401  (np.unique imports it on its first call, 15-25 ms; here that is import time)
 
 from palm_planner.mechanics import (COINCIDENT_TOL, PIVOT_TIE_ROUNDING, ConeMechanics, Configurations,
-                                   _clip_to_half_span, _keep_other_palm_end_inside, one_rest, pivot_gap)
+                                    clip_to_half_span, keep_other_palm_end_inside, one_rest, pivot_gap)
 
 FAIL = -1      # the tilt must not be used from this state: a contact would leave the palm
 ABSENT = -2    # the state cannot rest at the tilt's start (not in the transition map)
@@ -91,8 +91,8 @@ def fast_configurations(mech: ConeMechanics, phis) -> Configurations:
     c0, c1 = np.arctan2(a0, b0), np.arctan2(a1, b1)
     lo = np.maximum(c0, c1) - 0.5 * math.pi
     hi = np.minimum(c0, c1) + 0.5 * math.pi
-    lo, hi = _keep_other_palm_end_inside(lo, hi, h, left)
-    lo, hi = _clip_to_half_span(lo, hi, h)
+    lo, hi = keep_other_palm_end_inside(lo, hi, h, left)
+    lo, hi = clip_to_half_span(lo, hi, h)
     lo, hi = mech.close_twin_gaps(phis, psi, lo, hi)
     coef = np.stack([a0, b0, a1, b1], -1).reshape(lo.shape + (2, 2))
     return Configurations(phis, psi, None, reach, coef, lo, hi)

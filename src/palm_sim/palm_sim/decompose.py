@@ -9,10 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from palm_planner.errors import PalmInputError
-
-
-def _cross(o: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
-    return float((a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0]))
+from palm_planner.geometry import cross
 
 
 def _ccw_without_collinear(outline: np.ndarray, tol: float) -> np.ndarray:
@@ -27,7 +24,7 @@ def _ccw_without_collinear(outline: np.ndarray, tol: float) -> np.ndarray:
         changed = False
         for k in range(len(keep)):
             a, b, c = keep[k - 1], keep[k], keep[(k + 1) % len(keep)]
-            if abs(_cross(a, b, c)) <= tol * np.linalg.norm(c - a):
+            if abs(cross(a, b, c)) <= tol * np.linalg.norm(c - a):
                 keep.pop(k)
                 changed = True
                 break
@@ -35,7 +32,7 @@ def _ccw_without_collinear(outline: np.ndarray, tol: float) -> np.ndarray:
 
 
 def _inside_triangle(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray, tol: float) -> bool:
-    return _cross(a, b, p) >= -tol and _cross(b, c, p) >= -tol and _cross(c, a, p) >= -tol
+    return cross(a, b, p) >= -tol and cross(b, c, p) >= -tol and cross(c, a, p) >= -tol
 
 
 def triangulate(poly: np.ndarray, tol: float) -> list[tuple[int, int, int]]:
@@ -46,7 +43,7 @@ def triangulate(poly: np.ndarray, tol: float) -> list[tuple[int, int, int]]:
         for k in range(len(idx)):
             i0, i1, i2 = idx[k - 1], idx[k], idx[(k + 1) % len(idx)]
             a, b, c = poly[i0], poly[i1], poly[i2]
-            if _cross(a, b, c) <= tol:
+            if cross(a, b, c) <= tol:
                 continue  # reflex vertex
             others = (poly[j] for j in idx if j not in (i0, i1, i2))
             if any(_inside_triangle(p, a, b, c, tol) for p in others):
@@ -62,7 +59,7 @@ def triangulate(poly: np.ndarray, tol: float) -> list[tuple[int, int, int]]:
 
 def _is_convex(poly: np.ndarray, ring: list[int], tol: float) -> bool:
     n = len(ring)
-    return all(_cross(poly[ring[k - 1]], poly[ring[k]], poly[ring[(k + 1) % n]]) >= -tol
+    return all(cross(poly[ring[k - 1]], poly[ring[k]], poly[ring[(k + 1) % n]]) >= -tol
                for k in range(n))
 
 
