@@ -18,22 +18,16 @@ import subprocess
 import sys
 import threading
 from pathlib import Path
-from typing import NoReturn
 
 from palm_planner.config import find_config_dir
-from palm_planner.errors import PalmInputError
+from palm_planner.errors import OneLineParser, PalmInputError
 from palm_planner.part_io import load_part
 
 STOP_TIMEOUT_S = 10.0
 
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> NoReturn:
-        raise PalmInputError(f"usage: {message}")
-
-
 def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="palm-bringup", description="Start the two-palm orienter's ROS 2 nodes.")
+    p = OneLineParser(prog="palm-bringup", description="Start the two-palm orienter's ROS 2 nodes.")
     p.add_argument("--part", help="the simulated part (default: config/parts/pentagon.yaml)")
     p.add_argument("--mu", type=float, help="friction in the simulator (default: config/sim.yaml)")
     p.add_argument("--sim-time-scale", type=float, help="simulated seconds per wall second (default: config/sim.yaml)")

@@ -29,7 +29,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import replace
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import Any
 from uuid import uuid4
 
 import numpy as np
@@ -44,7 +44,7 @@ from unique_identifier_msgs.msg import UUID
 from palm_interfaces.action import ExecutePlan
 from palm_interfaces.srv import PlanHoming
 from palm_planner.cli import parse_state, write_plan
-from palm_planner.errors import PalmInputError
+from palm_planner.errors import OneLineParser, PalmInputError
 from palm_planner.part_io import load_part
 from palm_planner.plan_io import plan_document, plan_from_document, read_plan
 from palm_planner.ros_convert import PLAN_HOMING, homing_request, pose_from_joints, step_msgs
@@ -53,11 +53,6 @@ from palm_planner.ros_types import message_types
 
 class ServiceError(Exception):
     """The service did not answer, or answered with a failure: exit status 2."""
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> NoReturn:  # one line, exit 2
-        raise PalmInputError(f"usage: {message}")
 
 
 def _seconds(value: str) -> float:
@@ -324,9 +319,9 @@ def run_plan(args: argparse.Namespace, ros_args: list[str]) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="palm-client", description="Use the two-palm parts orienter's ROS 2 nodes from the "
-                "command line. Arguments after --ros-args go to ROS (remapping, ...).")
-    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    p = OneLineParser(prog="palm-client", description="Use the two-palm parts orienter's ROS 2 nodes from the "
+                      "command line. Arguments after --ros-args go to ROS (remapping, ...).")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
     add_plan(sub)
     add_execute(sub)
     return p

@@ -13,10 +13,9 @@ import math
 import os
 import sys
 from pathlib import Path
-from typing import NoReturn
 
 from palm_planner.config import load_planner_settings
-from palm_planner.errors import PalmInputError
+from palm_planner.errors import OneLineParser, PalmInputError
 from palm_planner.mechanics import PALM_NAMES
 from palm_planner.part_io import load_part
 from palm_planner.plan_io import GOALS_FORMAT, Plan, plan_document, write_json_atomic
@@ -24,11 +23,6 @@ from palm_planner.planning import Planner
 
 
 EXIT_READER_GONE = 128 + 13   # the shell's status of a tool stopped by SIGPIPE
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> NoReturn:  # one line, exit 2
-        raise PalmInputError(f"usage: {message}")
 
 
 def parse_state(text: str, edge_count: int) -> int:
@@ -53,8 +47,8 @@ def _friction(value: str) -> float:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="palm-plan", description="Plan tilts of the two-palm cone that bring a part to a goal "
-                "state from an unknown (or known) initial state, with no sensors.")
+    p = OneLineParser(prog="palm-plan", description="Plan tilts of the two-palm cone that bring a part to a goal "
+                      "state from an unknown (or known) initial state, with no sensors.")
     p.add_argument("part", help="part file (YAML, CONTRACT section 2)")
     goal = p.add_mutually_exclusive_group()
     goal.add_argument("--goal", metavar="EDGE:PALM", help="the goal state")

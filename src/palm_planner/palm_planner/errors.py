@@ -2,7 +2,19 @@
 
 Commands turn it into exit status 2, ROS nodes into `success = false`.
 """
+from __future__ import annotations
+
+import argparse
+from typing import NoReturn
 
 
 class PalmInputError(ValueError):
     """Bad input (part file, plan file, request or parameter)."""
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """argparse whose usage errors are a PalmInputError (one line, exit 2) instead of a usage
+    dump and exit."""
+
+    def error(self, message: str) -> NoReturn:
+        raise PalmInputError(f"usage: {message}")
