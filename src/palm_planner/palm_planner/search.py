@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from palm_planner import frictionless_search as fs
-from palm_planner.bitsets import bits, mask_of
+from palm_planner.bitsets import bits, mask_of, unpack_masks
 from palm_planner.mechanics import LEFT, PALM_NAMES
 from palm_planner.motions import CCW, CW, Motion, MotionLibrary, landing_palm
 from palm_planner.tiltmaps import fast_configurations
@@ -108,20 +108,19 @@ class HomingSearch:
 
     def _move_tables(self, side: int | None) -> tuple[np.ndarray, np.ndarray]:
         """The motions from palm `side` horizontal (None: the half tilts) as arrays, kept:
-        (M, S, S) 0/1 (uint16, to be summed over states), the states each motion may take each
-        state to, and (M, S) bool, the states it must not be used from (no outcome, or a
-        failure)."""
+        (M, S, S) bool, the states each motion may take each state to, and (M, S) bool, the
+        states it must not be used from (no outcome, or a failure)."""
         tables = self._arrays.get(side)
         if tables is None:
             n = self.n_states
             moves = self._moves(side)
-            to = np.zeros((len(moves), n, n), dtype=np.uint16)
+            to = np.zeros((len(moves), n, n), dtype=bool)
             banned = np.ones((len(moves), n), dtype=bool)
             for i, motion in enumerate(moves):
                 for q, out in motion.transitions.items():
                     if not out.failure:
                         banned[i, q] = False
-                        to[i, q, list(out.states)] = 1
+                        to[i, q, list(out.states)] = True
             tables = self._arrays[side] = (to, banned)
         return tables
 
@@ -145,12 +144,9 @@ class HomingSearch:
                 targets = sorted(band)
                 masks = self.library.opening_change_masks(q, side, phi, targets, [band[t] for t in targets], deadline)
                 after = dict(zip(targets, masks))
-                for i, motion in enumerate(moves):
-                    r = after[motion.phi]
-                    if r is None:
-                        banned[i] = True
-                    else:
-                        moved[i, list(bits(r))] = True
+                rows_of = [after[motion.phi] for motion in moves]
+                banned[:] = [r is None for r in rows_of]
+                moved[:] = unpack_masks([r or 0 for r in rows_of], self.n_states)
             rows = self._rows[key] = (moved, banned)
         return rows
 
@@ -170,7 +166,7 @@ class HomingSearch:
             moved |= rows
             refused |= no
         refused |= (moved & banned).any(axis=1)
-        img = np.matmul(moved[:, None, :].astype(np.uint16), to)[:, 0, :] > 0
+        img = (moved[:, :, None] & to).any(axis=1)
         packed = np.packbits(img, axis=1, bitorder="little")
         return [None if no else int.from_bytes(row.tobytes(), "little") for no, row in zip(refused.tolist(), packed)]
 

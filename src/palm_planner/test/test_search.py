@@ -21,7 +21,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from palm_planner import motions
-from palm_planner.bitsets import bits, mask_of
+from palm_planner.bitsets import bits, mask_of, unpack_masks
 from palm_planner.config import PlannerSettings, load_planner_settings
 from palm_planner.errors import PalmInputError
 from palm_planner.friction import FrictionRange
@@ -432,6 +432,16 @@ def test_library_motions_lie_in_resolved_intervals(name):
         for motion in lib.full[direction]:
             assert motion.phi_hi - motion.phi_lo >= lib.resolution
             assert motion.margin >= 0.5 * lib.resolution, math.degrees(motion.phi)
+
+
+@given(st.integers(1, 130).flatmap(lambda n: st.tuples(st.just(n), st.lists(st.integers(0, (1 << n) - 1), max_size=8))))
+def test_unpacked_masks_hold_the_states_of_each_mask(case):
+    """bitsets.unpack_masks: row i is True exactly at the states of masks[i] (sets of more
+    than 64 states too: the 48-gons have 96)."""
+    n, masks = case
+    rows = unpack_masks(masks, n)
+    assert rows.shape == (len(masks), n) and rows.dtype == bool
+    assert [tuple(np.flatnonzero(row).tolist()) for row in rows] == [bits(m) for m in masks]
 
 
 @given(st.lists(st.tuples(st.floats(20.0, 160.0), st.floats(0.005, 3.0)), min_size=1, max_size=6),
