@@ -17,4 +17,7 @@ class OneLineParser(argparse.ArgumentParser):
     dump and exit."""
 
     def error(self, message: str) -> NoReturn:
+        if message.endswith("expected one argument"):
+            # (argparse takes a value such as -1:left for an option of its own)
+            message += " (a value that starts with '-' goes as --option=VALUE)"
         raise PalmInputError(f"usage: {message}")

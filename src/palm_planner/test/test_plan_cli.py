@@ -329,7 +329,7 @@ def test_bad_part_file_exits_2(tmp_path, capsys, case):
     (["--goal", "3:middle"], "EDGE:PALM"),
     (["--goal", "x:left"], "EDGE:PALM"),
     (["--goal=-1:left"], "EDGE:PALM"),
-    (["--goal", "-1:left"], "usage"),
+    (["--goal", "-1:left"], "goes as --option=VALUE"),
     (["--goal", "5:left"], "edges 0..4"),
     (["--goal", "99:right"], "edges 0..4"),
     (["--goal", "0:left", "--initial", "7:up"], "EDGE:PALM"),
