@@ -128,10 +128,13 @@ def one_run(part, settings, stage: list) -> dict:
                            "deferred": lib.full_deferred,
                            "goals": len(planner.goal_states)}]
     results = []
+    searched_s = []
     inner = planner.search.search
 
-    def recording(*args, **kwargs):      # keeps the SearchResult (node count); negligible cost
+    def recording(*args, **kwargs):      # keeps the SearchResult (node count) and its time; negligible cost
+        t = time.perf_counter()
         r = inner(*args, **kwargs)
+        searched_s.append(time.perf_counter() - t)
         results.append(r)
         return r
 
@@ -146,6 +149,7 @@ def one_run(part, settings, stage: list) -> dict:
             # the build limit stopped the search or a fallback first)
             "unanswered": sum(p.steps is None and not p.unreachable for p in plans),
             "nodes": results[0].nodes if results else None,
+            "first_search_s": searched_s[0] if searched_s else None,
             "exhausted": results[0].exhausted if results else None,
             "fallback": bool(getattr(results[0], "fallback", False)) if results else False,
             "lengths": lengths,
@@ -433,7 +437,13 @@ def row_md(spec: dict, res: dict, budget: float) -> str:
     nodes = f"{res['nodes']}" + ("" if res["exhausted"] else " (BFS stopped; pair merging)" if res.get("fallback")
                                  else " (stopped)")
     if res.get("unanswered"):
-        nodes += f" ({res['unanswered']} goals unanswered: stopped by the time budget)"
+        # the search ran to its end without them (no plan under the margin) and a fallback
+        # (friction cells, the library of every distinct map) took the rest of the budget; or
+        # the search itself stopped
+        first = res.get("first_search_s")
+        nodes += (f" (searched to the end in {fmt_t(first)}: no plan under the margin; {res['unanswered']} goals "
+                  "unanswered: the fallbacks stopped by the time budget)" if res["exhausted"] and first is not None
+                  else f" ({res['unanswered']} goals unanswered: stopped by the time budget)")
     lengths = res.get("lengths")
     steps = (f"{lengths[0]}/{lengths[len(lengths) // 2]}/{lengths[-1]}" if lengths else "-") if lengths is not None else ""
     shortest = f"{res['shortest']}/{res['planned']}" if res.get("shortest") is not None else ""
