@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from palm_planner import frictionless_search as fs
-from palm_planner.bitsets import bits, mask_of, unpack_masks
+from palm_planner.bitsets import bits, bitset_words, mask_of, unpack_masks
 from palm_planner.mechanics import LEFT, PALM_NAMES
 from palm_planner.motions import CCW, CW, Motion, MotionLibrary, landing_palm
 from palm_planner.tiltmaps import fast_configurations
@@ -108,8 +108,9 @@ class HomingSearch:
 
     def _move_tables(self, side: int | None) -> tuple[np.ndarray, np.ndarray]:
         """The motions from palm `side` horizontal (None: the half tilts) as arrays, kept:
-        (M, S, S) bool, the states each motion may take each state to, and (M, S) bool, the
-        states it must not be used from (no outcome, or a failure)."""
+        (M, S, W) uint64, the states each motion may take each state to as bitsets
+        (`bitset_words`: a belief's image is their union over its states, word by word), and
+        (M, S) bool, the states it must not be used from (no outcome, or a failure)."""
         tables = self._arrays.get(side)
         if tables is None:
             n = self.n_states
@@ -121,7 +122,7 @@ class HomingSearch:
                     if not out.failure:
                         banned[i, q] = False
                         to[i, q, list(out.states)] = True
-            tables = self._arrays[side] = (to, banned)
+            tables = self._arrays[side] = (bitset_words(to), banned)
         return tables
 
     def _change_rows(self, q: int, side: int, phi: float, deadline: float) -> tuple[np.ndarray, np.ndarray]:
@@ -166,9 +167,8 @@ class HomingSearch:
             moved |= rows
             refused |= no
         refused |= (moved & banned).any(axis=1)
-        img = (moved[:, :, None] & to).any(axis=1)
-        packed = np.packbits(img, axis=1, bitorder="little")
-        return [None if no else int.from_bytes(row.tobytes(), "little") for no, row in zip(refused.tolist(), packed)]
+        img = np.bitwise_or.reduce(np.where(moved[:, :, None], to, np.uint64(0)), axis=1)
+        return [None if no else int.from_bytes(row.tobytes(), "little") for no, row in zip(refused.tolist(), img)]
 
     def _children(self, node: tuple, deadline: float = math.inf):
         """(child node, motion) for every motion allowed from a node; none more once past the

@@ -21,7 +21,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from palm_planner import motions
-from palm_planner.bitsets import bits, mask_of, unpack_masks
+from palm_planner.bitsets import bits, bitset_words, mask_of, unpack_masks
 from palm_planner.config import PlannerSettings, load_planner_settings
 from palm_planner.errors import PalmInputError
 from palm_planner.friction import FrictionRange
@@ -442,6 +442,18 @@ def test_unpacked_masks_hold_the_states_of_each_mask(case):
     rows = unpack_masks(masks, n)
     assert rows.shape == (len(masks), n) and rows.dtype == bool
     assert [tuple(np.flatnonzero(row).tolist()) for row in rows] == [bits(m) for m in masks]
+
+
+@given(st.integers(1, 130).flatmap(lambda n: st.tuples(st.just(n), st.lists(st.integers(0, (1 << n) - 1), max_size=8))))
+def test_bitset_words_read_back_as_the_masks_and_unite_word_by_word(case):
+    """bitsets.bitset_words: each row's words, read little-endian, are its mask, and the union
+    of rows word by word is the union of their masks (as HomingSearch._images takes it)."""
+    n, masks = case
+    words = bitset_words(unpack_masks(masks, n))
+    assert words.shape == (len(masks), (n + 63) // 64)
+    assert [int.from_bytes(row.tobytes(), "little") for row in words] == masks
+    union = np.bitwise_or.reduce(words, axis=0) if masks else np.zeros((n + 63) // 64, dtype="<u8")
+    assert int.from_bytes(union.tobytes(), "little") == mask_of(q for m in masks for q in bits(m))
 
 
 @given(st.lists(st.tuples(st.floats(20.0, 160.0), st.floats(0.005, 3.0)), min_size=1, max_size=6),
