@@ -26,6 +26,7 @@ import bisect
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -89,10 +90,10 @@ class Motion:
     # the map was seen at, as the half tilts' are)
     end_error: float = 0.0
 
-    @property
+    @cached_property
     def margin(self) -> float:
         """How far the opening may be off before the outcome can change (for certain: the ends'
-        error taken off)."""
+        error taken off); kept, as the search reads it for every belief it reaches."""
         return max(0.0, min(self.phi - self.phi_lo, self.phi_hi - self.phi) - self.end_error)
 
     def path_from(self, pose: Pose) -> list[Pose]:

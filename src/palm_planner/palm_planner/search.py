@@ -68,6 +68,7 @@ class HomingSearch:
             self.automaton = None
         self._arrays: dict[int | None, tuple[np.ndarray, np.ndarray]] = {}     # _move_tables
         self._rows: dict[tuple[int, int, float], tuple[np.ndarray, np.ndarray]] = {}   # _change_rows
+        self._landing_rows: dict[int | None, list[tuple[Motion, int, int]]] = {}     # _landings
 
     def _opening_invariant(self) -> tuple[int, int]:
         """Per horizontal palm (left, right): the states on it that no change of opening can
@@ -168,24 +169,34 @@ class HomingSearch:
             refused |= no
         refused |= (moved & banned).any(axis=1)
         img = np.bitwise_or.reduce(np.where(moved[:, :, None], to, np.uint64(0)), axis=1)
-        return [None if no else int.from_bytes(row.tobytes(), "little") for no, row in zip(refused.tolist(), img)]
+        # (one word: its Python ints at once; more: each row's words read as one number)
+        masks = img[:, 0].tolist() if img.shape[1] == 1 else [int.from_bytes(row.tobytes(), "little") for row in img]
+        return [None if no else mask for no, mask in zip(refused.tolist(), masks)]
 
     def _children(self, node: tuple, deadline: float = math.inf):
         """(child node, motion) for every motion allowed from a node; none more once past the
         deadline (with friction one node's images, opening changes and all, can take minutes)."""
         belief, side, phi = node
-        moves = self._moves(side)
         try:
             if time.monotonic() > deadline:
                 raise OutOfTime
             images = self._images(belief, side, phi, deadline)
         except OutOfTime:
             return
-        for motion, img in zip(moves, images):
+        for (motion, palm, invariant), img in zip(self._landings(side), images):
             if img:
-                palm = landing_palm(motion.direction)
-                key_phi = None if not img & ~self.opening_invariant[palm] else motion.phi
+                key_phi = None if not img & ~invariant else motion.phi
                 yield (img, palm, key_phi), motion
+
+    def _landings(self, side: int | None) -> list[tuple[Motion, int, int]]:
+        """Per motion from palm `side` horizontal: the motion, the palm horizontal after it and
+        the states on that palm no change of opening moves (`opening_invariant`), kept."""
+        rows = self._landing_rows.get(side)
+        if rows is None:
+            rows = self._landing_rows[side] = [
+                (motion, landing_palm(motion.direction), self.opening_invariant[landing_palm(motion.direction)])
+                for motion in self._moves(side)]
+        return rows
 
     def _shortest(self, start: tuple, accept, max_nodes: int, deadline: float) -> list[tuple] | None:
         """Shortest path (as (motion, node) pairs) from `start` to a node whose belief
@@ -242,6 +253,7 @@ class HomingSearch:
             return self._search_frictionless(initial, goal_classes, time_budget)
         deadline = time.monotonic() + time_budget
         class_masks = {g: mask_of(c) for g, c in goal_classes.items()}
+        largest = max((cm.bit_count() for cm in class_masks.values()), default=0)
         start = (mask_of(initial), None, None)
         # node -> (bottleneck margin, parent node, motion)
         seen: dict[tuple, tuple[float, tuple | None, Motion | None]] = {start: (math.inf, None, None)}
@@ -268,10 +280,12 @@ class HomingSearch:
                     out_of_budget = True
                     break
             seen.update(layer)
+            # (a belief in a goal's class has at most as many states as the largest class)
+            small = [n for n in layer if n[0].bit_count() <= largest]
             for g, cm in class_masks.items():
                 if g in best:
                     continue
-                hits = [n for n in layer if not n[0] & ~cm]
+                hits = [n for n in small if not n[0] & ~cm]
                 if hits:
                     best[g] = max(hits, key=lambda n: layer[n][0])
             frontier = list(layer)
