@@ -67,7 +67,8 @@ class HomingSearch:
             self.opening_invariant = opening_invariant
             self.automaton = None
         self._arrays: dict[int | None, tuple[np.ndarray, np.ndarray]] = {}     # _move_tables
-        self._rows: dict[tuple[int, int, float], tuple[np.ndarray, np.ndarray]] = {}   # _change_rows
+        self._by_state: dict[int | None, tuple[np.ndarray, np.ndarray]] = {}     # _state_tables
+        self._change_of: dict[tuple[int, int, float], tuple[np.ndarray, np.ndarray]] = {}   # _change_images
         self._landing_rows: dict[int | None, list[tuple[Motion, int, int]]] = {}     # _landings
 
     def _opening_invariant(self) -> tuple[int, int]:
@@ -126,31 +127,53 @@ class HomingSearch:
             tables = self._arrays[side] = (bitset_words(to), banned)
         return tables
 
+    def _state_tables(self, side: int | None) -> tuple[np.ndarray, np.ndarray]:
+        """`_move_tables` state by state, kept: (S, M, W), where each motion takes each state,
+        and (S, M), whether it must not be used from it (a belief's image and refusals are
+        their union over its states)."""
+        tables = self._by_state.get(side)
+        if tables is None:
+            to, banned = self._move_tables(side)
+            tables = self._by_state[side] = (np.ascontiguousarray(to.transpose(1, 0, 2)),
+                                             np.ascontiguousarray(banned.T))
+        return tables
+
+    def _change_images(self, q: int, side: int, phi: float, deadline: float) -> tuple[np.ndarray, np.ndarray]:
+        """What state q contributes to a belief's images when the opening changes from phi
+        before each full tilt from palm `side` horizontal (`_change_rows`), kept: (M, W), the
+        union of where each tilt takes the states the change may leave q in, and (M,) bool,
+        whether the change or the tilt from one of them must not be made."""
+        key = (q, side, phi)
+        out = self._change_of.get(key)
+        if out is None:
+            to, banned = self._move_tables(side)
+            moved, no = self._change_rows(q, side, phi, deadline)
+            out = self._change_of[key] = (np.bitwise_or.reduce(np.where(moved[:, :, None], to, np.uint64(0)), axis=1),
+                                          no | (moved & banned).any(axis=1))
+        return out
+
     def _change_rows(self, q: int, side: int, phi: float, deadline: float) -> tuple[np.ndarray, np.ndarray]:
         """Where state q goes when the opening changes from phi to each full tilt's from palm
-        `side` horizontal: (M, S) bool, and (M,) bool where that change must not be made; kept.
-        A state in `opening_invariant` stays; so does any other where the opening is the tilt's
-        already, but for the grid openings within the tilt's margin."""
-        key = (q, side, phi)
-        rows = self._rows.get(key)
-        if rows is None:
-            moves = self._moves(side)
-            moved = np.zeros((len(moves), self.n_states), dtype=bool)
-            banned = np.zeros(len(moves), dtype=bool)
-            if (self.opening_invariant[side] >> q) & 1:
-                moved[:, q] = True
-            else:
-                # each also to the grid openings within the tilt's margin: the step's outcome
-                # for an opening off by up to its margin (the contract's phi_margin_deg)
-                band = {motion.phi: (motion.phi - motion.margin, motion.phi + motion.margin) for motion in moves}
-                targets = sorted(band)
-                masks = self.library.opening_change_masks(q, side, phi, targets, [band[t] for t in targets], deadline)
-                after = dict(zip(targets, masks))
-                rows_of = [after[motion.phi] for motion in moves]
-                banned[:] = [r is None for r in rows_of]
-                moved[:] = unpack_masks([r or 0 for r in rows_of], self.n_states)
-            rows = self._rows[key] = (moved, banned)
-        return rows
+        `side` horizontal: (M, S) bool, and (M,) bool where that change must not be made (the
+        library keeps the changes; `_change_images` what the search needs of them). A state in
+        `opening_invariant` stays; so does any other where the opening is the tilt's already,
+        but for the grid openings within the tilt's margin."""
+        moves = self._moves(side)
+        moved = np.zeros((len(moves), self.n_states), dtype=bool)
+        banned = np.zeros(len(moves), dtype=bool)
+        if (self.opening_invariant[side] >> q) & 1:
+            moved[:, q] = True
+        else:
+            # each also to the grid openings within the tilt's margin: the step's outcome
+            # for an opening off by up to its margin (the contract's phi_margin_deg)
+            band = {motion.phi: (motion.phi - motion.margin, motion.phi + motion.margin) for motion in moves}
+            targets = sorted(band)
+            masks = self.library.opening_change_masks(q, side, phi, targets, [band[t] for t in targets], deadline)
+            after = dict(zip(targets, masks))
+            rows_of = [after[motion.phi] for motion in moves]
+            banned[:] = [r is None for r in rows_of]
+            moved[:] = unpack_masks([r or 0 for r in rows_of], self.n_states)
+        return moved, banned
 
     def _images(self, belief: int, side: int | None, phi: float | None, deadline: float) -> list[int | None]:
         """The belief after each motion from palm `side` horizontal (None: the half tilts from
@@ -158,17 +181,16 @@ class HomingSearch:
         for a motion not allowed from some state of the belief. Before a full tilt the opening
         changes from phi to the tilt's, which may move the states of the belief outside
         `opening_invariant` (phi None: there are none); OutOfTime past `deadline`."""
-        to, banned = self._move_tables(side)
         fixed = belief & self.opening_invariant[side] if phi is not None else belief
-        moved = np.zeros(banned.shape, dtype=bool)
-        moved[:, list(bits(fixed))] = True
-        refused = np.zeros(len(banned), dtype=bool)
+        by_state, refused_by_state = self._state_tables(side)
+        states = list(bits(fixed))
+        # (the union over the fixed states, then each moved state's, in place)
+        img = np.bitwise_or.reduce(by_state[states], axis=0)
+        refused = np.logical_or.reduce(refused_by_state[states], axis=0)
         for q in bits(belief & ~fixed):
-            rows, no = self._change_rows(q, side, phi, deadline)
-            moved |= rows
-            refused |= no
-        refused |= (moved & banned).any(axis=1)
-        img = np.bitwise_or.reduce(np.where(moved[:, :, None], to, np.uint64(0)), axis=1)
+            img_q, refused_q = self._change_images(q, side, phi, deadline)
+            img |= img_q
+            refused |= refused_q
         # (one word: its Python ints at once; more: each row's words read as one number)
         masks = img[:, 0].tolist() if img.shape[1] == 1 else [int.from_bytes(row.tobytes(), "little") for row in img]
         return [None if no else mask for no, mask in zip(refused.tolist(), masks)]
