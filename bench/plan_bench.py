@@ -438,11 +438,12 @@ def row_md(spec: dict, res: dict, budget: float) -> str:
                                  else " (stopped)")
     if res.get("unanswered"):
         # the search ran to its end without them (no plan under the margin) and a fallback
-        # (friction cells, the library of every distinct map) took the rest of the budget; or
-        # the search itself stopped
+        # (friction cells, the library of every distinct map) stopped at the time budget or
+        # at a cell search's limit of beliefs; or the search itself stopped
         first = res.get("first_search_s")
         nodes += (f" (searched to the end in {fmt_t(first)}: no plan under the margin; {res['unanswered']} goals "
-                  "unanswered: the fallbacks stopped by the time budget)" if res["exhausted"] and first is not None
+                  "unanswered: a fallback stopped at the time budget or its limit of beliefs)"
+                  if res["exhausted"] and first is not None
                   else f" ({res['unanswered']} goals unanswered: stopped by the time budget)")
     lengths = res.get("lengths")
     steps = (f"{lengths[0]}/{lengths[len(lengths) // 2]}/{lengths[-1]}" if lengths else "-") if lengths is not None else ""
