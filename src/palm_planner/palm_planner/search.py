@@ -67,7 +67,6 @@ class HomingSearch:
             self.opening_invariant = opening_invariant
             self.automaton = None
         self._arrays: dict[int | None, tuple[np.ndarray, np.ndarray]] = {}     # _move_tables
-        self._by_state: dict[int | None, tuple[np.ndarray, np.ndarray]] = {}     # _state_tables
         self._change_of: dict[tuple[int, int, float], tuple[np.ndarray, np.ndarray]] = {}   # _change_images
         self._landing_rows: dict[int | None, list[tuple[Motion, int, int]]] = {}     # _landings
 
@@ -109,33 +108,23 @@ class HomingSearch:
         return self.library.full[CW if side == LEFT else CCW]
 
     def _move_tables(self, side: int | None) -> tuple[np.ndarray, np.ndarray]:
-        """The motions from palm `side` horizontal (None: the half tilts) as arrays, kept:
-        (M, S, W) uint64, the states each motion may take each state to as bitsets
+        """The motions from palm `side` horizontal (None: the half tilts) as arrays, state by
+        state, kept: (S, M, W) uint64, where each motion may take each state, as bitsets
         (`bitset_words`: a belief's image is their union over its states, word by word), and
-        (M, S) bool, the states it must not be used from (no outcome, or a failure)."""
+        (S, M) bool, whether each motion must not be used from each state (no outcome, or a
+        failure)."""
         tables = self._arrays.get(side)
         if tables is None:
             n = self.n_states
             moves = self._moves(side)
-            to = np.zeros((len(moves), n, n), dtype=bool)
-            banned = np.ones((len(moves), n), dtype=bool)
+            to = np.zeros((n, len(moves), n), dtype=bool)
+            banned = np.ones((n, len(moves)), dtype=bool)
             for i, motion in enumerate(moves):
                 for q, out in motion.transitions.items():
                     if not out.failure:
-                        banned[i, q] = False
-                        to[i, q, list(out.states)] = True
+                        banned[q, i] = False
+                        to[q, i, list(out.states)] = True
             tables = self._arrays[side] = (bitset_words(to), banned)
-        return tables
-
-    def _state_tables(self, side: int | None) -> tuple[np.ndarray, np.ndarray]:
-        """`_move_tables` state by state, kept: (S, M, W), where each motion takes each state,
-        and (S, M), whether it must not be used from it (a belief's image and refusals are
-        their union over its states)."""
-        tables = self._by_state.get(side)
-        if tables is None:
-            to, banned = self._move_tables(side)
-            tables = self._by_state[side] = (np.ascontiguousarray(to.transpose(1, 0, 2)),
-                                             np.ascontiguousarray(banned.T))
         return tables
 
     def _change_images(self, q: int, side: int, phi: float, deadline: float) -> tuple[np.ndarray, np.ndarray]:
@@ -147,9 +136,10 @@ class HomingSearch:
         out = self._change_of.get(key)
         if out is None:
             to, banned = self._move_tables(side)
-            moved, no = self._change_rows(q, side, phi, deadline)
-            out = self._change_of[key] = (np.bitwise_or.reduce(np.where(moved[:, :, None], to, np.uint64(0)), axis=1),
-                                          no | (moved & banned).any(axis=1))
+            rows, no = self._change_rows(q, side, phi, deadline)
+            moved = rows.T                                  # (S, M), as the tables
+            out = self._change_of[key] = (np.bitwise_or.reduce(np.where(moved[:, :, None], to, np.uint64(0)), axis=0),
+                                          no | (moved & banned).any(axis=0))
         return out
 
     def _change_rows(self, q: int, side: int, phi: float, deadline: float) -> tuple[np.ndarray, np.ndarray]:
@@ -182,11 +172,11 @@ class HomingSearch:
         changes from phi to the tilt's, which may move the states of the belief outside
         `opening_invariant` (phi None: there are none); OutOfTime past `deadline`."""
         fixed = belief & self.opening_invariant[side] if phi is not None else belief
-        by_state, refused_by_state = self._state_tables(side)
+        to, banned = self._move_tables(side)
         states = list(bits(fixed))
         # (the union over the fixed states, then each moved state's, in place)
-        img = np.bitwise_or.reduce(by_state[states], axis=0)
-        refused = np.logical_or.reduce(refused_by_state[states], axis=0)
+        img = np.bitwise_or.reduce(to[states], axis=0)
+        refused = np.logical_or.reduce(banned[states], axis=0)
         for q in bits(belief & ~fixed):
             img_q, refused_q = self._change_images(q, side, phi, deadline)
             img |= img_q
