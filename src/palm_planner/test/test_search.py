@@ -434,17 +434,21 @@ def test_library_motions_lie_in_resolved_intervals(name):
             assert motion.margin >= 0.5 * lib.resolution, math.degrees(motion.phi)
 
 
-@given(st.integers(1, 130).flatmap(lambda n: st.tuples(st.just(n), st.lists(st.integers(0, (1 << n) - 1), max_size=8))))
+# (n, masks): up to 8 sets of states below n, n up to 130 (more than 64 states: the 48-gons have 96)
+SETS_OF_STATES = st.integers(1, 130).flatmap(
+    lambda n: st.tuples(st.just(n), st.lists(st.integers(0, (1 << n) - 1), max_size=8)))
+
+
+@given(SETS_OF_STATES)
 def test_unpacked_masks_hold_the_states_of_each_mask(case):
-    """bitsets.unpack_masks: row i is True exactly at the states of masks[i] (sets of more
-    than 64 states too: the 48-gons have 96)."""
+    """bitsets.unpack_masks: row i is True exactly at the states of masks[i]."""
     n, masks = case
     rows = unpack_masks(masks, n)
     assert rows.shape == (len(masks), n) and rows.dtype == bool
     assert [tuple(np.flatnonzero(row).tolist()) for row in rows] == [bits(m) for m in masks]
 
 
-@given(st.integers(1, 130).flatmap(lambda n: st.tuples(st.just(n), st.lists(st.integers(0, (1 << n) - 1), max_size=8))))
+@given(SETS_OF_STATES)
 def test_bitset_words_read_back_as_the_masks_and_unite_word_by_word(case):
     """bitsets.bitset_words: each row's words, read little-endian, are its mask, and the union
     of rows word by word is the union of their masks (as HomingSearch._images takes it)."""
