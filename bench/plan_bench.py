@@ -50,6 +50,8 @@ RADIUS_MM = 40.0
 LIBRARY_SRC = ROOT / "src" / "palm_planner" / "palm_planner"
 SNAPSHOT_ENV = "PLAN_BENCH_SNAPSHOT"
 TARGETS = {("pentagon", 0.0): 0.050, ("pentagon", 0.2): 0.250, (48, 0.0): 3.0}
+# where search.MAX_NODES is checked (the frictionless search expands a layer in one vectorised step)
+NODE_CHECK = "checked once per belief expanded with friction, once per breadth-first layer without"
 
 
 def log(msg: str) -> None:
@@ -725,11 +727,11 @@ def search_limits_text(results) -> str:
     """The planner's own search limits, as the cases reported them."""
     lims = next((r["search_limits"] for _, r in results if r.get("search_limits")), None)
     if not lims:
-        return "node limit search.MAX_NODES, checked once per breadth-first layer, or time budget " \
+        return f"node limit search.MAX_NODES, {NODE_CHECK}, or time budget " \
                "search_time_budget_s of config/planner.yaml, checked once per belief expanded"
     out = []
     if "max_nodes" in lims:
-        out.append(f"search.MAX_NODES = {lims['max_nodes']} beliefs, checked once per breadth-first layer")
+        out.append(f"search.MAX_NODES = {lims['max_nodes']} beliefs, {NODE_CHECK}")
     if "search_time_budget_s" in lims:
         out.append(f"search_time_budget_s = {lims['search_time_budget_s']:g} s, checked once per belief expanded")
     return " or ".join(out)

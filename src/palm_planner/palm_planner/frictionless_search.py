@@ -219,7 +219,7 @@ class FrictionlessSearch:
             max_candidates: int | None = None) -> BfsResult:
         """Breadth-first search on from layer `first` (after `layers`, if any) until every
         goal (palm, edge bitset of its class) is found, the space is exhausted, `max_nodes`
-        beliefs are met (checked once per layer, as the general search does), the deadline
+        beliefs are met (checked once per layer, each one vectorised step), the deadline
         passes, or the next layer would mean more than `max_candidates` images (a bound on
         the work of a search that is only a first try)."""
         layers = list(layers or []) + [first]

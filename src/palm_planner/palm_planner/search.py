@@ -218,6 +218,8 @@ class HomingSearch:
         while frontier and len(parent) < max_nodes and time.monotonic() < deadline:
             nxt = []
             for node in frontier:
+                if len(parent) >= max_nodes:     # (inside the layer: one can be far larger than the rest)
+                    break
                 for child, motion in self._children(node, deadline):
                     if child in parent:
                         continue
@@ -260,7 +262,9 @@ class HomingSearch:
     def search(self, initial: list[int], goal_classes: dict[int, list[int]],
                time_budget: float = math.inf) -> SearchResult:
         """Shortest homing plans from `initial` to every goal (each with its symmetry class);
-        stops (not exhausted) past MAX_NODES beliefs or `time_budget` seconds."""
+        stops (not exhausted) once MAX_NODES beliefs are met or past `time_budget` seconds,
+        inside a layer too (a goal met in the part of the layer searched gets a shortest plan,
+        whose margin may not be the best among the shortest)."""
         if self.automaton is not None and all(len({q // self.m for q in c}) == 1 for c in goal_classes.values()):
             return self._search_frictionless(initial, goal_classes, time_budget)
         deadline = time.monotonic() + time_budget
@@ -274,12 +278,15 @@ class HomingSearch:
             if start[0] and not start[0] & ~cm:
                 best[g] = start
         frontier = [start]
-        out_of_budget = False
-        while frontier and len(best) < len(class_masks) and len(seen) < MAX_NODES and not out_of_budget:
+        out_of_budget = at_limit = False
+        while frontier and len(best) < len(class_masks) and not (out_of_budget or at_limit):
             layer: dict[tuple, tuple[float, tuple, Motion]] = {}
             for node in frontier:
                 if time.monotonic() > deadline:
                     out_of_budget = True
+                    break
+                if len(seen) + len(layer) >= MAX_NODES:
+                    at_limit = True
                     break
                 margin = seen[node][0]
                 for child, motion in self._children(node, deadline):
@@ -301,7 +308,7 @@ class HomingSearch:
                 if hits:
                     best[g] = max(hits, key=lambda n: layer[n][0])
             frontier = list(layer)
-        exhausted = not out_of_budget and (not frontier or len(best) == len(class_masks))
+        exhausted = not (out_of_budget or at_limit) and (not frontier or len(best) == len(class_masks))
         plans = {g: (self._steps(best[g], seen) if g in best else None) for g in class_masks}
         return SearchResult(plans, len(seen), exhausted)
 

@@ -21,6 +21,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from palm_planner import motions
+from palm_planner import search as search_module
 from palm_planner.bitsets import bits, bitset_words, mask_of, unpack_masks
 from palm_planner.config import PlannerSettings, load_planner_settings
 from palm_planner.errors import PalmInputError
@@ -1000,3 +1001,23 @@ def test_a_friction_search_past_its_deadline_expands_nothing_more():
                                        math.radians(30.0), math.radians(150.0), deadline=0.0)
     full = planner.search.search(belief, classes)
     assert full.exhausted and full.nodes > 1
+
+
+def test_a_friction_search_stops_at_its_limit_of_beliefs_inside_a_layer(monkeypatch):
+    """MAX_NODES bounds the beliefs a search keeps to one node's children past it (a layer can
+    be far larger than every layer before it), and the goals it reaches before it stops get
+    plans as short as the whole search's."""
+    planner = planner_for("pentagon", 0.1)
+    classes = {g: planner.goal_class(g) for g in planner.goal_states}
+    belief = planner.initial_belief(None)
+    full = planner.search.search(belief, classes)
+    limit = full.nodes * 2 // 3
+    monkeypatch.setattr(search_module, "MAX_NODES", limit)
+    stopped = planner.search.search(belief, classes)
+    widest = max(len(planner.library.full[d]) for d in (CW, CCW))
+    assert full.exhausted and not stopped.exhausted
+    assert limit <= stopped.nodes < limit + widest
+    assert 0 < sum(p is not None for p in stopped.plans.values()) < len(classes)
+    for g, steps in stopped.plans.items():
+        if steps is not None:
+            assert len(steps) == len(full.plans[g])
