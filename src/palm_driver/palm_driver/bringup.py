@@ -18,6 +18,7 @@ import subprocess
 import sys
 import threading
 from pathlib import Path
+from typing import IO, cast
 
 from palm_planner.config import find_config_dir
 from palm_planner.errors import OneLineParser, PalmInputError
@@ -70,7 +71,7 @@ def node_commands(args: argparse.Namespace) -> dict[str, list[str]]:
 
 
 def _relay(name: str, proc: subprocess.Popen, lock: threading.Lock) -> None:
-    for line in proc.stdout:
+    for line in cast(IO[str], proc.stdout):     # (started with stdout=PIPE, in text mode)
         with lock:
             sys.stdout.write(f"[{name}] {line}")
             sys.stdout.flush()

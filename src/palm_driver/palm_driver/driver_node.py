@@ -23,7 +23,7 @@ import sys
 import threading
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -171,7 +171,7 @@ class DriverNode(PalmNode):
             return Outcome(ABORTED, f"plan rejected: {e}", 0)
         self.get_logger().info(f"executing a plan of {len(steps)} steps")
         await self._done
-        return execution.outcome
+        return cast(Outcome, execution.outcome)     # (_done completes once the execution has its outcome)
 
     def _finish(self, goal_handle: Any, outcome: Outcome, steps: list[Any]) -> Any:
         result = ExecutePlan.Result(success=outcome.status == SUCCEEDED, message=outcome.message)
@@ -214,7 +214,7 @@ class DriverNode(PalmNode):
             if tick.setpoint is not None and not self._estop:
                 self._commands.publish(Float64MultiArray(data=list(joints_from_pose(*tick.setpoint))))
             if tick.step_done is not None:
-                self._step_done(tick.step_done, tick.setpoint)
+                self._step_done(tick.step_done, cast(Pose, tick.setpoint))   # (a step's end comes with its setpoint)
                 if self.monitor_observed and tick.outcome is None:
                     self._check_observed(ex, tick.step_done)
             if tick.outcome is not None or ex.outcome is not None:

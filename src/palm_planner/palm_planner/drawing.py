@@ -10,6 +10,7 @@ import math
 import os
 import textwrap
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 from matplotlib import colormaps
@@ -97,8 +98,9 @@ def draw_palms(ax, palms: np.ndarray, width: float = 3.0, zorder: float = 1) -> 
 def _panel_title(p: Panel, total: int) -> str:
     if p.step == 0:
         return f"start: phi {_deg(p.pose[0])}\u00b0, beta {_deg(p.pose[1])}\u00b0\ninitial belief"
-    return (f"step {p.step}/{total}: {p.direction} tilt at phi {_deg(p.phi)}\u00b0" + (" \u2014 goal" if p.goal else "")
-            + f"\nmargin \u00b1{_deg(p.margin, 2)}\u00b0, ends at beta {_deg(p.pose[1])}\u00b0")
+    phi, margin = cast(float, p.phi), cast(float, p.margin)     # (set in a step's panel: its tilt's)
+    return (f"step {p.step}/{total}: {p.direction} tilt at phi {_deg(phi)}\u00b0" + (" \u2014 goal" if p.goal else "")
+            + f"\nmargin \u00b1{_deg(margin, 2)}\u00b0, ends at beta {_deg(p.pose[1])}\u00b0")
 
 
 PANEL_WIDTH = 3.0          # inches
@@ -271,9 +273,9 @@ def _place_label(text, path: np.ndarray, ax, renderer, blocked: list[Bbox]) -> B
                 best = (cost, side * reach * normal, i, moved)
             if cost == 0:
                 break
-        if best[0] == 0:
+        if cast(tuple, best)[0] == 0:     # (best is set: the first side tried sets it)
             break
-    _, shift, i, box = best
+    _, shift, i, box = cast(tuple, best)
     anchor = ax.transData.inverted().transform(screen[i] + shift)
     text.set_position(tuple(anchor))
     return box
@@ -388,7 +390,9 @@ def regions_picture(planner, path: str | os.PathLike) -> None:
     phis = np.linspace(limits.phi_min, limits.phi_max,
                        max(2, math.ceil((limits.phi_max - limits.phi_min) / REGION_STEP) + 1))
     bands = region_bands(planner.mechanics, phis, friction.mu_max)
-    tilts = [(d, *np.degrees(v)) for d, *v in tilt_segments(planner.library)]
-    start = tuple(math.degrees(v) for v in limits.start)
+    # (four each: a direction, then phi and the two betas in numpy floats)
+    tilts = cast(list[tuple[str, float, float, float]],
+                 [(d, *np.degrees(v)) for d, *v in tilt_segments(planner.library)])
+    start = (math.degrees(limits.start[0]), math.degrees(limits.start[1]))
     title = f"{part.name}: equivalence regions in the (phi, beta) plane ({_friction_text(planner)})"
     save_figure(regions_figure(bands, part, tilts, start, friction.mu_max, title), path)

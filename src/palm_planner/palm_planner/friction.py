@@ -183,7 +183,7 @@ def held_regions_many(cfgs: Configurations, mu) -> tuple[np.ndarray, np.ndarray]
     """`held_regions` at K openings at once: (L, K, 2m) intervals for the L levels of mu,
     each [:, k] the same numbers as held_regions at opening k."""
     mu = np.asarray(mu, dtype=float).reshape(-1)
-    lo, hi = feasible_reactions(cfgs.contacts, cfgs.contact_normals, mu.reshape(mu.shape + (1, 1, 1, 1)))
+    lo, hi = feasible_reactions(*cfgs.contact_arrays(), mu.reshape(mu.shape + (1, 1, 1, 1)))
     return clip_to_half_span(lo, hi, 0.5 * (math.pi - cfgs.phi)[None, :, None])
 
 

@@ -23,11 +23,14 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
-from typing import Callable
+from typing import TYPE_CHECKING, Callable, cast
 
 from palm_planner.motions import CCW, CW, Motion, MotionLibrary
 from palm_planner.search import HomingSearch, PlannedStep
 from palm_planner.tracking import Outcome
+
+if TYPE_CHECKING:
+    from palm_planner.planning import Planner
 
 
 def _on_pairs(per_cell: tuple[Motion, ...] | list[Motion], n: int) -> dict[int, Outcome]:
@@ -45,9 +48,10 @@ def _joint(direction: str, per_cell: list[list[Motion]], n: int, resolution: flo
     ends = sorted({x for motions in per_cell for m in motions for x in (m.phi_lo, m.phi_hi)})
     runs: list[tuple[float, float, tuple[Motion, ...]]] = []
     for a, b in zip(ends[:-1], ends[1:]):
-        covering = tuple(next((m for m in motions if m.phi_lo <= a and b <= m.phi_hi), None) for motions in per_cell)
-        if any(m is None for m in covering):
+        found = tuple(next((m for m in motions if m.phi_lo <= a and b <= m.phi_hi), None) for motions in per_cell)
+        if any(m is None for m in found):
             continue
+        covering = cast("tuple[Motion, ...]", found)     # (no None left: checked above)
         if runs and runs[-1][2] == covering and runs[-1][1] == a:
             runs[-1] = (runs[-1][0], b, covering)
         else:
@@ -83,7 +87,8 @@ class CellLibrary:
         self.half = [_joint_half([next(m for m in lib.half if m.direction == d) for lib in libraries], n)
                      for d in (CW, CCW)]
         self.full = {d: _joint(d, [lib.full[d] for lib in libraries], n, res, margin) for d in (CW, CCW)}
-        self.opening_invariant = tuple(sum(inv[side] << (k * n) for k, inv in enumerate(invariants)) for side in (0, 1))
+        left, right = (sum(inv[side] << (k * n) for k, inv in enumerate(invariants)) for side in (0, 1))
+        self.opening_invariant = (left, right)
 
     def opening_change_masks(self, q: int, side: int, phi_from: float, targets: list[float],
                              bands: list[tuple[float, float]], deadline: float = math.inf) -> list[int | None]:
@@ -119,7 +124,7 @@ class CellPlans:
 
 
 def plan_by_cells(levels: tuple[float, ...], initial: list[int], goal_classes: dict[int, list[int]],
-                  cell_planner: Callable[[float, float, float], object], deadline: float) -> CellPlans:
+                  cell_planner: Callable[[float, float, float], Planner], deadline: float) -> CellPlans:
     """Plans for the goals of `goal_classes` by two cells [levels[0], s] and [s, levels[-1]],
     s a friction level from the top down, while time is left before `deadline`
     (time.monotonic()); `cell_planner(lo, hi, deadline)` gives a Planner (with its full tilts)

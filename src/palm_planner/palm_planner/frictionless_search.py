@@ -30,6 +30,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
+from typing import cast
 
 import numpy as np
 
@@ -456,7 +457,8 @@ class FrictionlessSearch:
             p = palm
             for t in range(int(length[c])):
                 j = int(words[c, t])
-                nxt = self.auto.apply(p, j, np.flatnonzero(member))
+                # (c is alive: no tilt of its word fails for a state of the belief)
+                nxt = cast(np.ndarray, self.auto.apply(p, j, np.flatnonzero(member)))
                 member = np.zeros(m, dtype=bool)
                 member[nxt] = True
                 steps.append((self.auto.moves[p][j], 1 - p, nxt))
@@ -487,7 +489,7 @@ class FrictionlessSearch:
         weights = np.left_shift(np.uint64(1), np.arange(m, dtype=np.uint64))
         bitf = auto.bits
         beam = [sum(1 << int(e) for e in edges)]       # beliefs as bitsets
-        visited = [set(), set()]
+        visited: list[set[int]] = [set(), set()]
         visited[palm].add(beam[0])
         history = []                                   # per depth: (parent row, tilt) of each beam row
         p = palm
@@ -535,7 +537,7 @@ class FrictionlessSearch:
                     row = int(par[row])
                 cur, out = edges, []
                 for pp, j in reversed(word):
-                    cur = auto.apply(pp, j, cur)
+                    cur = cast(np.ndarray, auto.apply(pp, j, cur))   # (the beam's images: none fails)
                     out.append((auto.moves[pp][j], 1 - pp, cur))
                 return out, 1 - word[0][0], cur
         return None

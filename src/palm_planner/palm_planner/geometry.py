@@ -77,14 +77,14 @@ def convex_hull(points: np.ndarray, tol: float) -> np.ndarray:
     return hull  # the chain starts at the smallest (x, y), which stays
 
 
-def _drop_flat_vertices(hull: np.ndarray, points: np.ndarray, tol: float) -> np.ndarray:
+def _drop_flat_vertices(vertices: np.ndarray, points: np.ndarray, tol: float) -> np.ndarray:
     """The hull less its vertices all but collinear with their neighbours, flattest first: a
     vertex within tol of the chord between its neighbours goes where every point lies within tol
     outside that chord. (Judged against the chord that replaces it, not against one of its two
     edges alone, as a tolerant monotone chain does: at a corner of two points a few tolerances
     apart that left the one dropped up to 2.5 tolerances outside the hull.) The first vertex,
     the smallest (x, y), where the numbering starts, always stays, as in any monotone chain."""
-    hull = list(hull)
+    hull = list(vertices)
 
     def depth(k: int) -> float:
         """How far vertex k lies outside the chord of its neighbours."""

@@ -10,7 +10,7 @@ import threading
 import time
 from collections import OrderedDict
 from dataclasses import dataclass, field, replace
-from typing import Any
+from typing import Any, cast
 
 from palm_planner.background import BackgroundBuild, BuildLimit, BuildsBusy
 from palm_planner.config import PlannerSettings
@@ -141,13 +141,13 @@ class HomingService:
         with self._in_flight_lock:
             shared = self._in_flight.get(key)
             owner = shared is None
-            if owner:
+            if shared is None:
                 shared = self._in_flight[key] = _InFlight()
         if not owner:
             shared.done.wait()
             if shared.error is not None:
                 raise shared.error
-            return shared.reply
+            return cast(Reply, shared.reply)     # (the owner set its reply, or else its error)
         try:
             shared.reply = self._answer(req, types)
             return shared.reply

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 
@@ -144,12 +145,17 @@ class Configurations:
 
     phi: np.ndarray            # (K,)
     psi: np.ndarray            # (K, 2m)
-    contacts: np.ndarray       # (K, 2m, 3, 2)
+    contacts: np.ndarray | None   # (K, 2m, 3, 2); None (and no normals) from tiltmaps.fast_configurations
     reach: np.ndarray          # (K, 2m)
     margin_coef: np.ndarray    # (K, 2m, 2, 2)
     lo: np.ndarray             # (K, 2m)
     hi: np.ndarray
     contact_normals: np.ndarray | None = None   # (K, 2m, 3, 2)
+
+    def contact_arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """(contacts, contact_normals) of configurations from `ConeMechanics.configure_many`."""
+        # (cast: configure_many sets both; only tiltmaps.fast_configurations leaves them None)
+        return cast(np.ndarray, self.contacts), cast(np.ndarray, self.contact_normals)
 
 
 def _on_both_palms(n_l: np.ndarray, n_r: np.ndarray, d_l: np.ndarray, d_r: np.ndarray) -> np.ndarray:
@@ -297,11 +303,12 @@ class ConeMechanics:
     def configure_each(self, many: "Configurations") -> list[Configuration]:
         """The `Configuration` of each opening of `many` (configure's numbers), kept as
         `configure` keeps them."""
+        contacts, normals = many.contact_arrays()
         out = []
         for k, phi in enumerate(many.phi.tolist()):
             cfg = self._cache.get(phi)
             out.append(cfg if cfg is not None else self._keep(Configuration(
-                phi=phi, psi=many.psi[k], contacts=many.contacts[k], contact_normals=many.contact_normals[k],
+                phi=phi, psi=many.psi[k], contacts=contacts[k], contact_normals=normals[k],
                 reach=many.reach[k], margin_coef=many.margin_coef[k], lo=many.lo[k], hi=many.hi[k])))
         return out
 

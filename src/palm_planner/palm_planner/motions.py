@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import bisect
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -157,7 +157,7 @@ def _may_bound_motion(done: list[tuple[float, float]], open_: list[tuple[float, 
     return needed
 
 
-def _neighbours(seen: dict[float, object]) -> list[tuple[float, float]]:
+def _neighbours(seen: Mapping[float, object]) -> list[tuple[float, float]]:
     """Consecutive pairs of the openings a state's outcome is known at."""
     ps = sorted(seen)
     return list(zip(ps[:-1], ps[1:]))
@@ -488,7 +488,8 @@ class MotionLibrary:
         both = self._both_codes(union, exact=exact)
         return {d: both[d][np.searchsorted(union, p)] for d, p in phis.items()}
 
-    def _sample_more(self, samples: dict, phis: dict[str, np.ndarray], exact: bool) -> None:
+    def _sample_more(self, samples: dict[str, tuple[np.ndarray, np.ndarray]], phis: dict[str, np.ndarray],
+                     exact: bool) -> None:
         codes = self._codes_at(phis, exact)
         for d in samples:
             if len(phis[d]):
@@ -514,7 +515,8 @@ class MotionLibrary:
         open_ = {k: last[k[1]] != limit[k[1]] for k in inside}
         window = 64
         while any(open_.values()):
-            probes, owner = [], []
+            probes = []
+            owner: list[tuple[str, int | None]] = []     # (side, its probe's index; None: no valid start there)
             for s_, step in sides.items():
                 if not any(open_[(d, s_)] for d in (CW, CCW)):
                     continue

@@ -20,7 +20,7 @@ from __future__ import annotations
 import bisect
 import math
 import time
-from typing import Callable
+from typing import Callable, cast
 
 import numpy as np
 
@@ -156,7 +156,8 @@ class OpeningChanges:
             moving = self._moving_legs(side, up)
             for last, t, i in todo:
                 if (last < first) if up else (last > first):          # no grid opening between
-                    out[i] = self._leg_mask(q, side, phi_from, t, deadline)
+                    # (a target: a band's stop, t None, lies at or beyond the first grid opening)
+                    out[i] = self._leg_mask(q, side, phi_from, cast(float, t), deadline)
                     continue
                 if mask is None:
                     mask = self._leg_mask(q, side, phi_from, first * SAMPLE_STEP, deadline)
@@ -179,12 +180,12 @@ class OpeningChanges:
             starts = [k if up else -k for k, _ in history]
             for i, (a, b) in enumerate(ranges):
                 lo, hi = (max(a, first), b) if up else (-min(b, first), -a)
-                if lo <= hi and not isinstance(out[i], Outcome):
-                    out[i] = _union_over(history, starts, lo, hi, out[i])
+                if lo <= hi and not isinstance(mask_i := out[i], Outcome):
+                    out[i] = _union_over(history, starts, lo, hi, mask_i)
         # a grid opening neither sweep passes is phi_from itself: no change
         for i, (a, b) in enumerate(ranges):
-            if max(a, below + 1) <= min(b, above - 1) and not isinstance(out[i], Outcome):
-                out[i] |= 1 << q
+            if max(a, below + 1) <= min(b, above - 1) and not isinstance(mask_i := out[i], Outcome):
+                out[i] = mask_i | 1 << q
         return out
 
     def _next_leg(self, legs: list[int], up: bool, g: int) -> int:

@@ -118,7 +118,7 @@ class HomingSearch:
             n = self.n_states
             moves = self._moves(side)
             to = np.zeros((n, len(moves), n), dtype=bool)
-            banned = np.ones((n, len(moves)), dtype=bool)
+            banned: np.ndarray = np.ones((n, len(moves)), dtype=bool)
             for i, motion in enumerate(moves):
                 for q, out in motion.transitions.items():
                     if not out.failure:
@@ -171,16 +171,17 @@ class HomingSearch:
         for a motion not allowed from some state of the belief. Before a full tilt the opening
         changes from phi to the tilt's, which may move the states of the belief outside
         `opening_invariant` (phi None: there are none); OutOfTime past `deadline`."""
-        fixed = belief & self.opening_invariant[side] if phi is not None else belief
+        fixed = belief & self.opening_invariant[side] if side is not None and phi is not None else belief
         to, banned = self._move_tables(side)
         states = list(bits(fixed))
         # (the union over the fixed states, then each moved state's, in place)
         img = np.bitwise_or.reduce(to[states], axis=0)
         refused = np.logical_or.reduce(banned[states], axis=0)
-        for q in bits(belief & ~fixed):
-            img_q, refused_q = self._change_images(q, side, phi, deadline)
-            img |= img_q
-            refused |= refused_q
+        if side is not None and phi is not None:
+            for q in bits(belief & ~fixed):
+                img_q, refused_q = self._change_images(q, side, phi, deadline)
+                img |= img_q
+                refused |= refused_q
         # (one word: its Python ints at once; more: each row's words read as one number)
         masks = img[:, 0].tolist() if img.shape[1] == 1 else [int.from_bytes(row.tobytes(), "little") for row in img]
         return [None if no else mask for no, mask in zip(refused.tolist(), masks)]
@@ -226,8 +227,8 @@ class HomingSearch:
                     parent[child] = (node, motion)
                     if accept(child[0]):
                         path = []
-                        while parent[child] is not None:
-                            prev, mv = parent[child]
+                        while (link := parent[child]) is not None:
+                            prev, mv = link
                             path.append((mv, child))
                             child = prev
                         return path[::-1]
@@ -266,7 +267,7 @@ class HomingSearch:
         inside a layer too (a goal met in the part of the layer searched gets a shortest plan,
         whose margin may not be the best among the shortest)."""
         if self.automaton is not None and all(len({q // self.m for q in c}) == 1 for c in goal_classes.values()):
-            return self._search_frictionless(initial, goal_classes, time_budget)
+            return self._search_frictionless(self.automaton, initial, goal_classes, time_budget)
         deadline = time.monotonic() + time_budget
         class_masks = {g: mask_of(c) for g, c in goal_classes.items()}
         largest = max((cm.bit_count() for cm in class_masks.values()), default=0)
@@ -312,13 +313,13 @@ class HomingSearch:
         plans = {g: (self._steps(best[g], seen) if g in best else None) for g in class_masks}
         return SearchResult(plans, len(seen), exhausted)
 
-    def _search_frictionless(self, initial: list[int], goal_classes: dict[int, list[int]],
+    def _search_frictionless(self, auto: fs.Automaton, initial: list[int], goal_classes: dict[int, list[int]],
                              time_budget: float) -> SearchResult:
         """search() when every tilt is a function on states (frictionless_search): the same
         shortest plans where the breadth-first search runs to the end (its size decides),
         greedy pair merging for goals it leaves."""
         deadline = time.monotonic() + time_budget
-        auto, m = self.automaton, self.m
+        m = self.m
         engine = fs.FrictionlessSearch(auto)
         plans: dict[int, list[PlannedStep] | None] = {g: None for g in goal_classes}
         init = mask_of(initial)
@@ -349,11 +350,11 @@ class HomingSearch:
                 f"not reach this goal ({why}); a plan may still exist")
         return SearchResult(plans, res.nodes, False, shortest, fallback=True, note=note)
 
-    def _merge_plans(self, engine, initial: list[int], left: dict[int, tuple[int, int]],
+    def _merge_plans(self, engine: fs.FrictionlessSearch, initial: list[int], left: dict[int, tuple[int, int]],
                      goal_classes: dict[int, list[int]], deadline: float) -> dict[int, list[PlannedStep]]:
         """Greedy pair merging after each half tilt, then a breadth-first search from the
         small belief left to the goals; per goal the shorter plan (then the larger margin)."""
-        auto, m = self.automaton, self.m
+        auto, m = engine.auto, self.m
         shift = self.library.tracker.mech.part.edge_shift
         classes = np.arange(m) % shift
         best: dict[int, list[PlannedStep]] = {}
@@ -375,8 +376,8 @@ class HomingSearch:
             for merged in found:
                 if merged is None:
                     continue
-                word, palm, edges = merged
-                mask = sum(1 << int(e) for e in edges)
+                word, palm, merged_edges = merged
+                mask = sum(1 << int(e) for e in merged_edges)
                 head = [PlannedStep(mo, frozenset(palm0 * m + int(e) for e in edges0))]
                 head += [PlannedStep(w, frozenset(p * m + int(e) for e in es)) for w, p, es in word]
                 first = fs._Layer(np.array([palm], dtype=np.int8), np.array([mask], dtype=np.uint64),
@@ -411,7 +412,7 @@ class HomingSearch:
 
     @staticmethod
     def _steps(node: tuple, seen: dict) -> list[PlannedStep]:
-        steps = []
+        steps: list[PlannedStep] = []
         while True:
             _, parent, motion = seen[node]
             if parent is None:

@@ -6,13 +6,14 @@ event loop (tracking) is the same for either."""
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
 from palm_planner.mechanics import COINCIDENT_TOL, LEFT, RIGHT, clip_interval, palm_elevation
 
 if TYPE_CHECKING:
+    from palm_planner.friction import Roll
     from palm_planner.tracking import Tracker, _ItemStep
 
 Pose = tuple[float, float]   # (phi, beta), radians
@@ -357,7 +358,7 @@ def _roll_u(tracker: Tracker, q: int, a: Pose, b: Pose, u_from: float) -> float:
     """First u >= u_from where q's palm, rising under the part, is steep enough for q to roll
     (elevations are linear along a segment); a palm that is not rising rolls nothing."""
     palm = q // tracker.mech.m
-    target = tracker.rolls[q].elevation
+    target = cast("Roll", tracker.rolls[q]).elevation     # (asked only where q's roll kind is not "none")
     ea, eb = palm_elevation(*a, palm), palm_elevation(*b, palm)
     if eb <= ea:
         return math.inf

@@ -17,11 +17,12 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
+from typing import cast
 
 import numpy as np
 
-from palm_planner.friction import (FrictionRange, feasible_reactions, held_regions, held_regions_many, push_tips,
-                                   roll_of, roll_possibility)
+from palm_planner.friction import (FrictionRange, Roll, feasible_reactions, held_regions, held_regions_many,
+                                   push_tips, roll_of, roll_possibility)
 from palm_planner.mechanics import COINCIDENT_TOL, LEFT, ConeMechanics, Configuration, pivot_senses_of
 from palm_planner.regions import (JAM_FRACTIONS, TWO_PI, Regions, at_least_frictionless, jam_problems,
                                   level_regions)
@@ -114,7 +115,7 @@ class Tracker:
             held = held_regions_many(many, self._with_friction) if self._with_friction.size else None
             kept = self._keep(self.mech.configure_each(many), held)
             # the push tips too (elementwise: the numbers Regions.push gives one opening at a time)
-            tips = push_tips(many.contacts, many.contact_normals, many.phi, self.mech.palms == LEFT, self.levels)
+            tips = push_tips(*many.contact_arrays(), many.phi, self.mech.palms == LEFT, self.levels)
             for k, reg in enumerate(kept):
                 reg.pushes.extend(tips[:, k].T.tolist())
             if self._with_friction.size:
@@ -174,7 +175,7 @@ class Tracker:
         as `regions(phi)`'s levels 0 and -1 and reach, bit for bit."""
         cfg = self.mech.configure_many(phis)
         h = 0.5 * (math.pi - cfg.phi)[:, None]
-        bounds = [level_regions(cfg.contacts, cfg.contact_normals, mu, h, cfg.lo, cfg.hi)
+        bounds = [level_regions(*cfg.contact_arrays(), mu, h, cfg.lo, cfg.hi)
                   for mu in (self.levels[0], self.levels[-1])]
         return (np.stack([b[0] for b in bounds], 1), np.stack([b[1] for b in bounds], 1), cfg.reach)
 
@@ -183,13 +184,14 @@ class Tracker:
         cone closes onto it (`Regions.push`, the same numbers bit for bit)."""
         cfg = self.mech.configure_many(phis)
         on_left = self.mech.palms == LEFT
-        return np.any(push_tips(cfg.contacts, cfg.contact_normals, cfg.phi, on_left, self.levels) != 0, axis=0)
+        return np.any(push_tips(*cfg.contact_arrays(), cfg.phi, on_left, self.levels) != 0, axis=0)
 
     def held_at(self, level: int, q: int, phis: np.ndarray, betas: np.ndarray) -> np.ndarray:
         """`regions(phi).held(level, q, beta)` at many poses in one vectorised step, on the
         same numbers bit for bit (configure_many, and q's row of held_regions at that level)."""
         cfg = self.mech.configure_many(phis, states=[q])
-        lo, hi = level_regions(cfg.contacts[:, 0], cfg.contact_normals[:, 0], self.levels[level],
+        contacts, normals = cfg.contact_arrays()
+        lo, hi = level_regions(contacts[:, 0], normals[:, 0], self.levels[level],
                                0.5 * (math.pi - cfg.phi), cfg.lo[:, 0], cfg.hi[:, 0])
         return (lo <= betas) & (betas <= hi)
 
@@ -203,7 +205,7 @@ class Tracker:
         palms there, no roll and no push of a closing palm that tips it on the way. The
         general event loop then finds nothing, so this is its shortcut (and what
         `opening_changes` checks for whole grids at once)."""
-        seg = self._segment(a, b, varying=True)
+        seg = cast(VaryingOpening, self._segment(a, b, varying=True))   # (varying: a VaryingOpening)
         limit = self.mech.palm_length
         for u in seg.samples:
             phi, beta = seg.pose(u)
@@ -458,7 +460,8 @@ class Tracker:
         if u_roll <= min(x_hi, 1.0):
             # entered by a fall whose friction may roll it, after the palm got steep
             # enough, the part rolls as it lands
-            spans.append((u_roll, min(max(ur, u_roll), x_hi, 1.0), self.friction.mu_max, self.rolls[t].direction))
+            roll = cast(Roll, self.rolls[t])      # (u_roll is finite: kind is not "none", so t has a Roll)
+            spans.append((u_roll, min(max(ur, u_roll), x_hi, 1.0), self.friction.mu_max, roll.direction))
             if kind == "certain":
                 x_hi = u_roll
         tipped = math.inf    # where a closing palm's push surely tips it: no exit from there
@@ -501,7 +504,8 @@ class Tracker:
                 # one entry per landing state, spanning every exit that leads there:
                 # following it from the whole span covers each of them
                 e0, e1 = seg.u_range(lo, hi, u0, u_late)
-                e_roll = e1 if self.roll_kind[s] != "none" and mu > self.rolls[s].mu_crit else -1.0
+                # (a roll kind other than "none": s has a Roll)
+                e_roll = e1 if self.roll_kind[s] != "none" and mu > cast(Roll, self.rolls[s]).mu_crit else -1.0
                 old = entries.get(s, (e0, e1, e_roll))
                 entries[s] = (min(old[0], e0), max(old[1], e1), max(old[2], e_roll))
             for offset, lo, hi in result.jams:

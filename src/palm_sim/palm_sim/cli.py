@@ -22,13 +22,14 @@ import sys
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
+from typing import Any, cast
 
 import numpy as np
 
 from palm_planner.errors import PalmInputError
 from palm_planner.geometry import Part
 from palm_planner.mechanics import PALM_NAMES
-from palm_planner.plan_io import Plan, read_plan, state_json, write_json_atomic
+from palm_planner.plan_io import Plan, PlanStep, read_plan, state_json, write_json_atomic
 from palm_sim.config import DeviceParams, SimParams, load_params
 from palm_sim.executor import Run, run_step, run_trial
 from palm_sim.observer import Observation, observe
@@ -218,12 +219,13 @@ def _state_name(part: Part, q: int) -> str:
 
 
 def _index(part: Part, obs: Observation) -> int | None:
-    return PALM_NAMES.index(obs.palm) * part.edge_count + obs.edge if obs.kind == "state" else None
+    # (a state's edge is set: Observation checks it)
+    return PALM_NAMES.index(obs.palm) * part.edge_count + cast(int, obs.edge) if obs.kind == "state" else None
 
 
 def _obs_json(obs: Observation) -> dict | str:
     """A state object, or the kind ('moving', 'wedged', 'fell')."""
-    return obs.as_state() if obs.kind == "state" else obs.kind
+    return cast(dict, obs.as_state()) if obs.kind == "state" else obs.kind     # (a state's object: not None)
 
 
 def _goal_set(plan: Plan) -> set[int]:
@@ -326,8 +328,8 @@ def cmd_trials(args: argparse.Namespace) -> int:
     source = str(args.plan)
     mus = _dedupe(args.mu if args.mu else _default_mus(plan, source))
     if plan.steps is None:
-        doc = {"format": TRIALS_FORMAT, "plan": source, "trials": [], "success_rate": None,
-               "reason": plan.reason or "no plan"}
+        doc: dict[str, Any] = {"format": TRIALS_FORMAT, "plan": source, "trials": [], "success_rate": None,
+                               "reason": plan.reason or "no plan"}
         write_json_atomic(args.out, doc)
         print(f"{PROG}: {source}: the file holds no plan ({_one_line(plan.reason or 'steps: null')}); "
               f"wrote {args.out} with no trials", file=sys.stderr)
@@ -403,7 +405,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     header = f"{'step':>5}  {'dir':>4}  {'pose (phi, beta)':>18}  {'observed':>10}  {'in belief':>9}  belief"
     print(header)
     obs = observe(world)
-    story = [(world.time, None, obs)]
+    story: list[tuple[float, PlanStep | None, Observation]] = [(world.time, None, obs)]
     q = _index(part, obs)
     print(f"{'start':>5}  {'':>4}  {f'({phi0:.1f}, {beta0:.1f})':>18}  {str(obs):>10}  "
           f"{'yes' if q in plan.initial else 'no':>9}  {names(plan.initial)}", flush=True)
@@ -423,7 +425,8 @@ def cmd_run(args: argparse.Namespace) -> int:
           f"(simulated {world.time:.2f} s)")
     if args.movie:
         title = f"{part.name}: plan to {names(sorted(goal))}, mu {mu:g}, start {start}"
-        n = movie.write_movie(args.movie, plan, device.palm_length, world.frames, story, fps, title)
+        frames = cast(movie.RecordingWorld, world).frames      # (with --movie, a RecordingWorld)
+        n = movie.write_movie(args.movie, plan, device.palm_length, frames, story, fps, title)
         print(f"movie of {n} frames ({fps} per simulated second) written to {args.movie}")
     return 0
 

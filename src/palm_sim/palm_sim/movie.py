@@ -13,6 +13,7 @@ import textwrap
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 from matplotlib import animation
@@ -123,7 +124,7 @@ def _part_points(part: Part, f: Frame, points: np.ndarray) -> np.ndarray:
 def chapters_of(plan: Plan, story: Sequence[tuple[float, PlanStep | None, Observation]]) -> list[Chapter]:
     """The run's chapters from (end time, plan step or None for the start, observation)."""
     return [Chapter(end, k, st, tuple(st.belief if st else plan.initial), obs,
-                    tuple(st.waypoints[-1]) if st else plan.start_pose)
+                    (st.waypoints[-1][0], st.waypoints[-1][1]) if st else plan.start_pose)
             for k, (end, st, obs) in enumerate(story)]
 
 
@@ -209,7 +210,8 @@ def _caption(part: Part, chapter: Chapter, steps: int, held: bool, wrap: int, he
         observed.set_color("0.4")
         return
     obs = chapter.observed
-    q = PALM_NAMES.index(obs.palm) * part.edge_count + obs.edge if obs.kind == "state" else None
+    # (a state's edge is set: Observation checks it)
+    q = PALM_NAMES.index(obs.palm) * part.edge_count + cast(int, obs.edge) if obs.kind == "state" else None
     inside = q in chapter.belief
     observed.set_text(f"observed: {obs}  " + ("(in the belief; dashed: predicted)" if inside
                                               else "(NOT in the belief; dashed: predicted)"))

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import cast
 
 from palm_sim.world import PALMS, PalmWorld
 
@@ -35,7 +36,8 @@ class Observation:
     @property
     def key(self) -> tuple[int, str] | None:
         """(edge, palm) for a state, else None."""
-        return (self.edge, self.palm) if self.kind == "state" else None
+        # (a state has both: __post_init__ checks its edge, and `observe`, which makes the states, sets its palm)
+        return cast("tuple[int, str]", (self.edge, self.palm)) if self.kind == "state" else None
 
     def as_state(self) -> dict | None:
         """The contract's state object {"edge", "palm", "normal_deg"}, or None."""

@@ -19,7 +19,7 @@ import sys
 import threading
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import rclpy
 from builtin_interfaces.msg import Time
@@ -52,7 +52,8 @@ def _read_only(description: str) -> ParameterDescriptor:
 
 def state_msg(seen: Observation) -> PalmState:
     if seen.kind == "state":
-        return PalmState(edge=seen.edge, palm=PALMS.index(seen.palm), normal=math.radians(seen.normal_deg),
+        normal_deg = cast(float, seen.normal_deg)       # (`observe` sets it for every state)
+        return PalmState(edge=seen.edge, palm=PALMS.index(seen.palm), normal=math.radians(normal_deg),
                          kind=PalmState.KIND_STATE)
     return PalmState(kind=_KINDS[seen.kind])
 
