@@ -504,8 +504,8 @@ class Tracker:
                 # one entry per landing state, spanning every exit that leads there:
                 # following it from the whole span covers each of them
                 e0, e1 = seg.u_range(lo, hi, u0, u_late)
-                # (a roll kind other than "none": s has a Roll)
-                e_roll = e1 if self.roll_kind[s] != "none" and mu > cast(Roll, self.rolls[s]).mu_crit else -1.0
+                roll_s = self.rolls[s]      # (not None where the roll kind is not "none")
+                e_roll = e1 if self.roll_kind[s] != "none" and roll_s is not None and mu > roll_s.mu_crit else -1.0
                 old = entries.get(s, (e0, e1, e_roll))
                 entries[s] = (min(old[0], e0), max(old[1], e1), max(old[2], e_roll))
             for offset, lo, hi in result.jams:
