@@ -118,7 +118,7 @@ class HomingSearch:
             n = self.n_states
             moves = self._moves(side)
             to = np.zeros((n, len(moves), n), dtype=bool)
-            banned: np.ndarray = np.ones((n, len(moves)), dtype=bool)
+            banned = np.ones((n, len(moves)), dtype=bool)
             for i, motion in enumerate(moves):
                 for q, out in motion.transitions.items():
                     if not out.failure:
