@@ -13,7 +13,8 @@ would use; only the other legs are tracked.
 The search asks for the changes from one opening to every library opening of a side at once:
 one sweep each way passes the grid legs in order, jumps from one leg a state it holds may move
 over to the next, and hands each target the states it holds at the last grid opening before
-it. Every grid leg tracked is kept, for every change that passes it.
+it. Every grid leg tracked is kept, for every change that passes it, and so is each step of a
+sweep (the states it holds, the next leg they may move over, where that leg takes them).
 """
 from __future__ import annotations
 
@@ -45,6 +46,10 @@ class OpeningChanges:
         # per (side, opening up?): per state, the lower grid indices of the legs it may leave,
         # in order (built when a side is first needed)
         self._moving: dict[tuple[int, bool], list[list[int]]] = {}
+        # a sweep's steps (_next_moving_leg, _grid_image, _last_leg_image)
+        self._next_moving: dict[tuple[int, int, bool, int], int] = {}
+        self._grid_images: dict[tuple[int, int, bool, int], int | Outcome] = {}
+        self._last_images: dict[tuple[int, int, int, float], int | Outcome] = {}
 
     # --- legs over which states stay, for the whole grid ---------------------------------
     def _moving_legs(self, side: int, up: bool) -> list[list[int]]:
@@ -163,11 +168,10 @@ class OpeningChanges:
                     mask = self._leg_mask(q, side, phi_from, first * SAMPLE_STEP, deadline)
                     history.append((first, mask))
                 while not isinstance(mask, Outcome):
-                    legs = [self._next_leg(moving[s], up, g) for s in bits(mask)]
-                    k = min(legs) if up else max(legs)             # the next leg to track
+                    k = self._next_moving_leg(mask, side, up, g, moving)     # the next leg to track
                     if (k >= last) if up else (k < last):
                         break
-                    mask = _image(mask, lambda s: self._grid_leg(s, side, up, k, deadline))
+                    mask = self._grid_image(mask, side, up, k, deadline)
                     g = k + 1 if up else k
                     history.append((g, mask))
                 if t is None:
@@ -175,7 +179,7 @@ class OpeningChanges:
                 if isinstance(mask, Outcome):
                     out[i] = mask
                 else:
-                    out[i] = _image(mask, lambda s: self._leg_mask(s, side, last * SAMPLE_STEP, t, deadline))
+                    out[i] = self._last_leg_image(mask, side, last, t, deadline)
             # (grid indices from the sweep's start on, increasing: negated for a sweep down)
             starts = [k if up else -k for k, _ in history]
             for i, (a, b) in enumerate(ranges):
@@ -186,6 +190,37 @@ class OpeningChanges:
         for i, (a, b) in enumerate(ranges):
             if max(a, below + 1) <= min(b, above - 1) and not isinstance(mask_i := out[i], Outcome):
                 out[i] = mask_i | 1 << q
+        return out
+
+    # --- a sweep's steps, kept: sweeps from other openings and for other beliefs meet the same
+    # states at the same grid opening again (the pentagon at [0, 0.2]: 72 % of the grid legs'
+    # images and 88 % of the last legs' are repeats)
+    def _next_moving_leg(self, mask: int, side: int, up: bool, g: int, moving: list[list[int]]) -> int:
+        """The first grid leg from grid opening g on (in the sweep's sense) that a state of
+        `mask` may leave (`_next_leg` of each), kept."""
+        key = (mask, side, up, g)
+        k = self._next_moving.get(key)
+        if k is None:
+            legs = [self._next_leg(moving[s], up, g) for s in bits(mask)]
+            k = self._next_moving[key] = min(legs) if up else max(legs)
+        return k
+
+    def _grid_image(self, mask: int, side: int, up: bool, k: int, deadline: float) -> int | Outcome:
+        """The states of `mask` after grid leg k (`_grid_leg` of each), or the first failure, kept."""
+        key = (mask, side, up, k)
+        out = self._grid_images.get(key)
+        if out is None:
+            out = self._grid_images[key] = _image(mask, lambda s: self._grid_leg(s, side, up, k, deadline))
+        return out
+
+    def _last_leg_image(self, mask: int, side: int, last: int, target: float, deadline: float) -> int | Outcome:
+        """The states of `mask` after the leg from grid opening `last` to `target`, or the first
+        failure, kept."""
+        key = (mask, side, last, target)
+        out = self._last_images.get(key)
+        if out is None:
+            out = self._last_images[key] = _image(
+                mask, lambda s: self._leg_mask(s, side, last * SAMPLE_STEP, target, deadline))
         return out
 
     def _next_leg(self, legs: list[int], up: bool, g: int) -> int:
