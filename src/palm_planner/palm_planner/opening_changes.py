@@ -158,7 +158,6 @@ class OpeningChanges:
             g = first
             # the sweep's states from grid opening k on (in its sense) until the next entry
             history: list[tuple[int, int | Outcome]] = []
-            moving = self._moving_legs(side, up)
             for last, t, i in todo:
                 if (last < first) if up else (last > first):          # no grid opening between
                     # (a target: a band's stop, t None, lies at or beyond the first grid opening)
@@ -168,7 +167,7 @@ class OpeningChanges:
                     mask = self._leg_mask(q, side, phi_from, first * SAMPLE_STEP, deadline)
                     history.append((first, mask))
                 while not isinstance(mask, Outcome):
-                    k = self._next_moving_leg(mask, side, up, g, moving)     # the next leg to track
+                    k = self._next_moving_leg(mask, side, up, g)     # the next leg to track
                     if (k >= last) if up else (k < last):
                         break
                     mask = self._grid_image(mask, side, up, k, deadline)
@@ -195,12 +194,13 @@ class OpeningChanges:
     # --- a sweep's steps, kept: sweeps from other openings and for other beliefs meet the same
     # states at the same grid opening again (the pentagon at [0, 0.2]: 72 % of the grid legs'
     # images and 88 % of the last legs' are repeats)
-    def _next_moving_leg(self, mask: int, side: int, up: bool, g: int, moving: list[list[int]]) -> int:
+    def _next_moving_leg(self, mask: int, side: int, up: bool, g: int) -> int:
         """The first grid leg from grid opening g on (in the sweep's sense) that a state of
         `mask` may leave (`_next_leg` of each), kept."""
         key = (mask, side, up, g)
         k = self._next_moving.get(key)
         if k is None:
+            moving = self._moving_legs(side, up)
             legs = [self._next_leg(moving[s], up, g) for s in bits(mask)]
             k = self._next_moving[key] = min(legs) if up else max(legs)
         return k
