@@ -171,17 +171,18 @@ class HomingSearch:
         for a motion not allowed from some state of the belief. Before a full tilt the opening
         changes from phi to the tilt's, which may move the states of the belief outside
         `opening_invariant` (phi None: there are none); OutOfTime past `deadline`."""
-        fixed = belief & self.opening_invariant[side] if side is not None and phi is not None else belief
+        fixed, moved = belief, []
+        if side is not None and phi is not None:
+            fixed = belief & self.opening_invariant[side]
+            moved = [self._change_images(q, side, phi, deadline) for q in bits(belief & ~fixed)]
         to, banned = self._move_tables(side)
         states = list(bits(fixed))
         # (the union over the fixed states, then each moved state's, in place)
         img = np.bitwise_or.reduce(to[states], axis=0)
         refused = np.logical_or.reduce(banned[states], axis=0)
-        if side is not None and phi is not None:
-            for q in bits(belief & ~fixed):
-                img_q, refused_q = self._change_images(q, side, phi, deadline)
-                img |= img_q
-                refused |= refused_q
+        for img_q, refused_q in moved:
+            img |= img_q
+            refused |= refused_q
         # (one word: its Python ints at once; more: each row's words read as one number)
         masks = img[:, 0].tolist() if img.shape[1] == 1 else [int.from_bytes(row.tobytes(), "little") for row in img]
         return [None if no else mask for no, mask in zip(refused.tolist(), masks)]
