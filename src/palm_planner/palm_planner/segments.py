@@ -249,17 +249,18 @@ class VaryingOpening:
         return self.tracker.regions(phi).friction_to_hold(q, beta)
 
     def _first_false(self, pred, u: float, pred_many) -> float:
-        """The first u' > u where `pred` fails: the first failing sample, then 42 halvings of
-        the bracket before it. The halvings go BISECTION_DEPTH at a time: `pred_many` is asked
-        at every midpoint those halvings could visit (the same floats), then the path is
-        followed, so the answer is the one-by-one bisection's, from a few vectorised steps."""
+        """The first u' > u where `pred` fails: the first failing sample, then EXIT_HALVINGS
+        halvings of the bracket before it. The halvings go BISECTION_DEPTH at a time:
+        `pred_many` is asked at every midpoint those halvings could visit (the same floats),
+        then the path is followed, so the answer is the one-by-one bisection's, from a few
+        vectorised steps."""
         prev = u
         for s in self.samples:
             if s <= u:
                 continue
             if not pred(s):
                 lo, hi = prev, s
-                for depth in _bisection_rounds(42):
+                for depth in _bisection_rounds(EXIT_HALVINGS):
                     points: list[float] = []
                     _midpoints(lo, hi, depth, points)
                     value = dict(zip(points, pred_many(np.array(points)).tolist()))
@@ -339,6 +340,10 @@ class VaryingOpening:
 
 
 BISECTION_DEPTH = 6   # halvings per vectorised step of VaryingOpening._first_false (63 poses)
+# halvings of a bracket of at most one sample step (0.25 deg): to within 4e-12 rad of opening,
+# well inside the 1e-10 rad past an exit that its fall is taken at (`exit_spans`), in five
+# vectorised steps (42 halvings, to the last bits, took seven)
+EXIT_HALVINGS = 30
 
 
 def _bisection_rounds(steps: int) -> list[int]:

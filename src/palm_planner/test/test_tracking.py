@@ -15,10 +15,10 @@ from hypothesis import strategies as st
 from palm_planner import tracking
 from palm_planner.friction import FrictionRange, feasible_reactions
 from palm_planner.geometry import Part, make_part
-from palm_planner.mechanics import (LEFT, PIVOT_TIE_ROUNDING, RIGHT, ConeMechanics, half_span, palm_normals,
-                                   pivot_gap)
+from palm_planner.mechanics import (COINCIDENT_TOL, LEFT, PIVOT_TIE_ROUNDING, RIGHT, ConeMechanics, half_span,
+                                   palm_normals, pivot_gap)
 from palm_planner.tiltmaps import fast_configurations, tilt_codes
-from palm_planner.segments import SAMPLE_STEP, VaryingOpening
+from palm_planner.segments import EXIT_HALVINGS, SAMPLE_STEP, VaryingOpening
 from palm_planner.tracking import Outcome, Tracker
 from part_strategies import any_part, property_settings  # this folder is on sys.path (conftest.py)
 
@@ -717,7 +717,8 @@ def test_held_and_reach_at_many_poses_are_the_regions_numbers(part, phi0, phi1, 
 
 def test_bisection_in_vectorised_rounds_is_one_by_one_bisection():
     """_first_false halves its bracket BISECTION_DEPTH times per vectorised step; the answer
-    is the float the one-by-one bisection of the same bracket ends on."""
+    is the float the one-by-one bisection of the same bracket ends on, past the true exit by
+    less than a tenth of the nudge (in opening) that the fall is taken at past it."""
     tracker = Tracker(ConeMechanics(make_part(PENTAGON), PALM), FrictionRange(0.0, 0.2))
     seg = VaryingOpening(tracker, (math.radians(40.0), 0.3), (math.radians(41.0), 0.1))
     rng = np.random.default_rng(7)
@@ -730,7 +731,7 @@ def test_bisection_in_vectorised_rounds_is_one_by_one_bisection():
             for s in seg.samples:
                 if s > u and not pred(s):
                     lo, hi = prev, s
-                    for _ in range(42):
+                    for _ in range(EXIT_HALVINGS):
                         mid = 0.5 * (lo + hi)
                         lo, hi = (mid, hi) if pred(mid) else (lo, mid)
                     return hi
@@ -738,7 +739,8 @@ def test_bisection_in_vectorised_rounds_is_one_by_one_bisection():
             return math.inf
 
         got = seg._first_false(pred, 0.0, lambda us, edge=edge: us < edge)
-        assert got == one_by_one(0.0) and got >= edge and got - edge < 1e-12
+        assert got == one_by_one(0.0) and got >= edge
+        assert (got - edge) * math.radians(1.0) < 0.1 * COINCIDENT_TOL / 10.0
 
 
 @PROPERTY
