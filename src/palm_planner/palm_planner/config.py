@@ -11,6 +11,7 @@ from typing import Any
 
 import yaml
 
+from palm_planner import yaml_io
 from palm_planner.errors import PalmInputError
 from palm_planner.friction import FrictionRange
 from palm_planner.motions import DeviceLimits
@@ -20,7 +21,7 @@ def read_params(path: Path, node: str = "palm_sim") -> dict[str, Any]:
     """The parameters in a YAML file: a flat mapping as it is, or what `node` sees in a ROS
     parameter file (`/**` first, then its own section, else every other section)."""
     try:
-        doc = yaml.safe_load(Path(path).read_text()) or {}
+        doc = yaml_io.load(Path(path).read_text()) or {}
     except (OSError, yaml.YAMLError) as exc:
         raise PalmInputError(f"cannot read parameter file {path}: {exc}".splitlines()[0]) from exc
     if not isinstance(doc, dict):

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from palm_planner import yaml_io
 from palm_planner.errors import PalmInputError
 from palm_planner.geometry import METRES_PER_UNIT, Part, make_part
 
@@ -112,7 +113,7 @@ def load_part(path: str | os.PathLike[str]) -> Part:
     if not text.strip():
         raise _fail(source, "file is empty")
     try:
-        data = yaml.safe_load(text)
+        data = yaml_io.load(text)
     except yaml.YAMLError as exc:
         raise _fail(source, _yaml_problem(exc)) from None
     except RecursionError:
