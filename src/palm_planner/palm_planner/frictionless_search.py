@@ -66,6 +66,7 @@ class Automaton:
     margins: list[np.ndarray]
     half: list[Motion]
     alive: list[np.ndarray]          # per palm: edges a belief on it can hold
+    edge_shift: int                  # the part's symmetry: edges e and e + edge_shift look the same
     tables: list[np.ndarray] = field(default_factory=list)   # per palm: (M, chunks, 256) uint64
 
     @staticmethod
@@ -133,7 +134,7 @@ class Automaton:
                     return None
                 if not mask & int(_FAIL):
                     alive[landing_palm(mo.direction)][_bits_of(mask)] = True
-        return Automaton(m, moves, bits, _functions(bits), margins, list(library.half), alive)
+        return Automaton(m, moves, bits, _functions(bits), margins, list(library.half), alive, mech.part.edge_shift)
 
     def belief_bound(self) -> int:
         """Beliefs the search could meet: every non-empty set of edges one palm may hold."""

@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
@@ -49,34 +49,50 @@ class SearchResult:
     note: str | None = None                  # how the search stopped, when it did not exhaust
 
 
+class JointLibrary(Protocol):
+    """A library whose states are not one tracker's (friction_cells.CellLibrary: several
+    friction cells' states side by side), as the search reads it: the motions, the number of
+    states (a belief's bits) and of edges, and the states no change of opening moves."""
+
+    half: list[Motion]
+    full: dict[str, list[Motion]]
+    n_states: int
+    edge_count: int
+    opening_invariant: tuple[int, int]
+
+    def opening_change_masks(self, q: int, side: int, phi_from: float, targets: list[float],
+                             bands: list[tuple[float, float]], deadline: float = math.inf) -> list[int | None]: ...
+
+
 class HomingSearch:
     """Breadth-first search over beliefs with one motion library."""
 
-    def __init__(self, library: MotionLibrary, opening_invariant: tuple[int, int] | None = None):
-        """`opening_invariant` given: a library whose states are not one tracker's
-        (friction_cells.CellLibrary: its `n_states` and `edge_count`), with that invariant and
-        without the frictionless fast path."""
+    def __init__(self, library: MotionLibrary | JointLibrary):
+        """A joint library is searched with its own invariant and without the frictionless
+        fast path."""
         self.library = library
-        if opening_invariant is None:
-            self.m, self.n_states = library.tracker.mech.m, library.tracker.mech.n_states   # n_states: a belief's bits
-            self.opening_invariant = self._opening_invariant()
+        if isinstance(library, MotionLibrary):
+            mech = library.tracker.mech
+            self.m, self.n_states = mech.m, mech.n_states
+            self.opening_invariant = self._opening_invariant(library)
             # frictionless, every tilt a function on the states the search meets: the fast search
             self.automaton = fs.Automaton.build(library, self.opening_invariant)
         else:
             self.m, self.n_states = library.edge_count, library.n_states
-            self.opening_invariant = opening_invariant
+            self.opening_invariant = library.opening_invariant
             self.automaton = None
         self._arrays: dict[int | None, tuple[np.ndarray, np.ndarray]] = {}     # _move_tables
         self._change_of: dict[tuple[int, int, float], tuple[np.ndarray, np.ndarray]] = {}   # _change_images
         self._landing_rows: dict[int | None, list[tuple[Motion, int, int]]] = {}     # _landings
 
-    def _opening_invariant(self) -> tuple[int, int]:
+    @staticmethod
+    def _opening_invariant(lib: MotionLibrary) -> tuple[int, int]:
         """Per horizontal palm (left, right): the states on it that no change of opening can
         move, statically stable edges on that palm whose contacts stay on the palms at every
         opening of the range and that a closing palm's push tips at none of the openings a
         change passes (the tracker's sample grid and the motions' openings; with friction
         only). (A state on the other palm leans on a palm that turns.)"""
-        tracker, lib = self.library.tracker, self.library
+        tracker = lib.tracker
         phis = [m.phi for d in (CW, CCW) for m in lib.full[d]]
         phis += [m.phi_lo for d in (CW, CCW) for m in lib.full[d]] + [lib.limits.phi_max, lib.limits.start[0]]
         # reach at every one of them in one step (configure_many: configure's numbers); a
@@ -90,16 +106,17 @@ class HomingSearch:
             reach = np.concatenate([np.array(list(known.values())).reshape(-1, tracker.mech.n_states),
                                     fast_configurations(tracker.mech, rest).reach if rest else
                                     np.zeros((0, tracker.mech.n_states))])
-        unmoved = (reach <= tracker.mech.palm_length).all(axis=0)
+        unmoved = np.logical_and.reduce(reach <= tracker.mech.palm_length, axis=0)   # (per state)
         if not tracker.friction.frictionless:
             changes = lib.opening_changes                      # its grid of legs, as _build has it
             grid = np.arange(changes.k0, changes.k1 + 1) * SAMPLE_STEP
             unmoved &= ~tracker.push_tips_at(sorted(set(phis) | set(grid.tolist()))).any(axis=0)
         masks = [0, 0]
         part = tracker.mech.part
+        edges = tracker.mech.m
         for q in range(tracker.mech.n_states):
-            if part.is_statically_stable(q % self.m) and unmoved[q]:
-                masks[q // self.m] |= 1 << q
+            if part.is_statically_stable(q % edges) and unmoved[q]:
+                masks[q // edges] |= 1 << q
         return masks[0], masks[1]
 
     def _moves(self, side: int | None) -> list[Motion]:
@@ -356,8 +373,7 @@ class HomingSearch:
         """Greedy pair merging after each half tilt, then a breadth-first search from the
         small belief left to the goals; per goal the shorter plan (then the larger margin)."""
         auto, m = engine.auto, self.m
-        shift = self.library.tracker.mech.part.edge_shift
-        classes = np.arange(m) % shift
+        classes = np.arange(m) % auto.edge_shift
         best: dict[int, list[PlannedStep]] = {}
         for mo in auto.half:
             edges = engine._half_image(mo, initial)
