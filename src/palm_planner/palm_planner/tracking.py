@@ -30,6 +30,7 @@ from palm_planner.segments import FixedOpening, Pose, VaryingOpening
 
 MAX_EVENTS = 20000
 TOO_MANY_EVENTS = "tracking did not settle (too many events)"
+JAM_TURNS_BACK = "may turn back where a jam lets go"
 MAX_KEPT_FALLS = 200000
 MAX_KEPT_REGIONS = 65536
 PREPARE_PROBLEMS = 20000   # (opening, level, state) triples per vectorised step of Tracker.prepare
@@ -292,6 +293,13 @@ class Tracker:
             falling = _subtract(falling, lo_sure[t], hi_sure[t])
             if not falling:
                 return result
+        if start > 0.0:
+            # U is periodic: at a tilt with no minimum over a whole turn onward from where a
+            # jam let the part go (a tilt it may still be falling at, by the fall lag), it does
+            # not fall onward but turns back, past rests it had fallen through, which the model
+            # does not follow (a rectangle with its com 0.5 mm from an edge, at [0, 0.2])
+            result.failure = JAM_TURNS_BACK
+            return result
         raise RuntimeError("the part found no rest at a valid pose")
 
     def frictionless_tilt(self, q: int, phi: float, beta_a: float, beta_b: float) -> Outcome:

@@ -630,6 +630,33 @@ def test_a_jam_that_holds_at_one_tilt_alone_lets_the_fall_go_on(monkeypatch):
     assert falls and all(not math.isnan(b) for betas in falls for b in betas)
 
 
+def test_a_fall_with_no_rest_onward_from_where_a_jam_lets_go_makes_the_tilt_unusable(monkeypatch):
+    """A rectangle whose com lies 0.5 mm from its 40 mm edge, at [0, 0.2] with a 12 deg fall
+    lag, tilted cw at 121 deg: from states 0 and 3 the part jams, and at some of the tilts it
+    may still be falling at once the jam lets it go, no rest lies onward over a whole turn (U
+    is periodic: it turns back, past rests it fell through). That raised RuntimeError and
+    stopped palm-plan; the tilt is now not used from those states, and the others keep their
+    outcomes."""
+    starts = []
+    fall = Tracker._fall
+
+    def spy(self, q, phi, betas, direction, mu, start=0.0, ahead=0.0):
+        out = fall(self, q, phi, betas, direction, mu, start, ahead)
+        if out.failure == tracking.JAM_TURNS_BACK:
+            starts.append(start)
+        return out
+
+    monkeypatch.setattr(Tracker, "_fall", spy)
+    part = make_part([[0, 0], [60, 0], [60, 40], [0, 40]], [59.5, 20], units="mm")
+    tracker = Tracker(ConeMechanics(part, 0.3), FrictionRange(0.0, 0.2), math.radians(12.0))
+    phi = math.radians(121.0)
+    tilt = [(phi, half_span(phi)), (phi, -half_span(phi))]
+    outcomes = {q: tracker.track(q, tilt) for q in tracker.restable(tilt[0])}
+    assert outcomes == {0: Outcome(frozenset(), tracking.JAM_TURNS_BACK), 1: Outcome(frozenset({5})),
+                        2: Outcome(frozenset({5, 6})), 3: Outcome(frozenset(), tracking.JAM_TURNS_BACK)}
+    assert starts and min(starts) > 0.0        # only ever after a jam
+
+
 def test_a_jam_to_the_end_of_a_tilt_within_a_degree_of_flush_is_the_rest_it_left(monkeypatch):
     """The pentagon in 9 at [0, 0.2], tilted ccw at 84 deg, is let go near the tilt's end by the
     smaller frictions and jams on two vertices 0.7 deg from its flush rest, a jam that holds to
