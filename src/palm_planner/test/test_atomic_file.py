@@ -2,6 +2,7 @@
 import json
 import os
 import stat
+import threading
 
 import pytest
 
@@ -33,4 +34,34 @@ def test_an_interrupted_writer_leaves_nothing(tmp_path):
         with replacing(tmp_path / "movie.gif") as tmp:
             open(tmp, "w").write("half")
             raise KeyboardInterrupt
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_pipe_or_device_is_written_in_place_not_renamed_over(tmp_path):
+    """`--out /dev/null` as root replaced /dev/null itself with a plan file (a rename over a
+    device); a named pipe stands in for it here."""
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    got = []
+    reader = threading.Thread(target=lambda: got.append(fifo.read_text()), daemon=True)
+    reader.start()
+    write_json_atomic(fifo, {"a": 1})
+    reader.join(10)
+    assert stat.S_ISFIFO(fifo.lstat().st_mode) and json.loads(got[0]) == {"a": 1}
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["pipe"]
+
+
+def test_a_symbolic_link_stays_one_and_the_file_it_names_is_replaced(tmp_path):
+    (tmp_path / "plans").mkdir()
+    real, link = tmp_path / "plans" / "plan.json", tmp_path / "latest.json"
+    real.write_text("old\n")
+    link.symlink_to(real)
+    write_json_atomic(link, {"a": 2})
+    assert link.is_symlink() and json.loads(real.read_text()) == {"a": 2}
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["latest.json", "plans"]
+
+
+def test_a_directory_is_refused_and_nothing_is_written(tmp_path):
+    with pytest.raises(IsADirectoryError):
+        write_json_atomic(tmp_path, {"a": 3})
     assert list(tmp_path.iterdir()) == []
