@@ -1,9 +1,11 @@
 """`palm-plan`: homing plans for a part file (CONTRACT section 4).
 
 Exit status: 0 done, 1 no plan exists for (some) goal (the file is still written), 2 bad input
-or usage (one line on stderr, nothing written). A reader that closes the output early
-(`palm-plan ... | head`) ends it quietly with 141, as the shell reports a tool that SIGPIPE
-stopped (plan files are written whole or not at all, so nothing is half-written).
+or usage, an output that cannot be written included (one line on stderr, nothing written), 3
+internal error (a bug: the traceback and one line on stderr, nothing written), 130
+interrupted. A reader that closes the output early (`palm-plan ... | head`) ends it quietly
+with 141, as the shell reports a tool that SIGPIPE stopped (plan files are written whole or
+not at all, so nothing is half-written).
 """
 from __future__ import annotations
 
@@ -15,7 +17,7 @@ import sys
 from pathlib import Path
 
 from palm_planner.config import load_planner_settings
-from palm_planner.errors import OneLineParser, PalmInputError
+from palm_planner.errors import OneLineParser, PalmInputError, internal_error
 from palm_planner.mechanics import PALM_NAMES
 from palm_planner.part_io import load_part
 from palm_planner.plan_io import GOALS_FORMAT, Plan, plan_document, write_json_atomic
@@ -119,6 +121,8 @@ def run(argv: list[str] | None) -> int:
         raise PalmInputError("--all-goals needs --out FILE")
     if args.out and not Path(args.out).resolve().parent.is_dir():
         raise PalmInputError(f"--out {args.out}: the directory does not exist")
+    if args.out and Path(args.out).is_dir():
+        raise PalmInputError(f"--out {args.out}: is a directory, not a file to write")
     part = load_part(args.part)
     if args.config and not Path(args.config).is_dir():
         raise PalmInputError(f"--config {args.config}: not a directory")
@@ -175,6 +179,14 @@ def main(argv: list[str] | None = None) -> int:
         # the reader is gone: what is left unwritten goes nowhere, also at the interpreter's exit
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return EXIT_READER_GONE
+    except OSError as e:        # an output that cannot be written (a full disk, a device that refuses it)
+        print(f"palm-plan: {' '.join(str(e).split())}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("palm-plan: interrupted", file=sys.stderr)
+        return 130
+    except Exception as e:      # a bug: exit 3, not the 1 that says no plan exists
+        return internal_error("palm-plan", e)
 
 
 if __name__ == "__main__":

@@ -1,11 +1,16 @@
 """The one exception type for bad input: its message is a single line a person can act on.
 
-Commands turn it into exit status 2, ROS nodes into `success = false`.
+Commands turn it into exit status 2, ROS nodes into `success = false`; anything else a
+command meets is a bug, exit status 3 (`internal_error`), never 1, which says no plan exists.
 """
 from __future__ import annotations
 
 import argparse
+import sys
+import traceback
 from typing import NoReturn
+
+EXIT_INTERNAL_ERROR = 3
 
 
 class PalmInputError(ValueError):
@@ -21,3 +26,12 @@ class OneLineParser(argparse.ArgumentParser):
             # (argparse takes a value such as -1:left for an option of its own)
             message += " (a value that starts with '-' goes as --option=VALUE)"
         raise PalmInputError(f"usage: {message}")
+
+
+def internal_error(prog: str, exc: BaseException) -> int:
+    """Report an exception no input explains (a bug) as a command's result: the traceback,
+    then one line naming it; EXIT_INTERNAL_ERROR."""
+    traceback.print_exception(exc, file=sys.stderr)
+    print(f"{prog}: internal error (a bug, please report it with the input): {type(exc).__name__}: {exc}",
+          file=sys.stderr)
+    return EXIT_INTERNAL_ERROR

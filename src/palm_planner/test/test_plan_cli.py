@@ -195,6 +195,25 @@ def _narrow_config(tmp_path: Path) -> Path:
     return d
 
 
+@pytest.mark.parametrize("exc, status, last_line", [
+    (RuntimeError("the part found no rest at a valid pose"), 3,
+     "palm-plan: internal error (a bug, please report it with the input): RuntimeError: the part found no rest "
+     "at a valid pose"),
+    (KeyboardInterrupt(), 130, "palm-plan: interrupted"),
+])
+def test_a_bug_exits_3_and_ctrl_c_130_not_the_1_of_no_plan(tmp_path, capsys, monkeypatch, exc, status, last_line):
+    """An exception no input explains (a planner bug) used to end palm-plan with Python's 1,
+    which says a plan file was written and no plan exists."""
+    def fail(*args, **kwargs):
+        raise exc
+
+    monkeypatch.setattr("palm_planner.cli.Planner.plan", fail)
+    out = tmp_path / "plan.json"
+    code, stdout, err = _run([PENTAGON, "--goal", "0:left", *FAST, "--out", out], capsys)
+    assert code == status and err.splitlines()[-1] == last_line and not out.exists() and not stdout
+    assert ("Traceback" in err) == (status == 3)
+
+
 def test_no_plan_exits_1_and_still_writes_the_file(tmp_path, capsys):
     cfg = _narrow_config(tmp_path)
     out = tmp_path / "plan.json"
@@ -366,6 +385,22 @@ def test_missing_part_file_exits_2(tmp_path, capsys):
 def test_out_in_a_missing_directory_exits_2(tmp_path, capsys):
     out = tmp_path / "missing" / "plan.json"
     _assert_usage_error(*_run([PENTAGON, "--goal", "0:left", *FAST, "--out", out], capsys), out)
+
+
+def test_out_naming_a_directory_exits_2(tmp_path, capsys):
+    code, _, err = _run([PENTAGON, "--goal", "0:left", *FAST, "--out", tmp_path], capsys)
+    assert code == 2 and err.strip() == f"palm-plan: --out {tmp_path}: is a directory, not a file to write"
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_an_output_that_cannot_be_written_exits_2_with_one_line(tmp_path, capsys, monkeypatch):
+    """A full disk, say: one line, not a traceback and Python's 1 (which says no plan exists)."""
+    def full(*args, **kwargs):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr("palm_planner.cli.write_json_atomic", full)
+    code, _, err = _run([PENTAGON, "--all-goals", *FAST, "--out", tmp_path / "goals.json"], capsys)
+    assert code == 2 and err.splitlines()[-1] == "palm-plan: [Errno 28] No space left on device"
 
 
 def test_bad_input_leaves_an_existing_output_untouched(tmp_path, capsys):

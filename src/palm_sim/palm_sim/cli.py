@@ -10,7 +10,8 @@ step, the observed state beside the plan's belief.
 
 Exit status: 0 done (failed trials are measurements, not errors), 1 the plan file holds no plan
 (`steps: null`; `trials` still writes a trials file, with no trials), 2 bad input or usage (one
-line on stderr, nothing written).
+line on stderr, nothing written), 3 internal error (a bug: the traceback and one line on
+stderr), 130 interrupted.
 """
 from __future__ import annotations
 
@@ -26,7 +27,7 @@ from typing import Any, cast
 
 import numpy as np
 
-from palm_planner.errors import PalmInputError
+from palm_planner.errors import PalmInputError, internal_error
 from palm_planner.geometry import Part
 from palm_planner.mechanics import PALM_NAMES
 from palm_planner.plan_io import Plan, PlanStep, read_plan, state_json, write_json_atomic
@@ -453,6 +454,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"{PROG}: interrupted", file=sys.stderr)
         return 130
+    except Exception as e:      # a bug: exit 3, not the 1 that says no plan exists
+        return internal_error(PROG, e)
 
 
 if __name__ == "__main__":

@@ -101,6 +101,18 @@ def test_trials_default_mu_from_the_plan_deduplicated_and_drops_reproducible(tmp
     assert docs[0]["trials"] == docs[1]["trials"]
 
 
+def test_a_bug_exits_3_with_the_traceback_and_one_line_naming_it(tmp_path, capsys, monkeypatch):
+    def fail(*args, **kwargs):
+        raise RuntimeError("boom")
+
+    monkeypatch.setattr("palm_sim.cli.cmd_trials", fail)
+    plan = write(tmp_path / "plan.json", one_step_doc())
+    assert main(["trials", str(plan), "--out", str(tmp_path / "trials.json")]) == 3
+    err = capsys.readouterr().err
+    assert "Traceback" in err and err.splitlines()[-1].endswith("internal error (a bug, please report it with "
+                                                              "the input): RuntimeError: boom")
+
+
 def test_trials_on_a_file_without_a_plan_exit_1_with_an_empty_trials_file(tmp_path, capsys):
     doc = one_step_doc()
     doc["steps"], doc["reason"] = None, "no homing plan for this goal"
