@@ -1,7 +1,7 @@
 """The one exception type for bad input: its message is a single line a person can act on.
 
-Commands turn it into exit status 2, ROS nodes into `success = false`; anything else a
-command meets is a bug, exit status 3 (`internal_error`), never 1, which says no plan exists.
+Commands turn it into exit status 2, ROS nodes into `success = false`; an exception that no
+input explains is a bug, exit status 3 (`internal_error`), never 1, which says no plan exists.
 """
 from __future__ import annotations
 

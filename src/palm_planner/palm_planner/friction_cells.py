@@ -158,8 +158,7 @@ def plan_by_cells(levels: tuple[float, ...], initial: list[int], goal_classes: d
             joint_initial = [k * n + q for k, p in enumerate(planners) for q in initial
                              if q in p.library.initial_states]
             classes = {g: [k * n + c for k in range(len(planners)) for c in cls] for g, cls in both.items()}
-            result = HomingSearch(library).search(joint_initial, classes,
-                                                                             max(0.0, deadline - time.monotonic()))
+            result = HomingSearch(library).search(joint_initial, classes, max(0.0, deadline - time.monotonic()))
             for g, steps in result.plans.items():
                 if steps is not None:
                     found[g] = CellPlan([PlannedStep(st.motion, frozenset(q % n for q in st.belief)) for st in steps],
