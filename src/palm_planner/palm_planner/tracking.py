@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 import time
+import weakref
 from dataclasses import dataclass, field
 from typing import cast
 
@@ -387,7 +388,12 @@ class Tracker:
         if seg is None:
             if len(self._segments) >= MAX_KEPT_SEGMENTS:
                 self._segments.clear()
-            seg = self._segments[key] = (VaryingOpening if varying else FixedOpening)(self, a, b)
+            # (the segment sees this tracker through a weak proxy: a reference back from what
+            # it keeps made every tracker a cycle, freed only by a full collection, which the
+            # collector's pause (gc_pause) all but never brought: a planner node or a loop of
+            # plannings grew by 150-200 MB per part planned with friction)
+            seg = self._segments[key] = (VaryingOpening if varying else FixedOpening)(
+                cast(Tracker, weakref.proxy(self)), a, b)
         return seg
 
     def pivots(self, q: int, phi: float, beta: float) -> tuple[int, ...]:

@@ -70,3 +70,29 @@ def test_what_a_pause_allocated_goes_to_the_oldest_generation_and_cycles_are_sti
     del a, b
     gc.collect()
     assert gone() is None
+
+
+def test_a_planner_let_go_is_freed_by_reference_counting_alone():
+    """What the collector's pause relies on: the planner makes no reference cycles, so what it
+    keeps goes as soon as it does. Its segments kept a reference back to their tracker: every
+    tracker, with all its regions and falls, was a cycle that only a full collection frees,
+    and the pause all but never brought one (a loop planning parts with friction grew by
+    150-200 MB per part, until the machine killed it)."""
+    from pathlib import Path
+
+    from palm_planner.config import load_planner_settings
+    from palm_planner.part_io import load_part
+    from palm_planner.planning import Planner
+
+    root = Path(__file__).resolve().parents[3]
+    planner = Planner(load_part(root / "config" / "parts" / "trapezoid.yaml"),
+                      load_planner_settings(root / "config", mu_max=0.05))
+    planner.plan_goals(planner.goal_states)
+    assert planner.tracker._segments       # (segments were made and kept)
+    kept = [weakref.ref(x) for x in (planner.tracker, planner.library, next(iter(planner.tracker._segments.values())))]
+    gc.disable()
+    try:
+        del planner
+        assert [ref() for ref in kept] == [None] * len(kept)
+    finally:
+        gc.enable()
