@@ -31,7 +31,7 @@ from palm_planner.segments import FixedOpening, Pose, VaryingOpening
 
 MAX_EVENTS = 20000
 TOO_MANY_EVENTS = "tracking did not settle (too many events)"
-JAM_TURNS_BACK = "may turn back where a jam lets go"
+TURNS_BACK = "may find no rest onward and turn back"
 MAX_KEPT_FALLS = 200000
 MAX_KEPT_REGIONS = 65536
 PREPARE_PROBLEMS = 20000   # (opening, level, state) triples per vectorised step of Tracker.prepare
@@ -294,14 +294,12 @@ class Tracker:
             falling = _subtract(falling, lo_sure[t], hi_sure[t])
             if not falling:
                 return result
-        if start > 0.0:
-            # U is periodic: at a tilt with no minimum over a whole turn onward from where a
-            # jam let the part go (a tilt it may still be falling at, by the fall lag), it does
-            # not fall onward but turns back, past rests it had fallen through, which the model
-            # does not follow (a rectangle with its com 0.5 mm from an edge, at [0, 0.2])
-            result.failure = JAM_TURNS_BACK
-            return result
-        raise RuntimeError("the part found no rest at a valid pose")
+        # U is periodic: at a tilt with no minimum over a whole turn onward, the part does not
+        # fall onward but turns back, which the model does not follow: past rests it fell
+        # through after a jam let it go (a rectangle with its com 0.5 mm from an edge), or back
+        # onto q after rolling over its vertex (a pentagon with its com 1.5 mm from an edge), at tilts the fall lag lets it still be falling at ([0, 0.2])
+        result.failure = TURNS_BACK
+        return result
 
     def frictionless_tilt(self, q: int, phi: float, beta_a: float, beta_b: float) -> Outcome:
         """The frictionless chain of a pure tilt: leave at the region's end, fall to a minimum

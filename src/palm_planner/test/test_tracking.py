@@ -630,31 +630,46 @@ def test_a_jam_that_holds_at_one_tilt_alone_lets_the_fall_go_on(monkeypatch):
     assert falls and all(not math.isnan(b) for betas in falls for b in betas)
 
 
-def test_a_fall_with_no_rest_onward_from_where_a_jam_lets_go_makes_the_tilt_unusable(monkeypatch):
-    """A rectangle whose com lies 0.5 mm from its 40 mm edge, at [0, 0.2] with a 12 deg fall
-    lag, tilted cw at 121 deg: from states 0 and 3 the part jams, and at some of the tilts it
-    may still be falling at once the jam lets it go, no rest lies onward over a whole turn (U
-    is periodic: it turns back, past rests it fell through). That raised RuntimeError and
-    stopped palm-plan; the tilt is now not used from those states, and the others keep their
-    outcomes."""
+# a random pentagon (with its com 1.5 mm from edge 2) on which state 1 rolls at the start pose
+ROLLS_BACK = ([[-2.8717486630142246, 30.749722521481022], [-45.492506107577, -20.62756256275988],
+               [-37.30541837116882, -25.409072732617286], [6.867851217775991, -35.55725881770591],
+               [10.705782336621326, -27.601050904733565]], [7.700642933097015, -30.447300403792404])
+
+
+@pytest.mark.parametrize("outline, com, phi_deg, half, expected, after_jam", [
+    # from 0 and 3 the part jams, and where the jam lets it go no rest lies onward
+    ([[0, 0], [60, 0], [60, 40], [0, 40]], [59.5, 20], 121.0, False,
+     {0: None, 1: {5}, 2: {5, 6}, 3: None}, True),
+    # 1 rolls over its vertex at once, and no rest lies onward but 1 itself
+    (*ROLLS_BACK, 93.0, True, {1: None, 3: {9}, 6: {6}, 8: "may end wedged on two vertices after leaving state 8"},
+     False),
+])
+def test_a_fall_with_no_rest_onward_makes_the_tilt_unusable(monkeypatch, outline, com, phi_deg, half, expected,
+                                                              after_jam):
+    """At [0, 0.2] with a 12 deg fall lag, parts with their com near an edge: at some of the
+    tilts the part may still be falling at, no rest lies onward over a whole turn (U is
+    periodic: it turns back, past rests it fell through after a jam let it go, or onto the
+    state it rolled off). That raised RuntimeError and stopped palm-plan; the tilt is now not
+    used from those states (None: TURNS_BACK), and the others keep their outcomes."""
     starts = []
     fall = Tracker._fall
 
     def spy(self, q, phi, betas, direction, mu, start=0.0, ahead=0.0):
         out = fall(self, q, phi, betas, direction, mu, start, ahead)
-        if out.failure == tracking.JAM_TURNS_BACK:
+        if out.failure == tracking.TURNS_BACK:
             starts.append(start)
         return out
 
     monkeypatch.setattr(Tracker, "_fall", spy)
-    part = make_part([[0, 0], [60, 0], [60, 40], [0, 40]], [59.5, 20], units="mm")
-    tracker = Tracker(ConeMechanics(part, 0.3), FrictionRange(0.0, 0.2), math.radians(12.0))
-    phi = math.radians(121.0)
-    tilt = [(phi, half_span(phi)), (phi, -half_span(phi))]
+    tracker = Tracker(ConeMechanics(make_part(outline, com, units="mm"), 0.3), FrictionRange(0.0, 0.2),
+                      math.radians(12.0))
+    phi = math.radians(phi_deg)
+    tilt = [(phi, 0.0 if half else half_span(phi)), (phi, -half_span(phi))]
     outcomes = {q: tracker.track(q, tilt) for q in tracker.restable(tilt[0])}
-    assert outcomes == {0: Outcome(frozenset(), tracking.JAM_TURNS_BACK), 1: Outcome(frozenset({5})),
-                        2: Outcome(frozenset({5, 6})), 3: Outcome(frozenset(), tracking.JAM_TURNS_BACK)}
-    assert starts and min(starts) > 0.0        # only ever after a jam
+    assert outcomes == {q: Outcome(frozenset(), tracking.TURNS_BACK) if e is None else
+                        Outcome(frozenset(), e) if isinstance(e, str) else Outcome(frozenset(e))
+                        for q, e in expected.items()}
+    assert starts and all((start > 0.0) == after_jam for start in starts)
 
 
 def test_a_jam_to_the_end_of_a_tilt_within_a_degree_of_flush_is_the_rest_it_left(monkeypatch):
