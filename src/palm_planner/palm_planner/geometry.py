@@ -127,8 +127,9 @@ def _segments_intersect(p1, p2, q1, q2, tol: float, slack: float) -> bool:
 
 
 def validate_outline(vertices: np.ndarray) -> np.ndarray:
-    """The outline as a float array with repeated consecutive points removed; raises
-    PalmInputError for non-finite, too few, degenerate or self-intersecting outlines."""
+    """The outline as a float array with repeated consecutive points removed (to the outline's
+    tolerance); raises PalmInputError for non-finite, too few, degenerate or self-intersecting
+    outlines."""
     try:
         v = np.asarray(vertices, dtype=float)
     except (TypeError, ValueError):
@@ -140,8 +141,15 @@ def validate_outline(vertices: np.ndarray) -> np.ndarray:
     scale = float(np.max(np.abs(v))) if v.size else 0.0
     if scale > MAX_COORDINATE:   # beyond this, squares and moments of area overflow
         raise PalmInputError(f"vertices contain a coordinate too large for a part ({scale:g}; at most {MAX_COORDINATE:g})")
-    keep = [p for k, p in enumerate(v) if k == 0 or np.any(p != v[k - 1])]
-    if len(keep) > 1 and np.all(keep[0] == keep[-1]):
+    # consecutive points within 1e-9 of the outline's size (the slack of the checks below) are
+    # one point repeated: an outline from CAD that lists a corner twice, a last bit apart, was
+    # refused as "edges cross" where the two copies met the neighbouring edges
+    near = 1e-9 * (float(np.max(np.ptp(v, axis=0))) if v.size else 0.0)
+    keep: list[np.ndarray] = []
+    for p in v:
+        if not keep or np.max(np.abs(p - keep[-1])) > near:
+            keep.append(p)
+    if len(keep) > 1 and np.max(np.abs(keep[0] - keep[-1])) <= near:
         keep.pop()
     v = np.array(keep)
     if len({(float(x), float(y)) for x, y in v}) < 3:

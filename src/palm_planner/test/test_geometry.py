@@ -61,6 +61,25 @@ def test_closed_outline_repeating_first_point_is_accepted():
     assert part.edge_count == 4
 
 
+@pytest.mark.parametrize("outline", [
+    [[0, 0], [1e-13, 0], [60, 0], [60, 12], [12, 12], [12, 40], [0, 40]],
+    [[0, 0], [60, 0], [60, 12], [60 + 1e-12, 12 - 1e-12], [12, 12], [12, 40], [0, 40]],
+    [[0, 0], [60, 0], [60, 12], [12, 12], [12, 40], [0, 40], [1e-14, 1e-14]],
+    [[0, 0], [60, 0], [60, 12], [12, 12], [12, 40], [12, 40 + 5e-8], [0, 40]],
+])
+def test_a_corner_listed_twice_a_last_bit_apart_is_one_corner(outline):
+    """Consecutive points within 1e-9 of the outline's size (the slack of the self-intersection
+    test) are one point, as exact repeats are: they were refused as 'edges ... cross'."""
+    part = make_part(outline, units="mm")
+    assert part.hull.tolist() == make_part(L_BRACKET, units="mm").hull.tolist()
+    assert len(part.vertices) == len(L_BRACKET)
+
+
+def test_points_a_last_bit_apart_but_not_consecutive_still_make_a_self_touching_outline():
+    with pytest.raises(PalmInputError, match="self-intersecting"):
+        make_part([[0, 0], [60, 0], [30, 1e-13], [60, 40], [0, 40], [30, 0]], units="mm")
+
+
 def test_l_bracket_centroid_matches_hand_computation():
     # 60 x 12 foot (area 720, centroid (30, 6)) plus 12 x 28 upright (area 336, centroid (6, 26))
     part = make_part(L_BRACKET, units="mm")
