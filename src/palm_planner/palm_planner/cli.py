@@ -17,7 +17,7 @@ import sys
 from pathlib import Path
 
 from palm_planner.config import load_planner_settings
-from palm_planner.errors import OneLineParser, PalmInputError, internal_error
+from palm_planner.errors import OneLineParser, PalmInputError, internal_error, one_line
 from palm_planner.mechanics import PALM_NAMES
 from palm_planner.part_io import load_part
 from palm_planner.plan_io import GOALS_FORMAT, Plan, plan_document, write_json_atomic
@@ -180,7 +180,7 @@ def main(argv: list[str] | None = None) -> int:
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return EXIT_READER_GONE
     except OSError as e:        # an output that cannot be written (a full disk, a device that refuses it)
-        print(f"palm-plan: {' '.join(str(e).split())}", file=sys.stderr)
+        print(f"palm-plan: {one_line(e)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("palm-plan: interrupted", file=sys.stderr)

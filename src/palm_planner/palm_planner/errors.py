@@ -13,6 +13,11 @@ from typing import NoReturn
 EXIT_INTERNAL_ERROR = 3
 
 
+def one_line(text: object) -> str:
+    """Collapse whitespace runs (newlines included) so a message is always a single line."""
+    return " ".join(str(text).split())
+
+
 class PalmInputError(ValueError):
     """Bad input (part file, plan file, request or parameter)."""
 

@@ -14,17 +14,12 @@ import numpy as np
 import yaml
 
 from palm_planner import yaml_io
-from palm_planner.errors import PalmInputError
+from palm_planner.errors import PalmInputError, one_line
 from palm_planner.geometry import METRES_PER_UNIT, Part, make_part
 
 
-def _one_line(text: str) -> str:
-    """Collapse whitespace runs (newlines included) so a message is always a single line."""
-    return " ".join(str(text).split())
-
-
 def _fail(source: str, problem: str) -> PalmInputError:
-    return PalmInputError(_one_line(f"{source}: {problem}"))
+    return PalmInputError(one_line(f"{source}: {problem}"))
 
 
 def _number(value: object, what: str, source: str) -> float:

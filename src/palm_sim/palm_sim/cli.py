@@ -27,7 +27,7 @@ from typing import Any, cast
 
 import numpy as np
 
-from palm_planner.errors import PalmInputError, internal_error
+from palm_planner.errors import PalmInputError, internal_error, one_line
 from palm_planner.geometry import Part
 from palm_planner.mechanics import PALM_NAMES
 from palm_planner.plan_io import Plan, PlanStep, read_plan, state_json, write_json_atomic
@@ -248,10 +248,6 @@ def _check_out(path: str) -> None:
         raise PalmInputError(f"--out {path}: directory {parent} is not writable")
 
 
-def _one_line(text: object) -> str:
-    return " ".join(str(text).split())
-
-
 # --- trials ------------------------------------------------------------------------------------
 
 def _trial(task: tuple) -> Run:
@@ -332,7 +328,7 @@ def cmd_trials(args: argparse.Namespace) -> int:
         doc: dict[str, Any] = {"format": TRIALS_FORMAT, "plan": source, "trials": [], "success_rate": None,
                                "reason": plan.reason or "no plan"}
         write_json_atomic(args.out, doc)
-        print(f"{PROG}: {source}: the file holds no plan ({_one_line(plan.reason or 'steps: null')}); "
+        print(f"{PROG}: {source}: the file holds no plan ({one_line(plan.reason or 'steps: null')}); "
               f"wrote {args.out} with no trials", file=sys.stderr)
         return 1
     device, sim = _params(plan, source, args.config)
@@ -380,7 +376,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         raise PalmInputError(f"--initial {args.initial[0]}:{args.initial[1]}: the hull has edges "
                              f"0..{part.edge_count - 1}")
     if plan.steps is None:
-        print(f"{PROG}: {source}: the file holds no plan ({_one_line(plan.reason or 'steps: null')})",
+        print(f"{PROG}: {source}: the file holds no plan ({one_line(plan.reason or 'steps: null')})",
               file=sys.stderr)
         return 1
     mu = args.mu if args.mu is not None else _model_number(plan, "mu_min", source)
@@ -443,13 +439,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             return int(e.code or 0) if not isinstance(e.code, str) else 2
         return cmd_trials(args) if args.command == "trials" else cmd_run(args)
     except UsageError as e:
-        print(_one_line(e), file=sys.stderr)
+        print(one_line(e), file=sys.stderr)
         return 2
     except PalmInputError as e:
-        print(f"{PROG}: {_one_line(e)}", file=sys.stderr)
+        print(f"{PROG}: {one_line(e)}", file=sys.stderr)
         return 2
     except OSError as e:
-        print(f"{PROG}: {_one_line(e)}", file=sys.stderr)
+        print(f"{PROG}: {one_line(e)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"{PROG}: interrupted", file=sys.stderr)
