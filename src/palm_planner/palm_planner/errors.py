@@ -37,6 +37,6 @@ def internal_error(prog: str, exc: BaseException) -> int:
     """Report an exception no input explains (a bug) as a command's result: the traceback,
     then one line naming it; EXIT_INTERNAL_ERROR."""
     traceback.print_exception(exc, file=sys.stderr)
-    print(f"{prog}: internal error (a bug, please report it with the input): {type(exc).__name__}: {exc}",
+    print(f"{prog}: internal error (a bug, please report it with the input): {type(exc).__name__}: {one_line(exc)}",
           file=sys.stderr)
     return EXIT_INTERNAL_ERROR
