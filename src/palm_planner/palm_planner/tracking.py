@@ -297,7 +297,8 @@ class Tracker:
         # U is periodic: at a tilt with no minimum over a whole turn onward, the part does not
         # fall onward but turns back, which the model does not follow: past rests it fell
         # through after a jam let it go (a rectangle with its com 0.5 mm from an edge), or back
-        # onto q after rolling over its vertex (a pentagon with its com 1.5 mm from an edge), at tilts the fall lag lets it still be falling at ([0, 0.2])
+        # onto q after rolling over its vertex (a pentagon with its com 1.5 mm from an edge),
+        # at tilts the fall lag lets it still be falling at ([0, 0.2])
         result.failure = TURNS_BACK
         return result
 
