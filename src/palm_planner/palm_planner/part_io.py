@@ -25,13 +25,13 @@ def _fail(source: str, problem: str) -> PalmInputError:
 def _number(value: object, what: str, source: str) -> float:
     """A finite real number from YAML; strings, booleans and None are refused, not coerced,
     so a typo such as "1.0" in quotes is reported instead of silently accepted."""
+    if isinstance(value, yaml_io.OutOfRange):
+        size = "large" if value.overflow else "small"
+        raise _fail(source, f"{what} is too {size} to be a coordinate (outside a double's range: {value[:40]})")
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         shown = repr(value)[:40] if isinstance(value, (str, bool)) or value is None else type(value).__name__
         raise _fail(source, f"{what} must be a number, got {shown}")
-    try:
-        x = float(value)
-    except OverflowError:
-        raise _fail(source, f"{what} is too large to be a coordinate") from None
+    x = float(value)        # (an int from yaml_io is within int64)
     if not math.isfinite(x):
         raise _fail(source, f"{what} is not a finite number ({x})")
     return x

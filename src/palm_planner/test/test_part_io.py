@@ -55,6 +55,8 @@ BAD_FILES = {
     "vertices_mapping": ("units: mm\nvertices: {a: 1, b: 2, c: 3}\n", "vertices must be a list"),
     "vertices_string": ("units: mm\nvertices: '[[0, 0], [1, 0], [0, 1]]'\n", "vertices must be a list"),
     "huge_integer": ("units: mm\nvertices: [[0, 0], [1" + "0" * 400 + ", 0], [0, 1]]\n", "too large"),
+    "huge_exponent": ("units: mm\nvertices: [[0, 0], [1e400, 0], [0, 1]]\n", "too large to be a coordinate"),
+    "tiny_exponent": ("units: mm\nvertices: [[0, 0], [1, 0], [0, 1e-400]]\n", "too small to be a coordinate"),
     "name_not_string": ("name: [a]\nunits: mm\nvertices: [[0, 0], [1, 0], [0, 1]]\n", "name must be"),
 }
 
