@@ -77,6 +77,9 @@ class Planner:
             self.library = MotionLibrary(self.tracker, settings.limits, settings.resolution,
                                          min_margin=settings.min_margin, defer_blocked=defer_blocked)
             self.search = HomingSearch(self.library)
+        # what the build kept for itself but the held regions, which the first search's changes of
+        # opening meet again at the library's grid openings (3 % of the pentagon's instructions at [0, 0.2])
+        self.tracker.forget(keep_regions=True)
         m = part.edge_count
         self.goal_states = [p * m + e for p in (0, 1) for e in part.stable_edges]
 
@@ -123,7 +126,10 @@ class Planner:
         """One search from the initial belief answers every goal, within `time_budget` seconds
         (default: the settings'); a goal left unplanned then says why."""
         with collector_paused():
-            return self._plan_goals(goals, initial, time_budget)
+            try:
+                return self._plan_goals(goals, initial, time_budget)
+            finally:
+                self.tracker.forget()   # (what this search kept for itself; the changes of opening stay)
 
     def _plan_goals(self, goals: list[int], initial: list[int] | None, time_budget: float | None) -> list[Plan]:
         budget = self.settings.search_time_budget if time_budget is None else time_budget

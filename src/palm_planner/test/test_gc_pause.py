@@ -88,6 +88,8 @@ def test_a_planner_let_go_is_freed_by_reference_counting_alone():
     planner = Planner(load_part(root / "config" / "parts" / "trapezoid.yaml"),
                       load_planner_settings(root / "config", mu_max=0.05))
     planner.plan_goals(planner.goal_states)
+    wide = planner.library.full["cw"][0]
+    planner.library.tilt_map(wide.direction, wide.phi)
     assert planner.tracker._segments       # (segments were made and kept)
     kept = [weakref.ref(x) for x in (planner.tracker, planner.library, next(iter(planner.tracker._segments.values())))]
     gc.disable()
@@ -96,3 +98,39 @@ def test_a_planner_let_go_is_freed_by_reference_counting_alone():
         assert [ref() for ref in kept] == [None] * len(kept)
     finally:
         gc.enable()
+
+
+def _trapezoid_planner(mu_max: float):
+    from pathlib import Path
+
+    from palm_planner.config import load_planner_settings
+    from palm_planner.part_io import load_part
+    from palm_planner.planning import Planner
+
+    root = Path(__file__).resolve().parents[3]
+    return Planner(load_part(root / "config" / "parts" / "trapezoid.yaml"),
+                   load_planner_settings(root / "config", mu_max=mu_max))
+
+
+def _memos(planner) -> list[int]:
+    t = planner.tracker
+    return [len(t._regions_at), len(t._falls), len(t._pivots), len(t._segments)]
+
+
+def test_a_planner_kept_for_later_requests_keeps_no_memos_of_its_build_or_searches(monkeypatch):
+    """The tracker's memos serve one build or one search; a planner in the node's cache held
+    them all (the trapezoid's at [0, 0.2]: 120 of its 136 MB). They are dropped when a search
+    ends, and when a build ends but for the held regions, which the first search meets again;
+    the plans are those of a planner that keeps them all."""
+    from palm_planner.plan_io import plan_document
+    from palm_planner.tracking import Tracker
+
+    planner = _trapezoid_planner(0.05)
+    assert _memos(planner)[0] > 0 and _memos(planner)[1:] == [0, 0, 0]
+    plans = [plan_document(p) for p in planner.plan_goals(planner.goal_states)]
+    assert _memos(planner) == [0, 0, 0, 0]
+    monkeypatch.setattr(Tracker, "forget", lambda self, keep_regions=False: None)
+    keeping = _trapezoid_planner(0.05)
+    assert min(_memos(keeping)) > 0
+    assert [plan_document(p) for p in keeping.plan_goals(keeping.goal_states)] == plans
+    assert [plan_document(p) for p in planner.plan_goals(planner.goal_states)] == plans
