@@ -7,6 +7,9 @@ it (paused while planning, `gc_pause`); the resident set size (VmRSS) is read af
 planning. A planner that made reference cycles kept everything its tracker held until a full
 collection, which the pause all but never brings: the process then grows with every part.
 
+A second measure, in a process of its own: the example parts' planners all kept, as the node's
+cache (8 planners) keeps them, each after its planning: what a kept planner holds.
+
 Run: .venv/bin/python bench/memory_bench.py [--rounds 3] [--mu-max 0.2] [--no-write]
 Writes the section "## Memory over many plannings (bench/memory_bench.py)" of docs/benchmarks.md.
 """
@@ -14,6 +17,8 @@ from __future__ import annotations
 
 import argparse
 import datetime
+import json
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -39,6 +44,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--mu-max", type=float, default=0.2)
     ap.add_argument("--no-write", action="store_true", help="print the section, leave docs/benchmarks.md")
+    ap.add_argument("--kept", action="store_true", help="only the kept planners' measure, as JSON (the subprocess)")
     args = ap.parse_args(argv)
     sys.path.insert(0, str(ROOT / "src" / "palm_planner"))
     from palm_planner.config import load_planner_settings
@@ -48,7 +54,19 @@ def main(argv: list[str] | None = None) -> int:
     settings = load_planner_settings(ROOT / "config", mu_max=args.mu_max)
     parts = [load_part(ROOT / "config" / "parts" / f"{name}.yaml") for name in PARTS]
     start = rss_mb()
+    if args.kept:
+        kept, kept_rows = [], []
+        for part in parts:
+            planner = Planner(part, settings)
+            planner.plan_goals(planner.goal_states)
+            kept.append(planner)
+            kept_rows.append((part.name, rss_mb()))
+        print(json.dumps({"start": start, "rows": kept_rows}))
+        return 0
     t0 = time.monotonic()
+    run = subprocess.run([sys.executable, __file__, "--kept", "--mu-max", str(args.mu_max)], check=True,
+                         capture_output=True, text=True)
+    kept_run = json.loads(run.stdout)
     rows = []
     for r in range(1, args.rounds + 1):
         for part in parts:
@@ -71,7 +89,10 @@ def main(argv: list[str] | None = None) -> int:
     for name in PARTS:
         lines.append(f"| {name} | " + " | ".join(f"{mb:.0f} MB" for _, n, mb in rows if n == name) + " |")
     lines += ["", "Largest resident set per round: " + ", ".join(f"{mb:.0f} MB" for mb in ends)
-              + f"; growth from the first round to the last: {ends[-1] - ends[0]:+.0f} MB."]
+              + f"; growth from the first round to the last: {ends[-1] - ends[0]:+.0f} MB.",
+              "", "Every planner kept, as the node's cache keeps them (a process of its own; before the first: "
+              f"{kept_run['start']:.0f} MB): resident set after each part's planning, "
+              + ", ".join(f"{name} {mb:.0f} MB" for name, mb in kept_run["rows"]) + "."]
     text = "\n".join(lines) + "\n"
     print(text)
     if not args.no_write:
