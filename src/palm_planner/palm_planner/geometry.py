@@ -89,14 +89,15 @@ def _drop_flat_vertices(vertices: np.ndarray, points: np.ndarray, tol: float) ->
     def depth(k: int) -> float:
         """How far vertex k lies outside the chord of its neighbours."""
         prev, nxt = hull[k - 1], hull[(k + 1) % len(hull)]
-        return -cross(prev, nxt, hull[k]) / float(np.linalg.norm(nxt - prev))
+        # (hypot: a chord of denormal length has a square that underflows to 0)
+        return -cross(prev, nxt, hull[k]) / math.hypot(*(nxt - prev))
 
     def chord_holds_all(k: int) -> bool:
         """Whether every point lies within tol outside the chord that would replace vertex k."""
         prev, nxt = hull[k - 1], hull[(k + 1) % len(hull)]
         chord = nxt - prev
         outside = chord[0] * (points[:, 1] - prev[1]) - chord[1] * (points[:, 0] - prev[0])
-        return bool(np.all(outside >= -tol * np.linalg.norm(chord)))
+        return bool(np.all(outside >= -tol * math.hypot(*chord)))
 
     while len(hull) > 2:
         flat = sorted((depth(k), k) for k in range(1, len(hull)))

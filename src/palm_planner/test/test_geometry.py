@@ -11,7 +11,7 @@ from hypothesis import assume, example, given
 from hypothesis import strategies as st
 
 from palm_planner.errors import PalmInputError
-from palm_planner.geometry import MAX_COORDINATE, Part, make_part, signed_area
+from palm_planner.geometry import MAX_COORDINATE, Part, convex_hull, make_part, signed_area
 from part_strategies import property_settings  # this folder is on sys.path (conftest.py)
 
 PENTAGON = [[0, 30], [27, 0], [69, 16], [56, 61], [29, 77]]      # config/parts/pentagon.yaml
@@ -54,6 +54,15 @@ def test_collinear_points_are_dropped_from_the_hull():
     part = make_part(outline)
     assert part.hull.tolist() == [[0, 0], [80, 0], [80, 30], [0, 30]]
     assert len(part.vertices) == len(outline)    # the outline itself keeps them
+
+
+def test_a_hull_whose_chord_has_a_denormal_length_is_still_judged():
+    """Found by the long property run (test_friction's convex_parts, which calls convex_hull with
+    an absolute tolerance): the chord from (10, 0) to (10, 5e-323) has a square that underflows
+    to 0, and its length by np.linalg.norm was 0, a ZeroDivisionError. The three points are
+    collinear to 1e-9: one clear error."""
+    with pytest.raises(PalmInputError, match="all points are collinear"):
+        convex_hull(np.array([[10.0, 0.0], [10.0, 5e-323], [11.25, 2.503208090835e-312]]), 1e-9)
 
 
 def test_closed_outline_repeating_first_point_is_accepted():
