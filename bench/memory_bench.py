@@ -8,7 +8,8 @@ planning. A planner that made reference cycles kept everything its tracker held 
 collection, which the pause all but never brings: the process then grows with every part.
 
 A second measure, in a process of its own: the example parts' planners all kept, as the node's
-cache (8 planners) keeps them, each after its planning: what a kept planner holds.
+cache (8 planners) keeps them, each after its planning and `forget()` (as HomingService does
+after a request): what a kept planner holds.
 
 Run: .venv/bin/python bench/memory_bench.py [--rounds 3] [--mu-max 0.2] [--no-write]
 Writes the section "## Memory over many plannings (bench/memory_bench.py)" of docs/benchmarks.md.
@@ -59,6 +60,7 @@ def main(argv: list[str] | None = None) -> int:
         for part in parts:
             planner = Planner(part, settings)
             planner.plan_goals(planner.goal_states)
+            planner.forget()
             kept.append(planner)
             kept_rows.append((part.name, rss_mb()))
         print(json.dumps({"start": start, "rows": kept_rows}))
@@ -90,7 +92,8 @@ def main(argv: list[str] | None = None) -> int:
         lines.append(f"| {name} | " + " | ".join(f"{mb:.0f} MB" for _, n, mb in rows if n == name) + " |")
     lines += ["", "Largest resident set per round: " + ", ".join(f"{mb:.0f} MB" for mb in ends)
               + f"; growth from the first round to the last: {ends[-1] - ends[0]:+.0f} MB.",
-              "", "Every planner kept, as the node's cache keeps them (a process of its own; before the first: "
+              "", "Every planner kept, as the node's cache keeps them (after `forget()`, as the node does after a request; "
+              "a process of its own; before the first: "
               f"{kept_run['start']:.0f} MB): resident set after each part's planning, "
               + ", ".join(f"{name} {mb:.0f} MB" for name, mb in kept_run["rows"]) + "."]
     text = "\n".join(lines) + "\n"

@@ -193,6 +193,8 @@ class HomingService:
             plan = planner.plan(goal, initial or None, budget - (built - started))
         except PalmInputError as e:
             return Reply(BAD_REQUEST, f"request: {e}")
+        finally:
+            planner.forget()    # (it stays cached: what tracking kept for this search goes)
         doc = plan_document(plan)
         elapsed = time.monotonic() - started
         timing = f"motion library {library}, search {time.monotonic() - built:.3f} s"

@@ -77,9 +77,6 @@ class Planner:
             self.library = MotionLibrary(self.tracker, settings.limits, settings.resolution,
                                          min_margin=settings.min_margin, defer_blocked=defer_blocked)
             self.search = HomingSearch(self.library)
-        # what the build kept for itself but the held regions, which the first search's changes of
-        # opening meet again at the library's grid openings (3 % of the pentagon's instructions at [0, 0.2])
-        self.tracker.forget(keep_regions=True)
         m = part.edge_count
         self.goal_states = [p * m + e for p in (0, 1) for e in part.stable_edges]
 
@@ -126,10 +123,20 @@ class Planner:
         """One search from the initial belief answers every goal, within `time_budget` seconds
         (default: the settings'); a goal left unplanned then says why."""
         with collector_paused():
-            try:
-                return self._plan_goals(goals, initial, time_budget)
-            finally:
-                self.tracker.forget()   # (what this search kept for itself; the changes of opening stay)
+            return self._plan_goals(goals, initial, time_budget)
+
+    def forget(self) -> None:
+        """Drop what tracking kept for the build and the searches so far, here and in the fallback
+        planners kept (Tracker.forget): for a planner kept for later requests (the node's
+        cache), which held them all (the trapezoid's at [0, 0.2]: 120 of its 136 MB), while the
+        next search meets few of them again; the library and the changes of opening found stay.
+        Not done by every search: freeing them takes a friction search's time (the pentagon's
+        at [0, 0.2]: 75-120 ms), which a planner about to be dropped spends anyway."""
+        with self._background_lock:
+            kept = [b.result() for b in self._background.values() if b.done and not b.failed]
+        self.tracker.forget()
+        for planner in kept:
+            planner.forget()
 
     def _plan_goals(self, goals: list[int], initial: list[int] | None, time_budget: float | None) -> list[Plan]:
         budget = self.settings.search_time_budget if time_budget is None else time_budget

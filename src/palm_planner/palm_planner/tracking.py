@@ -98,13 +98,11 @@ class Tracker:
         self.levels = tuple(lo + (hi - lo) * k / n for k in range(n + 1)) if hi > lo else (lo,)
         self._with_friction = np.array([mu for mu in self.levels if mu > 0.0])
 
-    def forget(self, keep_regions: bool = False) -> None:
-        """Drop what is kept for the work at hand (regions per opening unless `keep_regions`,
-        falls, pivots, segments): pure functions of their arguments, met again and again within
-        one library build or one search, far less by the next, while a planner kept for later
-        requests (the node's cache) held them all (the trapezoid's at [0, 0.2]: 120 of its 136 MB)."""
-        if not keep_regions:
-            self._regions_at.clear()
+    def forget(self) -> None:
+        """Drop what is kept for the work at hand (regions per opening, falls, pivots, segments):
+        pure functions of their arguments, met again and again within one library build or one
+        search, far less by the next (Planner.forget)."""
+        self._regions_at.clear()
         self._falls.clear()
         self._pivots.clear()
         self._segments.clear()

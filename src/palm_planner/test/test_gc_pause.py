@@ -6,8 +6,10 @@ from __future__ import annotations
 import gc
 import threading
 import weakref
+from pathlib import Path
 
 from palm_planner.gc_pause import collector_paused
+from palm_planner.part_io import load_part
 
 
 def test_nested_pauses_restore_the_collector_after_the_outermost():
@@ -101,10 +103,7 @@ def test_a_planner_let_go_is_freed_by_reference_counting_alone():
 
 
 def _trapezoid_planner(mu_max: float):
-    from pathlib import Path
-
     from palm_planner.config import load_planner_settings
-    from palm_planner.part_io import load_part
     from palm_planner.planning import Planner
 
     root = Path(__file__).resolve().parents[3]
@@ -117,20 +116,33 @@ def _memos(planner) -> list[int]:
     return [len(t._regions_at), len(t._falls), len(t._pivots), len(t._segments)]
 
 
-def test_a_planner_kept_for_later_requests_keeps_no_memos_of_its_build_or_searches(monkeypatch):
+def test_a_planner_forgets_its_memos_and_plans_as_before():
     """The tracker's memos serve one build or one search; a planner in the node's cache held
-    them all (the trapezoid's at [0, 0.2]: 120 of its 136 MB). They are dropped when a search
-    ends, and when a build ends but for the held regions, which the first search meets again;
-    the plans are those of a planner that keeps them all."""
+    them all (the trapezoid's at [0, 0.2]: 120 of its 136 MB). Planner.forget drops them (its
+    fallback planners' too), and the plans stay the same."""
     from palm_planner.plan_io import plan_document
-    from palm_planner.tracking import Tracker
 
-    planner = _trapezoid_planner(0.05)
-    assert _memos(planner)[0] > 0 and _memos(planner)[1:] == [0, 0, 0]
+    planner = _trapezoid_planner(0.2)          # (two of its goals planned by friction cells)
     plans = [plan_document(p) for p in planner.plan_goals(planner.goal_states)]
-    assert _memos(planner) == [0, 0, 0, 0]
-    monkeypatch.setattr(Tracker, "forget", lambda self, keep_regions=False: None)
-    keeping = _trapezoid_planner(0.05)
-    assert min(_memos(keeping)) > 0
-    assert [plan_document(p) for p in keeping.plan_goals(keeping.goal_states)] == plans
+    kept = [b.result() for b in planner._background.values()]
+    assert kept and min(_memos(planner)) > 0 and all(min(_memos(p)) > 0 for p in kept)
+    planner.forget()
+    assert _memos(planner) == [0, 0, 0, 0] and all(_memos(p) == [0, 0, 0, 0] for p in kept)
     assert [plan_document(p) for p in planner.plan_goals(planner.goal_states)] == plans
+
+
+def test_the_planner_node_s_cache_keeps_no_memos_after_a_request():
+    from types import SimpleNamespace as NS
+
+    from palm_planner.config import load_planner_settings
+    from palm_planner.homing_service import PLANNED, HomingService
+    from palm_planner.ros_convert import MessageTypes, homing_request
+
+    root = Path(__file__).resolve().parents[3]
+    service = HomingService(load_planner_settings(root / "config", mu_max=0.05))
+    part = load_part(root / "config" / "parts" / "pentagon.yaml")
+    types = MessageTypes(state=NS, step=NS, point=NS, request=NS)
+    reply = service.handle(homing_request(part, 2, None, (0.0, 0.05), types), types)
+    assert reply.status == PLANNED
+    (build,) = service.cache._entries.values()
+    assert _memos(build.result()) == [0, 0, 0, 0]
