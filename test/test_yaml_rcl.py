@@ -21,7 +21,7 @@ rclpy.init(args=sys.argv)
 node = Node("probe", automatically_declare_parameters_from_overrides=True)
 def shown(v):
     return ["float", repr(v)] if isinstance(v, float) else [type(v).__name__, v]
-names = [n for n in node._parameters if n.startswith("p")]      # (not rclpy's own)
+names = [n for n in node.list_parameters([], 0).names if n.startswith("p")]      # (not rclpy's own)
 print(json.dumps({p.name: shown(p.value) for p in node.get_parameters(names)}))
 node.destroy_node()
 rclpy.shutdown()
@@ -63,6 +63,9 @@ def _random_scalars(count: int, seed: int = 0) -> list[str]:
 
 
 def _shown(value) -> list:
+    """As the node shows it (an OutOfRange is the string rcl keeps)."""
+    if isinstance(value, str):
+        return ["str", str(value)]
     return ["float", repr(value)] if isinstance(value, float) else [type(value).__name__, value]
 
 
