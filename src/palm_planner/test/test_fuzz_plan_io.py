@@ -72,6 +72,8 @@ def _mutated_plans(draw) -> dict:
             parent[path[-1]]                          # an earlier mutation may have removed it
         except (KeyError, IndexError, TypeError):
             continue
+        if not isinstance(parent, (dict, list)):      # or made it a string, which indexes too
+            continue
         if draw(st.booleans()) and isinstance(parent, dict):
             del parent[path[-1]]
         else:
