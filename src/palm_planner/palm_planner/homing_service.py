@@ -133,6 +133,8 @@ class HomingService:
         self.max_states = max_states
         self._in_flight: dict[str, _InFlight] = {}
         self._in_flight_lock = threading.Lock()
+        self._searching: dict[int, int] = {}        # id(planner) -> requests searching with it
+        self._searching_lock = threading.Lock()
 
     def handle(self, req: Any, types: MessageTypes) -> Reply:
         """A reply for every request: bad ones get BAD_REQUEST and the reason in one line. Equal
@@ -158,6 +160,17 @@ class HomingService:
             with self._in_flight_lock:
                 del self._in_flight[key]
             shared.done.set()
+
+    def _done_searching(self, planner: Planner) -> None:
+        """The last request searching with a planner has it forget what tracking kept for the
+        searches (Planner.forget; it stays cached); while another still searches with it, the
+        memos stay for that one."""
+        with self._searching_lock:
+            left = self._searching.pop(id(planner)) - 1
+            if left:
+                self._searching[id(planner)] = left
+            else:
+                planner.forget()
 
     def _answer(self, req: Any, types: MessageTypes) -> Reply:
         try:
@@ -189,12 +202,14 @@ class HomingService:
         if built - started >= budget:
             return Reply(FAILED, f"timed out before searching for a plan to {goal_name}: motion library "
                                   f"{library}, time budget {budget:g} s per request (ask again: it is cached)")
+        with self._searching_lock:
+            self._searching[id(planner)] = self._searching.get(id(planner), 0) + 1
         try:
             plan = planner.plan(goal, initial or None, budget - (built - started))
         except PalmInputError as e:
             return Reply(BAD_REQUEST, f"request: {e}")
         finally:
-            planner.forget()    # (it stays cached: what tracking kept for this search goes)
+            self._done_searching(planner)
         doc = plan_document(plan)
         elapsed = time.monotonic() - started
         timing = f"motion library {library}, search {time.monotonic() - built:.3f} s"

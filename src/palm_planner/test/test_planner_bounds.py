@@ -118,6 +118,39 @@ def test_a_failed_build_is_raised_to_every_waiter_and_forgotten(monkeypatch):
     assert len(cache) <= 1
 
 
+def test_a_cached_planner_forgets_its_memos_when_the_last_request_searching_with_it_ends(monkeypatch):
+    """(Planner.forget: what tracking kept for the searches goes; a search still going keeps it.)"""
+    service = HomingService(FRICTIONLESS)
+    planner = homing_service.Planner(PENTAGON, FRICTIONLESS)
+    monkeypatch.setattr(service.cache, "get", lambda part, settings, timeout: (planner, True))
+    searching, release, forgotten = threading.Barrier(3), threading.Event(), []
+    real_plan = planner.plan
+
+    def slow_plan(*args):
+        if threading.current_thread() is not threading.main_thread():
+            searching.wait(10.0)
+            release.wait(10.0)
+        return real_plan(*args)
+
+    monkeypatch.setattr(planner, "plan", slow_plan)
+    monkeypatch.setattr(planner, "forget", lambda: forgotten.append(threading.current_thread().name))
+    replies = {}
+
+    def ask(name: str, goal: int) -> None:
+        replies[name] = service.handle(_request(goal=goal), TYPES)
+
+    threads = [threading.Thread(target=ask, args=(f"request-{g}", g), name=f"request-{g}") for g in (4, 9)]
+    for t in threads:
+        t.start()
+    searching.wait(10.0)                  # both are searching with the planner
+    release.set()
+    for t in threads:
+        t.join(30.0)
+    assert sorted(r.status for r in replies.values()) == [PLANNED, PLANNED]
+    assert len(forgotten) == 1            # once, by whichever ended last
+    assert service.handle(_request(), TYPES).status == PLANNED and len(forgotten) == 2
+
+
 def test_requests_for_a_planner_being_built_wait_for_that_build(monkeypatch):
     release = _slow_builds(monkeypatch)
     cache = homing_service.PlannerCache(2)
