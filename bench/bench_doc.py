@@ -90,6 +90,15 @@ def write_section(text: str, path: Path, section: str) -> None:
     path.write_text(doc[:start] + body + ("\n" + rest if rest else ""))
 
 
+def print_and_write(text: str, path: Path, section: str, write: bool) -> bool:
+    """What a benchmark does with its section: print it, and write it into `path` (write_section)
+    unless told not to (`--no-write`); whether it was written."""
+    print(text)
+    if write:
+        write_section(text, path, section)
+    return write
+
+
 def planner_version(sources: Path) -> str:
     """The planner a study ran: where its sources were imported from and their hash, the commit
     of the checkout they are in (dirty: with uncommitted changes) and the machine's load."""

@@ -32,7 +32,7 @@ import sys
 import time
 from pathlib import Path
 
-from bench_doc import code_version, machine_line, write_section
+from bench_doc import code_version, machine_line, print_and_write
 
 ROOT = Path(__file__).resolve().parent.parent
 PARTS_DIR = ROOT / "config" / "parts"
@@ -216,9 +216,7 @@ def main() -> None:
     tables = [(math.degrees(margin), [compare(p, mu, args.grid_deg, margin) for mu in args.mu_max for p in args.parts])
               for margin in (settings.min_margin, 0.0)]
     text = render(tables, res_deg, time.perf_counter() - t0)
-    print(text)
-    if not args.no_write:
-        write_section(text, DOC, SECTION)
+    print_and_write(text, DOC, SECTION, not args.no_write)
 
 
 if __name__ == "__main__":

@@ -24,7 +24,7 @@ import sys
 import time
 from pathlib import Path
 
-from bench_doc import code_version, machine_line, write_section
+from bench_doc import code_version, machine_line, print_and_write
 
 ROOT = Path(__file__).resolve().parent.parent
 DOC = ROOT / "docs" / "benchmarks.md"
@@ -97,9 +97,7 @@ def main(argv: list[str] | None = None) -> int:
               f"{kept_run['start']:.0f} MB): resident set after each part's planning, "
               + ", ".join(f"{name} {mb:.0f} MB" for name, mb in kept_run["rows"]) + "."]
     text = "\n".join(lines) + "\n"
-    print(text)
-    if not args.no_write:
-        write_section(text, DOC, SECTION)
+    print_and_write(text, DOC, SECTION, not args.no_write)
     return 0
 
 

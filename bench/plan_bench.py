@@ -35,7 +35,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from bench_doc import code_version, machine_line, probe_text, speed_probe, write_section
+from bench_doc import code_version, machine_line, print_and_write, probe_text, speed_probe
 
 ROOT = Path(__file__).resolve().parent.parent
 CONFIG_DIR = ROOT / "config"
@@ -716,9 +716,7 @@ def publish(run: dict, args) -> int:
                 block = carried_block(old, mu)
                 if block:
                     text = text.rstrip("\n") + "\n\n" + CARRIED.format(mu=mu) + "\n\n" + "\n".join(block).rstrip("\n") + "\n"
-    print(text)
-    if not args.no_write:
-        write_section(text, args.out, SECTION)
+    if print_and_write(text, args.out, SECTION, not args.no_write):
         log(f"wrote {args.out}")
     return 0
 

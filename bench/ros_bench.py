@@ -24,7 +24,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "test"))
 
-from bench_doc import code_version, machine_line, probe_text, speed_probe, write_section  # noqa: E402
+from bench_doc import code_version, machine_line, print_and_write, probe_text, speed_probe  # noqa: E402
 from ros_helpers import VENV_BIN, NodeProcess, RosSession, lease_domain  # noqa: E402
 
 from palm_planner.part_io import load_part  # noqa: E402
@@ -146,9 +146,7 @@ def main() -> int:
         node.stop()
         domain.release()
     text = section(results, client, (load_start, os.getloadavg()[0]), (probe_start, speed_probe()))
-    print(text)
-    if not args.no_write:
-        write_section(text, DOC, SECTION)
+    print_and_write(text, DOC, SECTION, not args.no_write)
     return 0
 
 

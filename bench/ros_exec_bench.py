@@ -22,7 +22,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "test"))
 
-from bench_doc import code_version, machine_line, write_section  # noqa: E402
+from bench_doc import code_version, machine_line, print_and_write  # noqa: E402
 from ros_helpers import VENV_BIN, NodeProcess, RosSession, lease_domain  # noqa: E402
 
 from palm_planner.config import load_planner_settings  # noqa: E402
@@ -105,9 +105,7 @@ def main() -> int:
         print(f"ros_exec_bench: time_scale {scale:g}", file=sys.stderr)
         rows.append((scale, *run_once(scale, steps, seed=1)))
     text = section(rows, (load_start, os.getloadavg()[0]))
-    print(text)
-    if not args.no_write:
-        write_section(text, DOC, SECTION)
+    print_and_write(text, DOC, SECTION, not args.no_write)
     return 0
 
 
