@@ -164,13 +164,15 @@ class HomingService:
     def _done_searching(self, planner: Planner) -> None:
         """The last request searching with a planner has it forget what tracking kept for the
         searches (Planner.forget; it stays cached); while another still searches with it, the
-        memos stay for that one."""
+        memos stay for that one. The freeing (75-120 ms for the pentagon at [0, 0.2]) is done
+        outside the lock every request takes: one that starts meanwhile with the same planner
+        only finds fewer memos, which are pure."""
         with self._searching_lock:
             left = self._searching.pop(id(planner)) - 1
             if left:
                 self._searching[id(planner)] = left
-            else:
-                planner.forget()
+        if not left:
+            planner.forget()
 
     def _answer(self, req: Any, types: MessageTypes) -> Reply:
         try:
